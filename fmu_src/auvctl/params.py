@@ -1,0 +1,207 @@
+"""Controller interface: parameters with the paper's gains, inputs and outputs.
+
+The tables here are the single source of the controller's public interface
+(SPEC section 6): :class:`ControllerParams` is built from
+:data:`PARAMETERS`; the FMU slave registers its variables from
+:data:`PARAMETERS`, :data:`INPUTS` and :data:`OUTPUTS`; ``build_fmu.py``
+takes units, enumerations and documentation from them.
+"""
+import math
+
+from auvplant.interface import VEHICLE_DOC, Variable, params_class
+from auvplant.vehicle import VehicleParams, VEHICLE_PARAMETER_NAMES, validate_vehicle
+
+from .observers import levant_condition
+
+__all__ = ["Variable", "ENUMERATIONS", "METHODS", "PARAMETERS", "INPUTS",
+           "OUTPUTS", "INPUT_NAMES", "OUTPUT_NAMES", "ControllerParams",
+           "validate_params", "levant_warnings", "method_gains", "CHANNELS"]
+
+#: FMI enumeration types: name -> ((item, value, description), ...).
+ENUMERATIONS = {
+    "Method": (("BSMC", 1, "backstepping sliding mode, eq. (A1)"),
+               ("BDSC_ESO", 2, "backstepping DSC with ESO, eqs. (A2)-(A4)"),
+               ("NTSMC", 3, "non-singular terminal sliding mode, eqs. (A5)-(A6)"),
+               ("Proposed", 4, "DSC + NTSMC + super-twisting observer, eq. (33)")),
+    "StoDiscretization": (("explicit", 1, "forward Euler of (21); chatters"),
+                          ("implicit", 2, "backward Euler of (21); chattering-free")),
+    "YawReferenceTerm": (("derivative", 1, "psi_r'/cos(theta_r) of (7) read as d psi_r/dt"),
+                         ("paper_literal", 2, "(d psi_r/dt) / cos(theta_r) as printed")),
+}
+
+METHODS = {item: value for item, value, _ in ENUMERATIONS["Method"]}
+CHANNELS = ("u", "q", "r")
+
+_RATE = {"u": "m/s2", "q": "rad/s2", "r": "rad/s2"}
+
+
+def _channels(prefix, values, unit="", what=""):
+    if not isinstance(values, tuple):
+        values = (values,) * 3
+    return tuple(Variable(f"{prefix}_{c}", float(v), unit if isinstance(unit, str) else unit[c],
+                          f"{what} ({c} channel)", "tunable")
+                 for c, v in zip(CHANNELS, values))
+
+
+def _gain(name, value, unit, what, variability="tunable"):
+    return Variable(name, float(value), unit, what, variability)
+
+
+PARAMETERS = (
+    Variable("method", 4, "", "control method (SPEC 3)", "fixed", "Method"),
+    Variable("sto_discretization", 2, "", "super-twisting observer discretisation (SPEC 4)",
+             "fixed", "StoDiscretization"),
+    Variable("yaw_reference_term", 1, "", "reading of psi_r'/cos(theta_r) in (7) (SPEC 2)",
+             "fixed", "YawReferenceTerm"),
+    _gain("k_x", 0.6, "1/s", "surge position gain of (7)"),
+    _gain("k_y", 0.5, "m/s", "sway-error gain of (7)"),
+    _gain("k_z", 0.45, "", "heave-error gain of (7) [rad/(m.s)]"),
+    _gain("k_theta", 5.0, "rad/s", "pitch gain of (7)"),
+    _gain("k_psi", 3.0, "rad/s", "yaw gain of (7)"),
+    _gain("o", 1.0, "", "small positive constant of (7); paper gives no value (SPEC 3)"),
+    _gain("T_u", 0.1, "s", "DSC filter time constant tau_u of (10)"),
+    _gain("T_q", 0.1, "s", "DSC filter time constant tau_q of (11)"),
+    _gain("T_r", 0.1, "s", "DSC filter time constant tau_r of (12)"),
+    *_channels("BSMC_k1", 10.0, "1/s", "BSMC linear gain k1 of (A1)"),
+    *_channels("BSMC_k2", 9.0, _RATE, "BSMC switching gain k2 of (A1)"),
+    *_channels("BDSC_ESO_k1", 10.0, "1/s", "BDSC-ESO linear gain k1 of (A4)"),
+    *_channels("BDSC_ESO_k2", 9.0, _RATE, "BDSC-ESO switching gain k2 of (A4)"),
+    *_channels("BDSC_ESO_lambda1", (2.0, 2.5, 2.0), "1/s", "ESO gain lambda1 of (A3)"),
+    *_channels("BDSC_ESO_lambda2", (20.0, 12.0, 12.0), "1/s2", "ESO gain lambda2 of (A3)"),
+    *_channels("NTSMC_k_v", 0.5, "", "NTSMC surface gain k_v of (A6)"),
+    *_channels("NTSMC_k1", 20.0, "1/s", "NTSMC reaching gain k1 of (A5)"),
+    *_channels("NTSMC_k2", 13.0, "", "NTSMC reaching gain k2 of (A5)"),
+    _gain("NTSMC_p", 5.0 / 7.0, "", "NTSMC surface exponent p of (A6), 0 < p < 1"),
+    _gain("NTSMC_q", 5.0 / 7.0, "", "NTSMC reaching exponent q of (A5), 0 < q < 1"),
+    *_channels("Proposed_k_v", 0.5, "", "surface gain k_v of (31)"),
+    *_channels("Proposed_k1", 5.0, "1/s", "reaching gain k1 of (32)"),
+    *_channels("Proposed_k2", 3.0, "", "reaching gain k2 of (32)"),
+    _gain("Proposed_p", 5.0 / 7.0, "", "surface exponent p of (31), 0 < p < 1"),
+    _gain("Proposed_q", 5.0 / 7.0, "", "reaching exponent q of (32), 0 < q < 1"),
+    *_channels("Proposed_lambda1", 1.5, "", "super-twisting gain lambda1 of (21)"),
+    *_channels("Proposed_lambda2", 5.0, "", "super-twisting gain lambda2 of (21)"),
+    _gain("delta_bar", 0.1, "",
+          "bound of |Delta'| used only to check Levant's condition (24); 0 disables"),
+    *(Variable(n, float(getattr(VehicleParams(), n)), unit, "controller model: " + what, "fixed")
+      for n, (unit, what) in VEHICLE_DOC.items()),
+    _gain("X_max", 0.0, "N", "surge force limit |X| <= X_max; 0 = no limit"),
+    _gain("M_max", 0.0, "N.m", "pitch moment limit; 0 = no limit"),
+    _gain("N_max", 0.0, "N.m", "yaw moment limit; 0 = no limit"),
+)
+
+INPUTS = (
+    Variable("x", 0.0, "m", "measured position x (earth frame)"),
+    Variable("y", 0.0, "m", "measured position y"),
+    Variable("z", 0.0, "m", "measured depth z (positive down)"),
+    Variable("theta", 0.0, "rad", "measured pitch (positive nose-up)"),
+    Variable("psi", 0.0, "rad", "measured yaw"),
+    Variable("u", 0.0, "m/s", "measured surge velocity"),
+    Variable("v", 0.0, "m/s", "measured sway velocity"),
+    Variable("w", 0.0, "m/s", "measured heave velocity"),
+    Variable("q", 0.0, "rad/s", "measured pitch rate"),
+    Variable("r", 0.0, "rad/s", "measured yaw rate"),
+    Variable("x_r", 0.0, "m", "reference position x_r"),
+    Variable("y_r", 0.0, "m", "reference position y_r"),
+    Variable("z_r", 0.0, "m", "reference position z_r"),
+    Variable("xd_r", 1.0, "m/s", "reference velocity x_r'"),
+    Variable("yd_r", 0.0, "m/s", "reference velocity y_r'"),
+    Variable("zd_r", 0.0, "m/s", "reference velocity z_r'"),
+    Variable("xdd_r", 0.0, "m/s2", "reference acceleration x_r''"),
+    Variable("ydd_r", 0.0, "m/s2", "reference acceleration y_r''"),
+    Variable("zdd_r", 0.0, "m/s2", "reference acceleration z_r''"),
+)
+
+OUTPUTS = (
+    Variable("X", None, "N", "surge force command"),
+    Variable("M", None, "N.m", "pitch moment command"),
+    Variable("N", None, "N.m", "yaw moment command"),
+    Variable("tau_du_hat", None, "N", "estimated lumped surge disturbance (0 without observer)"),
+    Variable("tau_dq_hat", None, "N.m", "estimated lumped pitch disturbance"),
+    Variable("tau_dr_hat", None, "N.m", "estimated lumped yaw disturbance"),
+    Variable("u_d", None, "m/s", "virtual surge velocity of (7)"),
+    Variable("q_d", None, "rad/s", "virtual pitch rate of (7)"),
+    Variable("r_d", None, "rad/s", "virtual yaw rate of (7)"),
+    Variable("u_df", None, "m/s", "filtered surge command of (10) (= u_d for BSMC)"),
+    Variable("q_df", None, "rad/s", "filtered pitch-rate command of (11)"),
+    Variable("r_df", None, "rad/s", "filtered yaw-rate command of (12)"),
+    Variable("x_e", None, "m", "body-frame position error x_e of (4)"),
+    Variable("y_e", None, "m", "body-frame position error y_e of (4)"),
+    Variable("z_e", None, "m", "body-frame position error z_e of (4)"),
+    Variable("theta_e", None, "rad", "pitch error theta - theta_r"),
+    Variable("psi_e", None, "rad", "yaw error psi - psi_r, wrapped to (-pi, pi]"),
+    Variable("s_u", None, "m/s", "sliding variable, surge"),
+    Variable("s_q", None, "rad/s", "sliding variable, pitch"),
+    Variable("s_r", None, "rad/s", "sliding variable, yaw"),
+)
+
+INPUT_NAMES = tuple(v.name for v in INPUTS)
+OUTPUT_NAMES = tuple(v.name for v in OUTPUTS)
+_ENUM_VALUES = {name: {value for _, value, _ in items} for name, items in ENUMERATIONS.items()}
+
+ControllerParams = params_class(
+    "ControllerParams", PARAMETERS,
+    "All controller parameters, named and defaulted as the FMU's (SPEC section 6; "
+    "defaults are the paper's gains). See :data:`PARAMETERS` for units and meaning.",
+    {"vehicle": property(lambda self: VehicleParams(
+        **{n: getattr(self, n) for n in VEHICLE_PARAMETER_NAMES}),
+        doc="The controller's vehicle model as :class:`auvplant.vehicle.VehicleParams`.")})
+
+_EXPONENTS = {"NTSMC_p", "NTSMC_q", "Proposed_p", "Proposed_q"}
+_NON_NEGATIVE = {"X_max", "M_max", "N_max", "delta_bar"}
+
+
+def validate_params(params):
+    """Check every parameter; return a list of readable problems (empty if valid).
+
+    Rules: enumerations take one of their values; exponents ``p, q`` lie in
+    (0, 1); ``delta_bar`` and actuator limits are >= 0; the vehicle model is
+    valid (:func:`auvplant.vehicle.validate_vehicle`); every other gain and
+    time constant is finite and > 0. Each message names the parameter and
+    its value.
+    """
+    problems = []
+    for v in PARAMETERS:
+        name, value = v.name, getattr(params, v.name)
+        if v.kind != "real":
+            if value not in _ENUM_VALUES[v.kind]:
+                allowed = ", ".join(f"{i}={n}" for n, i, _ in ENUMERATIONS[v.kind])
+                problems.append(f"{name} = {value!r} is not one of {allowed}")
+            continue
+        if name in VEHICLE_PARAMETER_NAMES:
+            continue
+        if not (isinstance(value, (int, float)) and math.isfinite(value)):
+            problems.append(f"{name} = {value!r} is not a finite number")
+        elif name in _EXPONENTS:
+            if not 0.0 < value < 1.0:
+                problems.append(f"{name} = {value!r} must lie in the open interval (0, 1)")
+        elif name in _NON_NEGATIVE:
+            if value < 0.0:
+                problems.append(f"{name} = {value!r} must be >= 0")
+        elif value <= 0.0:
+            problems.append(f"{name} = {value!r} must be > 0")
+    problems += validate_vehicle(params.vehicle)
+    return problems
+
+
+def levant_warnings(params):
+    """Warnings for Proposed STO gains that violate Levant's condition (24)
+    with the bound ``delta_bar`` (no warnings when ``delta_bar`` is 0)."""
+    d = params.delta_bar
+    out = []
+    if d <= 0.0:
+        return out
+    for c in CHANNELS:
+        l1, l2 = getattr(params, f"Proposed_lambda1_{c}"), getattr(params, f"Proposed_lambda2_{c}")
+        if not levant_condition(l1, l2, d):
+            out.append(f"Proposed_lambda1_{c} = {l1!r}, Proposed_lambda2_{c} = {l2!r} violate "
+                       f"Levant's condition (24) for delta_bar = {d!r}: need lambda2 > delta_bar "
+                       f"and lambda1^2 >= 4 delta_bar (lambda2 + delta_bar)/(lambda2 - delta_bar); "
+                       f"finite-time convergence of the observer is not guaranteed")
+    return out
+
+
+def method_gains(params, gain):
+    """The per-channel tuple ``(u, q, r)`` of ``<method>_<gain>`` for the
+    selected method, e.g. ``method_gains(p, "k1")``."""
+    prefix = {value: item for item, value in METHODS.items()}[params.method]
+    return tuple(getattr(params, f"{prefix}_{gain}_{c}") for c in CHANNELS)

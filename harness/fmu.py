@@ -1,0 +1,143 @@
+"""A thin, named layer over fmpy's low-level ``FMU2Slave``.
+
+:class:`Slave` loads an FMU once (extracted to a temporary folder), keeps the
+value references by name, sets variables by name with the right FMI type
+(Real, or Integer for enumerations and integers), collects the FMU's log
+messages, and can be reset and reused across runs.
+
+This module imports fmpy only, never the project's ``auvctl``/``auvplant``
+packages: in a Python host the FMUs must run the code they carry.
+"""
+import shutil
+import tempfile
+from ctypes import byref
+
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+from fmpy import calloc, free
+
+__all__ = ["Slave", "FMUError"]
+
+STATUS = {0: "ok", 1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "pending"}
+
+
+class FMUError(RuntimeError):
+    """An FMI call returned a status worse than warning; ``messages`` holds the
+    FMU's log lines up to the failure."""
+
+    def __init__(self, msg, messages=()):
+        super().__init__(msg)
+        self.messages = list(messages)
+
+
+class Slave:
+    """One co-simulation instance of an FMU file.
+
+    Parameters
+    ----------
+    path : str or Path
+        The ``.fmu`` file.
+    name : str
+        Instance name.
+
+    Attributes
+    ----------
+    md : fmpy.model_description.ModelDescription
+    vr : dict
+        Value reference by variable name.
+    messages : list of (status, category, message)
+        Log lines the FMU reported (all categories).
+    """
+
+    def __init__(self, path, name=None):
+        self.path = str(path)
+        self.md = read_model_description(self.path)
+        self._dir = extract(self.path, tempfile.mkdtemp(prefix="fmu_"))
+        self.name = name or self.md.modelName
+        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
+        self.vars = {v.name: v for v in self.md.modelVariables}
+        self._int = {v.name for v in self.md.modelVariables if v.type in ("Integer", "Enumeration")}
+        self.messages = []
+        self._callbacks = fmi2CallbackFunctions()
+        self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
+        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self._dir,
+                             modelIdentifier=self.md.coSimulation.modelIdentifier,
+                             instanceName=self.name)
+        self.fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
+        self._freed = False
+
+    def _log(self, env, instance, status, category, message):
+        self.messages.append((STATUS.get(status, status), (category or b"").decode(),
+                              (message or b"").decode(errors="replace")))
+
+    @property
+    def unzip_directory(self):
+        return self._dir
+
+    # -- calls ---------------------------------------------------------------
+    def _call(self, what, fn, *args):
+        try:
+            return fn(*args)
+        except Exception as e:  # fmpy raises FMICallException for status > warning
+            raise FMUError(f"{self.name}: {what} failed ({e}); FMU log: "
+                           + " | ".join(m for _, _, m in self.messages[-3:]), self.messages) from e
+
+    def setup(self, start_time=0.0, params=None):
+        """``fmi2SetupExperiment``, ``fmi2EnterInitializationMode`` and the parameters
+        (``{name: value}``); the caller sets inputs, then calls :meth:`initialize`."""
+        self._call("fmi2SetupExperiment", self.fmu.setupExperiment, None, start_time)
+        self._call("fmi2EnterInitializationMode", self.fmu.enterInitializationMode)
+        if params:
+            self.set(params)
+
+    def initialize(self):
+        self._call("fmi2ExitInitializationMode", self.fmu.exitInitializationMode)
+
+    def set(self, values):
+        """Set variables by name: ``{name: value}``."""
+        reals = [(self.vr[n], float(v)) for n, v in values.items() if n not in self._int]
+        ints = [(self.vr[n], int(v)) for n, v in values.items() if n in self._int]
+        unknown = [n for n in values if n not in self.vr]
+        if unknown:
+            raise KeyError(f"{self.name} has no variable named {', '.join(unknown)}")
+        if reals:
+            self._call("fmi2SetReal", self.fmu.setReal, *map(list, zip(*reals)))
+        if ints:
+            self._call("fmi2SetInteger", self.fmu.setInteger, *map(list, zip(*ints)))
+
+    def get(self, names):
+        """Values of ``names`` (a list), in that order."""
+        out = []
+        for n in names:
+            fn = self.fmu.getInteger if n in self._int else self.fmu.getReal
+            out.append(self._call("fmi2Get", fn, [self.vr[n]])[0])
+        return out
+
+    def refs(self, names):
+        """Value references of ``names`` (all Real), for the fast path of stepping."""
+        return [self.vr[n] for n in names]
+
+    def do_step(self, t, h):
+        self._call(f"fmi2DoStep(t={t!r}, h={h!r})", self.fmu.doStep, t, h)
+
+    def reset(self):
+        self.messages.clear()
+        self._call("fmi2Reset", self.fmu.reset)
+
+    def terminate(self):
+        self._call("fmi2Terminate", self.fmu.terminate)
+
+    def free(self):
+        if not self._freed:
+            self._freed = True
+            self.fmu.freeInstance()
+            shutil.rmtree(self._dir, ignore_errors=True)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.free()

@@ -1,0 +1,114 @@
+"""Interface tables of the plant and reference-trajectory FMUs (SPEC section 6),
+and the :data:`Variable` record every FMU's table uses.
+
+The FMU slaves register their variables from these tables; ``build_fmu.py``
+takes units, enumerations and documentation from them.
+"""
+from collections import namedtuple
+from dataclasses import field, make_dataclass
+
+from .vehicle import VehicleParams
+
+__all__ = ["Variable", "PLANT_ENUMERATIONS", "PLANT_PARAMETERS", "PLANT_INPUTS",
+           "PLANT_OUTPUTS", "TRAJECTORY_ENUMERATIONS", "TRAJECTORY_PARAMETERS",
+           "TRAJECTORY_OUTPUTS", "STATE_NAMES", "VEHICLE_DOC", "CASE_INITIAL_STATES",
+           "params_class", "PlantParams", "TrajectoryParams"]
+
+#: One interface variable. ``kind`` is ``"real"``, ``"integer"`` or the name of
+#: an enumeration type; ``variability`` applies to parameters (``"fixed"`` or
+#: ``"tunable"``).
+Variable = namedtuple("Variable", "name start unit description variability kind",
+                      defaults=(None, "", "", "continuous", "real"))
+
+
+def params_class(name, parameters, doc="", namespace=None):
+    """A dataclass with one field per parameter of a :data:`Variable` table,
+    defaulted to its start value."""
+    return make_dataclass(name, [(v.name, float if v.kind == "real" else int,
+                                  field(default=v.start)) for v in parameters],
+                          namespace={"__doc__": doc or f"Parameters of {name}.",
+                                     **(namespace or {})})
+
+STATE_NAMES = ("x", "y", "z", "theta", "psi", "u", "v", "w", "q", "r")
+_STATE_UNITS = ("m", "m", "m", "rad", "rad", "m/s", "m/s", "m/s", "rad/s", "rad/s")
+_STATE_DOC = ("position x (earth frame)", "position y", "depth z (positive down)",
+              "pitch (positive nose-up)", "yaw", "surge velocity", "sway velocity",
+              "heave velocity", "pitch rate", "yaw rate")
+
+#: Initial states of SPEC section 5 (case -> state in STATE_NAMES order).
+CASE_INITIAL_STATES = {
+    1: (-5.0, 45.0, 3.0, 0.0, 0.0, 0.15, 0.0, 0.0, 0.0, 0.0),
+    2: (45.0, 5.0, 0.0, 0.0, 0.0, 0.5, 0.2, 0.2, 0.0, 0.0),
+}
+
+#: Units and meaning of the vehicle parameters (shared with the controller model).
+VEHICLE_DOC = {
+    **{n: ("kg", "mass incl. added mass") for n in ("m1", "m2", "m3")},
+    **{n: ("kg.m2", "inertia incl. added inertia") for n in ("m4", "m5")},
+    **{n: ("N.s/m", "linear damping") for n in ("d1", "d2", "d3")},
+    **{n: ("N.m.s", "linear damping") for n in ("d4", "d5")},
+    "W_GML": ("N.m", "weight x longitudinal metacentric height"),
+}
+
+PLANT_ENUMERATIONS = {
+    "Scenario": (("none", 0, "no disturbance"),
+                 ("case1", 1, "eq. (45), on for 50 <= t <= 100 s"),
+                 ("case2", 2, "eq. (47), piecewise, always on")),
+}
+
+PLANT_PARAMETERS = (
+    *(Variable(n, float(getattr(VehicleParams(), n)), unit, what, "fixed")
+      for n, (unit, what) in VEHICLE_DOC.items()),
+    *(Variable(n + "0", float(x0), unit, "initial " + doc, "fixed")
+      for n, x0, unit, doc in zip(STATE_NAMES, CASE_INITIAL_STATES[1], _STATE_UNITS, _STATE_DOC)),
+    Variable("scenario", 0, "", "disturbance scenario (selects the disturbance only)",
+             "fixed", "Scenario"),
+    Variable("n_substeps", 1, "", "Runge-Kutta-4 steps per communication step", "fixed",
+             "integer"),
+)
+
+PLANT_INPUTS = (
+    Variable("X", 0.0, "N", "surge force"),
+    Variable("M", 0.0, "N.m", "pitch moment"),
+    Variable("N", 0.0, "N.m", "yaw moment"),
+    Variable("tau_du_ext", 0.0, "N", "additive surge disturbance"),
+    Variable("tau_dv_ext", 0.0, "N", "additive sway disturbance"),
+    Variable("tau_dw_ext", 0.0, "N", "additive heave disturbance"),
+    Variable("tau_dq_ext", 0.0, "N.m", "additive pitch disturbance"),
+    Variable("tau_dr_ext", 0.0, "N.m", "additive yaw disturbance"),
+)
+
+PLANT_OUTPUTS = (
+    *(Variable(n, None, unit, doc) for n, unit, doc in zip(STATE_NAMES, _STATE_UNITS, _STATE_DOC)),
+    Variable("tau_du", None, "N", "true lumped surge disturbance (scenario + external)"),
+    Variable("tau_dv", None, "N", "true lumped sway disturbance"),
+    Variable("tau_dw", None, "N", "true lumped heave disturbance"),
+    Variable("tau_dq", None, "N.m", "true lumped pitch disturbance"),
+    Variable("tau_dr", None, "N.m", "true lumped yaw disturbance"),
+)
+
+TRAJECTORY_ENUMERATIONS = {
+    "Shape": (("spiral_44", 1, "variable-pitch spiral, eq. (44)"),
+              ("helix_46", 2, "helix, eq. (46)")),
+}
+
+TRAJECTORY_PARAMETERS = (
+    Variable("shape", 1, "", "reference trajectory", "fixed", "Shape"),
+)
+
+TRAJECTORY_OUTPUTS = (
+    Variable("x_r", None, "m", "reference position x_r"),
+    Variable("y_r", None, "m", "reference position y_r"),
+    Variable("z_r", None, "m", "reference position z_r"),
+    Variable("xd_r", None, "m/s", "reference velocity x_r'"),
+    Variable("yd_r", None, "m/s", "reference velocity y_r'"),
+    Variable("zd_r", None, "m/s", "reference velocity z_r'"),
+    Variable("xdd_r", None, "m/s2", "reference acceleration x_r''"),
+    Variable("ydd_r", None, "m/s2", "reference acceleration y_r''"),
+    Variable("zdd_r", None, "m/s2", "reference acceleration z_r''"),
+)
+
+PlantParams = params_class("PlantParams", PLANT_PARAMETERS,
+                           "Parameters of AUVPlant.fmu (see PLANT_PARAMETERS).")
+TrajectoryParams = params_class("TrajectoryParams", TRAJECTORY_PARAMETERS,
+                                "Parameters of ReferenceTrajectory.fmu.")

@@ -1,0 +1,130 @@
+"""Table-driven variables for the project's PythonFMU slaves.
+
+:class:`SlaveIO` registers a slave's inputs, outputs and parameters from
+:data:`auvplant.interface.Variable` tables (value references in that order:
+inputs, outputs, parameters) and gives the slave fast ``get/set`` and a
+complete FMU-state snapshot. Slaves compose it (PythonFMU requires each slave
+class to derive from ``Fmi2Slave`` directly).
+"""
+import math
+
+from pythonfmu import Integer, Real
+from pythonfmu.enums import Fmi2Causality, Fmi2Initial, Fmi2Status, Fmi2Variability
+
+__all__ = ["SlaveIO"]
+
+
+class SlaveIO:
+    """Inputs, outputs and parameters of one slave instance.
+
+    Attributes
+    ----------
+    u : list of float
+        Input values, in table order.
+    y : list of float
+        Output values, in table order.
+    params : dataclass instance
+        Parameter values by name.
+    initialized : bool
+        True after ``exitInitializationMode``: fixed parameters are then frozen.
+    params_changed : bool
+        A parameter was set since the slave last consumed the flag.
+    inputs_changed : bool
+        An input was set since the slave last consumed the flag.
+    """
+
+    def __init__(self, slave, params, parameters, inputs, outputs):
+        self.slave = slave
+        self.params = params
+        self.u = [float(v.start) for v in inputs]
+        self.y = [0.0] * len(outputs)
+        self.n_in = len(inputs)
+        self.n_io = len(inputs) + len(outputs)
+        self.input_names = tuple(v.name for v in inputs)
+        self.output_names = tuple(v.name for v in outputs)
+        self.param_names = tuple(v.name for v in parameters)
+        self._fixed = tuple(v.variability == "fixed" for v in parameters)
+        self._integer = tuple(v.kind != "real" for v in parameters)
+        self.initialized = False
+        self.params_changed = True
+        self.inputs_changed = True
+        self.before_get = None
+        for i, v in enumerate(inputs):
+            slave.register_variable(Real(
+                v.name, causality=Fmi2Causality.input, variability=Fmi2Variability.continuous,
+                description=v.description, start=v.start,
+                getter=lambda i=i: self.u[i], setter=lambda x, i=i: self.u.__setitem__(i, x)))
+        for i, v in enumerate(outputs):
+            slave.register_variable(Real(
+                v.name, causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
+                initial=Fmi2Initial.calculated, description=v.description,
+                getter=lambda i=i: self.y[i]))
+        for v in parameters:
+            cls = Real if v.kind == "real" else Integer
+            slave.register_variable(cls(
+                v.name, causality=Fmi2Causality.parameter, initial=Fmi2Initial.exact,
+                variability=Fmi2Variability[v.variability], description=v.description,
+                start=v.start, getter=lambda n=v.name: getattr(self.params, n),
+                setter=lambda x, n=v.name: setattr(self.params, n, x)))
+
+    # -- get/set ---------------------------------------------------------
+    def get(self, vrs):
+        if self.before_get is not None:
+            self.before_get()
+        u, y, n_in, n_io, p, names = self.u, self.y, self.n_in, self.n_io, self.params, self.param_names
+        out = []
+        for vr in vrs:
+            if vr < n_in:
+                out.append(u[vr])
+            elif vr < n_io:
+                out.append(y[vr - n_in])
+            else:
+                out.append(getattr(p, names[vr - n_io]))
+        return out
+
+    def set(self, vrs, values):
+        n_in, n_io = self.n_in, self.n_io
+        for vr, x in zip(vrs, values):
+            if vr < n_in:
+                self.u[vr] = x
+                self.inputs_changed = True
+            elif vr < n_io:
+                self.log_error(f"{self.output_names[vr - n_in]} is an output and cannot be set; "
+                               f"value {x!r} ignored")
+            else:
+                j = vr - n_io
+                name = self.param_names[j]
+                if self.initialized and self._fixed[j]:
+                    self.log_error(f"{name} has variability 'fixed' and cannot change after "
+                                   f"initialization; value {x!r} ignored "
+                                   f"(kept {getattr(self.params, name)!r})")
+                    continue
+                setattr(self.params, name, int(x) if self._integer[j] else x)
+                self.params_changed = True
+
+    def log_error(self, msg):
+        self.slave.log(msg, Fmi2Status.error)
+
+    def log_warning(self, msg):
+        self.slave.log(msg, Fmi2Status.warning)
+
+    def non_finite_inputs(self):
+        """Readable ``name = value`` list of inputs that are NaN or infinite."""
+        return [f"{n} = {x!r}" for n, x in zip(self.input_names, self.u) if not math.isfinite(x)]
+
+    # -- FMU state -------------------------------------------------------
+    def get_state(self, **extra):
+        """A self-contained, JSON-serialisable copy of every value."""
+        return {"u": list(self.u), "y": list(self.y),
+                "params": {n: getattr(self.params, n) for n in self.param_names},
+                "initialized": self.initialized, "params_changed": self.params_changed,
+                "inputs_changed": self.inputs_changed, **extra}
+
+    def set_state(self, state):
+        self.u[:] = state["u"]
+        self.y[:] = state["y"]
+        for n, x in state["params"].items():
+            setattr(self.params, n, x)
+        self.initialized = state["initialized"]
+        self.params_changed = state["params_changed"]
+        self.inputs_changed = state["inputs_changed"]

@@ -1,0 +1,96 @@
+"""Runs FMU jobs in a fresh Python process (so the FMU runs the code it
+carries, not cached source modules). Reads a JSON job on stdin, writes a JSON
+result on stdout. Used by the FMU tests; never imports auvctl or auvplant
+before the FMU does.
+
+Job keys: fmu (path), op ("run" or "state"), params ({name: value}),
+inputs (list of names), steps (list of input-value lists), h, t0.
+"""
+import json
+import os
+import sys
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+from harness.fmu import FMUError, Slave  # noqa: E402  (imports fmpy only)
+
+
+def outputs_of(s):
+    return [v.name for v in s.md.modelVariables if v.causality == "output"]
+
+
+def start(job):
+    s = Slave(job["fmu"])
+    s.setup(job.get("t0", 0.0), job.get("params"))
+    if job["steps"]:
+        s.set(dict(zip(job["inputs"], job["steps"][0])))
+    result = {"init_error": None}
+    try:
+        result["init_outputs"] = s.get(outputs_of(s))   # in initialization mode
+        s.initialize()
+    except FMUError as e:
+        result["init_error"] = str(e)
+    return s, result
+
+
+def steps(s, job, first, last):
+    outs, status = [], []
+    names = outputs_of(s)
+    h, t0 = job["h"], job.get("t0", 0.0)
+    for k in range(first, last):
+        s.set(dict(zip(job["inputs"], job["steps"][k])))
+        try:
+            s.do_step(t0 + k * h, h)
+            status.append("ok")
+        except FMUError as e:
+            status.append(str(e))
+        outs.append(s.get(names))
+    return outs, status
+
+
+def op_run(job):
+    s, res = start(job)
+    if res["init_error"] is None:
+        res["after_init"] = s.get(outputs_of(s))
+        res["outputs"], res["status"] = steps(s, job, 0, len(job["steps"]))
+    res["messages"] = s.messages
+    res["origin"] = {m: getattr(sys.modules.get(m), "__file__", None) for m in ("auvctl", "auvplant")}
+    res["unzip"] = str(s.unzip_directory)
+    if job.get("set_after_init"):
+        s.set(job["set_after_init"])
+        res["after_set"] = s.get(list(job["set_after_init"]))
+        res["messages"] = s.messages
+    s.free()
+    return res
+
+
+def op_state(job):
+    """Save the state at step k, continue; restore and continue again; restore a
+    serialised copy in a second instance and continue; reset and rerun."""
+    n, k = len(job["steps"]), job["k"]
+    s, _ = start(job)
+    full, _ = steps(s, job, 0, n)
+    s.reset()
+    s.setup(job.get("t0", 0.0), job.get("params"))
+    s.set(dict(zip(job["inputs"], job["steps"][0])))
+    s.initialize()
+    rerun_head, _ = steps(s, job, 0, k)
+    state = s.fmu.getFMUstate()
+    blob = s.fmu.serializeFMUstate(state)
+    cont1, _ = steps(s, job, k, n)
+    s.fmu.setFMUstate(state)
+    cont2, _ = steps(s, job, k, n)
+    s.fmu.freeFMUstate(state)
+    other, _ = start(job)
+    st2 = other.fmu.deSerializeFMUstate(blob)
+    other.fmu.setFMUstate(st2)
+    cont3, _ = steps(other, job, k, n)
+    other.fmu.freeFMUstate(st2)
+    s.free()
+    other.free()
+    return {"full": full, "rerun": rerun_head + cont1, "restored": cont2,
+            "deserialized": cont3, "state_bytes": len(blob)}
+
+
+if __name__ == "__main__":
+    job = json.load(sys.stdin)
+    print(json.dumps({"run": op_run, "state": op_state}[job["op"]](job)))
