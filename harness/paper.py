@@ -1,0 +1,123 @@
+"""``python -m harness paper``: both cases x four methods x both vehicle presets,
+the sensitivity to ``o`` and ``h``, both STO discretisations; writes
+``results/`` (CSV per default run, metrics.json, metrics.md, figures/, REPORT.md).
+"""
+import datetime
+import json
+import subprocess
+import time
+from pathlib import Path
+
+from . import figures
+from .cases import CASES, METHODS, PRESETS, run_name
+from .master import RunSpec
+from .report import metrics_table, report
+from .studies import run_many
+
+__all__ = ["paper", "plan"]
+
+O_VALUES = (0.1, 0.5, 2.0, 5.0)
+H_VALUES = (0.005, 0.02, 0.05)
+
+
+def plan(T=None, quick=False):
+    """The runs of the paper: ``[(kind, key, spec, keep_series, csv_name)]``."""
+    o_values, h_values = ((0.5, 2.0), (0.02,)) if quick else (O_VALUES, H_VALUES)
+    runs = []
+    for preset in PRESETS:
+        for case in CASES:
+            for method in METHODS:
+                spec = RunSpec(case=case, method=method, preset=preset, T=T)
+                runs.append(("main", (preset, case, method), spec, True, run_name(case, method, preset)))
+    for case in CASES:
+        for method in METHODS:
+            for o in o_values:
+                runs.append(("o", (case, method, o), RunSpec(case=case, method=method, T=T,
+                                                             controller={"o": o}), False, None))
+            for h in h_values:
+                runs.append(("h", (case, method, h), RunSpec(case=case, method=method, T=T, h=h),
+                             False, None))
+        runs.append(("sto", (case, "Proposed", "explicit"),
+                     RunSpec(case=case, method="Proposed", T=T,
+                             controller={"sto_discretization": 1}), True,
+                     run_name(case, "Proposed", "benchmark", "explicitSTO")))
+    return runs
+
+
+def _commit():
+    try:
+        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
+                              text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def paper(out="results", fmu_dir="build", jobs=None, T=None, quick=False, progress=True):
+    """Run everything and write the results; returns the path of REPORT.md."""
+    out = Path(out)
+    (out / "runs").mkdir(parents=True, exist_ok=True)
+    todo = plan(T=T, quick=quick)
+    t0 = time.perf_counter()
+    done = run_many([r[2] for r in todo], fmu_dir, jobs=jobs, progress=progress,
+                    csv_paths=[out / "runs" / f"{r[4]}.csv" if r[4] else None for r in todo],
+                    keep_series=[r[3] for r in todo], desc="paper")
+    wall = time.perf_counter() - t0
+    main = {p: {} for p in PRESETS}
+    series = {p: {} for p in PRESETS}
+    studies = {"o": {}, "h": {}, "sto": {}}
+    for (kind, key, spec, _, _), (m, res) in zip(todo, done):
+        if kind == "main":
+            preset, case, method = key
+            main[preset][(case, method)] = m
+            series[preset][(case, method)] = res
+        elif kind == "sto":
+            case, method, disc = key
+            studies["sto"].setdefault((case, method), {})[disc] = m
+            series.setdefault("sto", {})[case] = res
+        else:
+            case, method, v = key
+            studies[kind].setdefault((case, method), {})[v] = m
+    default_T = T or CASES[1].T
+    for case in CASES:
+        for method in METHODS:
+            studies["o"][(case, method)][1.0] = main["benchmark"][(case, method)]
+            studies["h"][(case, method)][0.01] = main["benchmark"][(case, method)]
+        studies["sto"][(case, "Proposed")]["implicit"] = main["benchmark"][(case, "Proposed")]
+
+    meta = {"date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
+            "commit": _commit(), "wall_time_s": wall, "runs": len(todo),
+            "jobs": jobs or "all CPUs", "h": 0.01, "T": default_T}
+    _write_json(out / "metrics.json", main, studies, meta)
+    md = [f"# Metrics (h = 0.01 s, T = {default_T} s)", ""]
+    for preset, runs in main.items():
+        md += [f"## {preset}", "", metrics_table(runs), ""]
+    (out / "metrics.md").write_text("\n".join(md), encoding="utf-8")
+
+    fig = out / "figures"
+    for preset in PRESETS:
+        for case in CASES:
+            res = {m: series[preset][(case, m)] for m in METHODS}
+            mets = {m: main[preset][(case, m)] for m in METHODS}
+            figures.paper_figures(case, res, mets, fig, "" if preset == "benchmark" else f"{preset}_")
+    for key, label in (("o", "o of (7)"), ("h", "communication step h [s]")):
+        for case in CASES:
+            table = {m: [(v, d["tracking"]["rmse"], d["status"] == "ok" and d["tracking"]["final_mae_20s"] < 1)
+                         for v, d in sorted(studies[key][(case, m)].items())] for m in METHODS}
+            figures.sensitivity(table, label, fig / f"sensitivity_{key}_case{case}.png",
+                                f"Case {case}: sensitivity to {label}")
+    for case in CASES:
+        figures.sto_comparison({"explicit": series["sto"][case],
+                                "implicit": series["benchmark"][(case, "Proposed")]},
+                               fig / f"sto_discretization_case{case}.png")
+    path = out / "REPORT.md"
+    path.write_text(report(main, studies, meta), encoding="utf-8")
+    return path
+
+
+def _write_json(path, main, studies, meta):
+    def keyed(d):
+        return {f"case{c}_{m}": v for (c, m), v in d.items()}
+    doc = {"meta": meta, "runs": {p: keyed(r) for p, r in main.items()},
+           "studies": {k: {f"case{c}_{m}": {str(v): x for v, x in d.items()}
+                           for (c, m), d in st.items()} for k, st in studies.items()}}
+    path.write_text(json.dumps(doc, indent=1, default=str), encoding="utf-8")
