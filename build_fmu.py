@@ -243,7 +243,10 @@ with a message at category <code>logStatusError</code> naming the variable and v
 and outputs keep their last valid values, so the master can correct the input and retry.
 Invalid parameters fail <code>fmi2ExitInitializationMode</code> with a message naming each
 parameter and value. Setting a <code>fixed</code> parameter after initialisation is logged
-as an error and ignored. <code>fmi2GetFMUstate</code>/<code>fmi2SetFMUstate</code> and
+as an error and ignored. PythonFMU passes log messages to the host only when the instance
+is created with <code>loggingOn = fmi2True</code>: turn logging on to read them (the status
+codes are returned either way; warnings come with status <code>fmi2OK</code>).
+<code>fmi2GetFMUstate</code>/<code>fmi2SetFMUstate</code> and
 serialisation cover every internal state; <code>fmi2Reset</code> returns to the state after
 instantiation (parameters back to their start values).</p>
 """

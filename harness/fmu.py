@@ -66,8 +66,14 @@ class Slave:
         self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self._dir,
                              modelIdentifier=self.md.coSimulation.modelIdentifier,
                              instanceName=self.name)
-        self.fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
         self._freed = False
+        try:
+            self.fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
+        except Exception as e:
+            self._freed = True
+            shutil.rmtree(self._dir, ignore_errors=True)
+            raise FMUError(f"{self.name}: fmi2Instantiate failed ({e}); FMU log: "
+                           + " | ".join(m for _, _, m in self.messages), self.messages) from e
 
     def _log(self, env, instance, status, category, message):
         self.messages.append((STATUS.get(status, status), (category or b"").decode(),

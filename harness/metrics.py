@@ -110,6 +110,11 @@ def estimation(t, hat, true, switches, t_end):
     out["convergence"] = conv
     out["estimate_total_variation"] = [float(np.abs(np.diff(hat[:, i])).sum())
                                        for i in range(3)]
+    first = t < 5.0
+    out["peak_error_first_5s"] = [float(np.max(np.abs(err[first, i]))) if first.any() else None
+                                  for i in range(3)]
+    out["peak_error_after_5s"] = [float(np.max(np.abs(err[~first, i]))) if (~first).any() else None
+                                  for i in range(3)]
     return out
 
 

@@ -257,7 +257,8 @@ def report(main, studies, meta):
 
 
 def findings(main, studies):
-    """Data-driven notes: runs that diverged or lost track, and what changes it."""
+    """Data-driven notes: runs that diverged or lost track and what changes it,
+    how fragile the defaults are, how close the methods are, and the STO transient."""
     notes = []
     for preset, runs in main.items():
         for (case, method), m in sorted(runs.items()):
@@ -272,6 +273,30 @@ def findings(main, studies):
                          f"paper's gains; RMSE {_f(m.get('tracking', {}).get('rmse'), 3)} m."
                          + (f" It converges with {', '.join(fix)}." if fix else
                             (" No studied value of o or h makes it converge." if preset == "benchmark" else "")))
+    bench = main.get("benchmark", {})
+    for key, label in (("o", "o"), ("h", "h")):
+        for (case, method), d in sorted(studies.get(key, {}).items()):
+            if not _ok(bench.get((case, method), {"status": "?"})):
+                continue
+            bad = [v for v, m in sorted(d.items()) if not _ok(m)]
+            if bad:
+                notes.append(f"- Fragile default: case {case}, {METHOD_LABELS[method]} converges at the "
+                             f"default but not with {label} = {', '.join(f'{v:g}' for v in bad)}.")
+    for case in sorted({c for c, _ in bench}):
+        ok = {m: bench[(case, m)]["tracking"]["rmse"] for m in ORDER if _ok(bench[(case, m)])}
+        if len(ok) > 1:
+            lo, hi = min(ok.values()), max(ok.values())
+            notes.append(f"- Case {case}: the RMSE of the converged methods spans {_f(lo, 4)}-{_f(hi, 4)} m "
+                         f"({100 * (hi - lo) / lo:.1f} %): the initial transient dominates it and the "
+                         "methods differ little.")
+        est = bench.get((case, "Proposed"), {}).get("estimation")
+        if (est and _ok(bench[(case, "Proposed")]) and est.get("peak_error_first_5s")
+                and est["peak_error_after_5s"][0] is not None):
+            notes.append(f"- Case {case}, STO: peak estimation error (u, q, r) "
+                         + ", ".join(_f(x, 3) for x in est["peak_error_first_5s"]) + " in the first 5 s "
+                         "against " + ", ".join(_f(x, 3) for x in est["peak_error_after_5s"])
+                         + " afterwards. The implicit STO holds the model drift over a step, so during "
+                         "the violent initial transient its estimate absorbs the O(h df/dt) mismatch.")
     if not notes:
         notes.append("- Every default run converged.")
     return notes

@@ -19,6 +19,10 @@ def outputs_of(s):
 
 
 def start(job):
+    if job.get("preimport"):            # simulate a foreign copy imported first
+        sys.path.insert(0, job["preimport"])
+        __import__("auvplant")
+        sys.path.pop(0)
     s = Slave(job["fmu"])
     s.setup(job.get("t0", 0.0), job.get("params"))
     if job["steps"]:
@@ -91,6 +95,15 @@ def op_state(job):
             "deserialized": cont3, "state_bytes": len(blob)}
 
 
+def op_instantiate(job):
+    try:
+        start(job)
+        return {"ok": True}
+    except Exception as e:  # fmpy: "Failed to instantiate model"
+        return {"ok": False, "error": str(e)}
+
+
 if __name__ == "__main__":
     job = json.load(sys.stdin)
-    print(json.dumps({"run": op_run, "state": op_state}[job["op"]](job)))
+    ops = {"run": op_run, "state": op_state, "instantiate": op_instantiate}
+    print(json.dumps(ops[job["op"]](job)))

@@ -162,3 +162,18 @@ def test_fixed_parameter_cannot_change_after_initialization(fmus):
                   set_after_init={"method": 1, "NTSMC_k1_u": 25.0})
     assert res["after_set"] == [3, 25.0]       # fixed kept, tunable taken
     assert any("method has variability 'fixed'" in m for s, _, m in res["messages"] if s == "error")
+
+
+def test_foreign_copy_of_a_bundled_package_is_refused(fmus, tmp_path):
+    """In one interpreter, a different auvplant imported first must not be run."""
+    import shutil
+    src = Path(__file__).resolve().parents[1] / "plant" / "auvplant"
+    same, other = tmp_path / "same", tmp_path / "other"
+    shutil.copytree(src, same / "auvplant")
+    shutil.copytree(src, other / "auvplant")
+    with open(other / "auvplant" / "vehicle.py", "a") as f:
+        f.write("\n# a different build\n")
+    ok = run_job(op="instantiate", fmu=str(fmus["AUVController"]), preimport=str(same), steps=[])
+    assert ok == {"ok": True}                       # byte-identical copy: accepted
+    bad = run_job(op="instantiate", fmu=str(fmus["AUVController"]), preimport=str(other), steps=[])
+    assert bad["ok"] is False and "refusing to run foreign code" in bad["error"], bad
