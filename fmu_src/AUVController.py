@@ -16,7 +16,7 @@ Error handling (PythonFMU 0.7 maps a Python exception to ``fmi2Fatal`` and
 from pythonfmu import Fmi2Slave
 
 from auvplant.bundle import check_bundled
-from auvplant.slaveio import SlaveIO
+from auvplant.slaveio import SlaveIO, table_io
 from auvctl.controller import Controller, ControllerState
 from auvctl.params import (INPUTS, OUTPUTS, PARAMETERS, ControllerParams, levant_warnings,
                            validate_params)
@@ -30,6 +30,7 @@ def initial_outputs(inputs, params):
     return tuple(Controller(params).evaluate(inputs[:N_MEAS], inputs[N_MEAS:]))
 
 
+@table_io
 class AUVController(Fmi2Slave):
     author = "AUV STO-NTSMC project"
     description = ("3-D trajectory-tracking controller for underactuated AUVs: backstepping "
@@ -103,19 +104,6 @@ class AUVController(Fmi2Slave):
         io.y[:] = out
         return True
 
-    # -- FMI access ---------------------------------------------------------
-    def get_real(self, vrs):
-        return self._io.get(vrs)
-
-    def get_integer(self, vrs):
-        return [int(x) for x in self._io.get(vrs)]
-
-    def set_real(self, vrs, values):
-        self._io.set(vrs, values)
-
-    def set_integer(self, vrs, values):
-        self._io.set(vrs, values)
-
     def _get_fmu_state(self):
         ctl = None if self._ctl is None else self._ctl.state.to_dict()
         return self._io.get_state(controller=ctl, in_init=self._in_init)
@@ -131,6 +119,8 @@ class AUVController(Fmi2Slave):
         try:
             self._ctl = Controller(self.params)
         except ValueError:
+            # the state was saved after an invalid tunable value was set: keep a
+            # controller for the state and let the next doStep report the parameter
             self._ctl = Controller(ControllerParams())
             self._ctl.params = self.params
             io.params_changed = True

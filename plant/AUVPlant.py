@@ -17,7 +17,7 @@ from auvplant.disturbances import SCENARIOS
 from auvplant.interface import (PLANT_INPUTS, PLANT_OUTPUTS, PLANT_PARAMETERS, STATE_NAMES,
                                 PlantParams)
 from auvplant.plant import Plant
-from auvplant.slaveio import SlaveIO
+from auvplant.slaveio import SlaveIO, table_io
 from auvplant.vehicle import VEHICLE_PARAMETER_NAMES, VehicleParams, validate_vehicle
 
 
@@ -49,6 +49,7 @@ def initial_outputs(inputs, params, t0=0.0):
     return tuple(plant.state) + tuple(a + b for a, b in zip(d, inputs[3:]))
 
 
+@table_io
 class AUVPlant(Fmi2Slave):
     author = "AUV STO-NTSMC project"
     description = ("5-DOF underactuated AUV, eqs. (2)-(3) of Yuan et al. (Machines 2026), with "
@@ -119,18 +120,6 @@ class AUVPlant(Fmi2Slave):
         d = plant.disturbance()
         io.y[:] = tuple(state) + tuple(a + b for a, b in zip(d, ext))
         return True
-
-    def get_real(self, vrs):
-        return self._io.get(vrs)
-
-    def get_integer(self, vrs):
-        return [int(x) for x in self._io.get(vrs)]
-
-    def set_real(self, vrs, values):
-        self._io.set(vrs, values)
-
-    def set_integer(self, vrs, values):
-        self._io.set(vrs, values)
 
     def _get_fmu_state(self):
         plant = None if self._plant is None else {"t": self._plant.t,

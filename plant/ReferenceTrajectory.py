@@ -7,7 +7,7 @@ from pythonfmu import Fmi2Slave
 
 from auvplant.bundle import check_bundled
 from auvplant.interface import TRAJECTORY_OUTPUTS, TRAJECTORY_PARAMETERS, TrajectoryParams
-from auvplant.slaveio import SlaveIO
+from auvplant.slaveio import SlaveIO, table_io
 from auvplant.trajectories import SHAPES
 
 
@@ -16,6 +16,7 @@ def initial_outputs(inputs, params, t0=0.0):
     return SHAPES[params.shape](t0)
 
 
+@table_io
 class ReferenceTrajectory(Fmi2Slave):
     author = "AUV STO-NTSMC project"
     description = "Reference trajectories (44) and (46) of Yuan et al. (Machines 2026)"
@@ -58,18 +59,6 @@ class ReferenceTrajectory(Fmi2Slave):
             return False
         self._io.y[:] = self._fun(current_time + step_size)
         return True
-
-    def get_real(self, vrs):
-        return self._io.get(vrs)
-
-    def get_integer(self, vrs):
-        return [int(x) for x in self._io.get(vrs)]
-
-    def set_real(self, vrs, values):
-        self._io.set(vrs, values)
-
-    def set_integer(self, vrs, values):
-        self._io.set(vrs, values)
 
     def _get_fmu_state(self):
         return self._io.get_state(t0=self._t0)

@@ -42,6 +42,7 @@ def steps(s, job, first, last):
     h, t0 = job["h"], job.get("t0", 0.0)
     for k in range(first, last):
         s.set(dict(zip(job["inputs"], job["steps"][k])))
+        s.set(job.get("set_at", {}).get(str(k), {}))     # parameters tuned during the run
         try:
             s.do_step(t0 + k * h, h)
             status.append("ok")
@@ -95,6 +96,26 @@ def op_state(job):
             "deserialized": cont3, "state_bytes": len(blob)}
 
 
+def op_multi(job):
+    """Several input sequences on one instance, with fmi2Reset between them."""
+    s = Slave(job["fmu"])
+    runs = []
+    for i, seq in enumerate(job["sequences"]):
+        if i:
+            s.reset()
+        sub = dict(job, steps=seq)
+        s.setup(job.get("t0", 0.0), job.get("params"))
+        s.set(dict(zip(job["inputs"], seq[0])))
+        init = s.get(outputs_of(s))
+        s.initialize()
+        outs, status = steps(s, sub, 0, len(seq))
+        runs.append({"init_outputs": init, "outputs": outs, "status": status})
+    origin = {m: getattr(sys.modules.get(m), "__file__", None) for m in ("auvctl", "auvplant")}
+    unzip = str(s.unzip_directory)
+    s.free()
+    return {"runs": runs, "origin": origin, "unzip": unzip}
+
+
 def op_instantiate(job):
     try:
         start(job)
@@ -105,5 +126,5 @@ def op_instantiate(job):
 
 if __name__ == "__main__":
     job = json.load(sys.stdin)
-    ops = {"run": op_run, "state": op_state, "instantiate": op_instantiate}
+    ops = {"run": op_run, "state": op_state, "instantiate": op_instantiate, "multi": op_multi}
     print(json.dumps(ops[job["op"]](job)))

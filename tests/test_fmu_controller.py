@@ -84,20 +84,24 @@ def test_units_enumerations_and_structure_in_xml(fmus):
     {"method": 4, "yaw_reference_term": 2, "X_max": 300.0, "o": 0.5},
 ], ids=["BSMC", "BDSC_ESO", "NTSMC", "Proposed", "Proposed-explicit", "Proposed-options"])
 def test_fmu_matches_library(fmus, params):
-    seq = input_sequence(sum(map(ord, str(params))))
-    res = run_job(op="run", fmu=str(fmus["AUVController"]), params=params,
-                  inputs=list(INPUT_NAMES), steps=seq, h=0.01)
+    """200 random input sequences of 20 steps (reset between them) and one of
+    300 steps: FMU outputs equal the library's to 1e-12 (relative, floor 1)."""
+    seed = sum(map(ord, str(params)))
+    sequences = [input_sequence(seed * 1000 + i, 20) for i in range(200)] + [input_sequence(seed)]
+    res = run_job(op="multi", fmu=str(fmus["AUVController"]), params=params,
+                  inputs=list(INPUT_NAMES), sequences=sequences, h=0.01)
     # the FMU ran the code it carries, not a source tree
     for pkg, origin in res["origin"].items():
         assert origin is not None and Path(origin).is_relative_to(res["unzip"]), (pkg, origin)
-    assert res["status"] == ["ok"] * len(seq)
-    init, lib = library_outputs(params, seq)
-    np.testing.assert_allclose(res["init_outputs"], init, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(res["after_init"], init, rtol=0, atol=1e-12)
-    got, want = np.array(res["outputs"]), np.array(lib)
-    assert got.shape == (N_STEPS, len(OUTPUT_NAMES))
-    err = np.max(np.abs(got - want) / np.maximum(1.0, np.abs(want)))
-    assert err <= 1e-12, f"max relative deviation {err:g}"
+    worst = 0.0
+    for seq, run in zip(sequences, res["runs"]):
+        assert run["status"] == ["ok"] * len(seq)
+        init, lib = library_outputs(params, seq)
+        got = np.array([run["init_outputs"]] + run["outputs"])
+        want = np.array([init] + lib)
+        assert got.shape == (len(seq) + 1, len(OUTPUT_NAMES))
+        worst = max(worst, float(np.max(np.abs(got - want) / np.maximum(1.0, np.abs(want)))))
+    assert worst <= 1e-12, f"max relative deviation {worst:g}"
 
 
 @pytest.mark.parametrize("method", [2, 4])
@@ -177,3 +181,23 @@ def test_foreign_copy_of_a_bundled_package_is_refused(fmus, tmp_path):
     assert ok == {"ok": True}                       # byte-identical copy: accepted
     bad = run_job(op="instantiate", fmu=str(fmus["AUVController"]), preimport=str(other), steps=[])
     assert bad["ok"] is False and "refusing to run foreign code" in bad["error"], bad
+
+
+def test_tunable_gain_changes_take_effect_and_bad_values_are_rejected(fmus):
+    seq = input_sequence(4, 60)
+    set_at = {"20": {"Proposed_k1_q": 8.0, "T_r": 0.2}, "40": {"k_x": math.nan}}
+    res = run_job(op="run", fmu=str(fmus["AUVController"]), params={"method": 4},
+                  inputs=list(INPUT_NAMES), steps=seq, h=0.01, set_at=set_at)
+    # library reference: the same change at step 20; step 40 onwards is rejected
+    ctl = Controller(ControllerParams(method=4))
+    want = []
+    for k, u in enumerate(seq[:40]):
+        if k == 20:
+            ctl.params.Proposed_k1_q, ctl.params.T_r = 8.0, 0.2
+            ctl.configure()
+        want.append(list(ctl.step(u[:10], u[10:], 0.01)))
+    np.testing.assert_allclose(res["outputs"][:40], want, rtol=0, atol=1e-12)
+    assert res["status"][:40] == ["ok"] * 40
+    assert all("discard" in st for st in res["status"][40:])          # until k_x is valid again
+    assert all(out == res["outputs"][39] for out in res["outputs"][40:])
+    assert any("k_x = nan is not a finite number" in m for s, _, m in res["messages"] if s == "error")

@@ -26,6 +26,9 @@ def bsmc(v_e, v_ref_dot, k1, k2):
 def bdsc_eso(v_e, v_ref_dot, k1, k2, z2):
     """BDSC with ESO, eq. (A4) with the ESO estimate fed forward (SPEC 3):
     ``s = v_e``, ``a = -k1 s - k2 sign(s) + v_df' - z2``.
+
+    ``z2`` is the ESO disturbance estimate of (A3) [m/s^2 or rad/s^2]; returns
+    ``s`` [m/s or rad/s] and ``a`` [m/s^2 or rad/s^2].
     """
     return v_e, -k1 * v_e - k2 * sign(v_e) + v_ref_dot - z2
 
@@ -36,7 +39,8 @@ def ntsmc_fraction(v_e, s, k_v, p, k1, k2, q):
 
     Evaluated as ``num * |v_e|^(1-p) / (|v_e|^(1-p) + k_v p)``, equal for
     ``v_e != 0`` and equal to the limit 0 at ``v_e = 0`` (SPEC 3), so it never
-    divides by zero or returns NaN.
+    divides by zero or returns NaN. ``v_e, s`` [m/s or rad/s]; ``k1`` [1/s];
+    returns an acceleration [m/s^2 or rad/s^2].
     """
     num = -k1 * s - k2 * (abs(s) ** q) * sign(s)
     w = abs(v_e) ** (1.0 - p)
@@ -46,7 +50,8 @@ def ntsmc_fraction(v_e, s, k_v, p, k1, k2, q):
 def ntsmc(v_e, v_ref_dot, k_v, p, k1, k2, q):
     """Non-singular terminal sliding mode, eqs. (31)-(32) and (A5)-(A6),
     without observer (SPEC 3): ``s = v_e + k_v |v_e|^p sign(v_e)``,
-    ``a = ntsmc_fraction + v_df'``.
+    ``a = ntsmc_fraction + v_df'``. Returns ``s`` [m/s or rad/s] and ``a``
+    [m/s^2 or rad/s^2].
     """
     s = v_e + k_v * (abs(v_e) ** p) * sign(v_e)
     return s, ntsmc_fraction(v_e, s, k_v, p, k1, k2, q) + v_ref_dot
@@ -55,6 +60,7 @@ def ntsmc(v_e, v_ref_dot, k_v, p, k1, k2, q):
 def proposed(v_e, v_ref_dot, k_v, p, k1, k2, q, D):
     """Proposed law, eq. (33): NTSMC (31)-(32) minus the super-twisting
     estimate ``Delta_hat = D`` of (21) ((33) prints ``Delta_tilde``; SPEC 3).
+    ``D`` [m/s^2 or rad/s^2]; returns ``s`` [m/s or rad/s] and ``a`` [m/s^2 or rad/s^2].
     """
     s, a = ntsmc(v_e, v_ref_dot, k_v, p, k1, k2, q)
     return s, a - D

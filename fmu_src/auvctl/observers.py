@@ -16,7 +16,8 @@ __all__ = ["sto_predict", "sto_correct_implicit", "sto_advance_explicit",
 def sto_predict(nu_hat, f, b, D, h):
     """Forward prediction of the STO velocity estimate over ``h`` (eq. (21)).
 
-    ``nu_hat + h (f + b + D)``; the implicit correction
+    ``nu_hat + h (f + b + D)`` [m/s or rad/s] with ``f, b, D`` in
+    [m/s^2 or rad/s^2] and ``h`` [s]; the implicit correction
     (:func:`sto_correct_implicit`) subtracts the measured velocity from it.
     """
     return nu_hat + h * (f + b + D)
@@ -66,7 +67,8 @@ def sto_advance_explicit(nu_hat, nu, f, b, D, h, lambda1, lambda2):
     ``e = nu_hat - nu``;
     ``nu_hat+ = nu_hat + h (f + b + D - lambda1 |e|^(1/2) sign e)``;
     ``D+ = D - h lambda2 sign e``. The estimate moves in steps of
-    ``lambda2 h`` and chatters (SPEC section 4, step 5).
+    ``lambda2 h`` and chatters (SPEC section 4, step 5). Units as in
+    :func:`sto_correct_implicit`; ``f, b`` [m/s^2 or rad/s^2].
 
     Returns
     -------

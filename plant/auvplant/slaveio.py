@@ -11,7 +11,25 @@ import math
 from pythonfmu import Integer, Real
 from pythonfmu.enums import Fmi2Causality, Fmi2Initial, Fmi2Status, Fmi2Variability
 
-__all__ = ["SlaveIO"]
+__all__ = ["SlaveIO", "table_io"]
+
+
+def table_io(cls):
+    """Class decorator: route a slave's ``get/set_real`` and ``get/set_integer``
+    through its :class:`SlaveIO` ``self._io`` (PythonFMU finds the slave by the
+    line ``class Name(Fmi2Slave):``, so the methods cannot come from a base class)."""
+    def get_real(self, vrs):
+        return self._io.get(vrs)
+
+    def get_integer(self, vrs):
+        return [int(x) for x in self._io.get(vrs)]
+
+    def set_real(self, vrs, values):
+        self._io.set(vrs, values)
+
+    cls.get_real, cls.get_integer = get_real, get_integer
+    cls.set_real = cls.set_integer = set_real
+    return cls
 
 
 class SlaveIO:
