@@ -48,11 +48,9 @@ class AUVController(Fmi2Slave):
         self.params = ControllerParams()
         self._io = SlaveIO(self, self.params, PARAMETERS, INPUTS, OUTPUTS)
         self._ctl = None
-        self._in_init = False
 
     # -- initialization ---------------------------------------------------
     def enter_initialization_mode(self):
-        self._in_init = True
         self._io.before_get = self._refresh_initial_outputs
 
     def _refresh_initial_outputs(self):
@@ -68,7 +66,6 @@ class AUVController(Fmi2Slave):
     def exit_initialization_mode(self):
         io = self._io
         io.before_get = None
-        self._in_init = False
         problems = validate_params(self.params)
         if problems:
             raise ValueError("AUVController: invalid parameter(s): " + "; ".join(problems))
@@ -106,13 +103,12 @@ class AUVController(Fmi2Slave):
 
     def _get_fmu_state(self):
         ctl = None if self._ctl is None else self._ctl.state.to_dict()
-        return self._io.get_state(controller=ctl, in_init=self._in_init)
+        return self._io.get_state(controller=ctl, in_init=self._io.before_get is not None)
 
     def _set_fmu_state(self, state):
         io = self._io
         io.set_state(state)
-        self._in_init = state["in_init"]
-        io.before_get = self._refresh_initial_outputs if self._in_init else None
+        io.before_get = self._refresh_initial_outputs if state["in_init"] else None
         if state["controller"] is None:
             self._ctl = None
             return

@@ -66,7 +66,7 @@ def convergence_time(t, err, t_switch, t_end, tol):
     return float(ts[last + 1] - t_switch)
 
 
-def estimation(t, hat, true, switches, t_end):
+def estimation(t, hat, true, switches, t_end, t_reached=None):
     """Disturbance-estimation metrics per channel (u, q, r).
 
     Parameters
@@ -79,13 +79,17 @@ def estimation(t, hat, true, switches, t_end):
         is already non-zero at the start.
     t_end : float
         End of the run [s].
+    t_reached : float, optional
+        Where a diverged run stopped: a segment it did not complete gets
+        ``time = None`` and ``truncated = True``.
 
     Returns
     -------
     dict
         ``rmse_<ch>``; ``convergence`` = list of ``{t_switch, channel, jump, tol,
-        time}`` with ``tol = max(0.5, 5 % of |jump|)``.
+        time, truncated}`` with ``tol = max(0.5, 5 % of |jump|)``.
     """
+    t_reached = t_end if t_reached is None else t_reached
     t, hat, true = np.asarray(t), np.asarray(hat), np.asarray(true)
     err = hat - true
     out = {f"rmse_{c}": float(np.sqrt(np.mean(err[:, i] ** 2))) for i, c in enumerate(CHANNELS)}
@@ -105,8 +109,10 @@ def estimation(t, hat, true, switches, t_end):
             if jump == 0.0 or (ts == 0.0 and jump < 1e-12):
                 continue
             tol = max(0.5, 0.05 * jump)
+            truncated = t_reached < t_next - 1e-9
             conv.append({"t_switch": ts, "channel": c, "jump": float(jump), "tol": tol,
-                         "time": convergence_time(t, err[:, i], ts, t_next, tol)})
+                         "time": None if truncated else convergence_time(t, err[:, i], ts, t_next, tol),
+                         "truncated": truncated})
     out["convergence"] = conv
     out["estimate_total_variation"] = [float(np.abs(np.diff(hat[:, i])).sum())
                                        for i in range(3)]
@@ -161,7 +167,13 @@ def run_metrics(result):
     if spec.method in ("BDSC_ESO", "Proposed"):
         hat = result.columns(("tau_du_hat", "tau_dq_hat", "tau_dr_hat"))
         true = result.columns(("tau_du", "tau_dq", "tau_dr"))
-        m["estimation"] = estimation(t, hat, true, case.switches, t_end)
+        m["estimation"] = estimation(t, hat, true, case.switches, t_end, m["t_reached"])
+    m["kinematic"] = {
+        "x_e_sign_changes": int(np.count_nonzero(np.diff(np.sign(result.column("x_e"))))),
+        "theta_e_sign_changes": int(np.count_nonzero(np.diff(np.sign(result.column("theta_e"))))),
+        "max_step_u_d": float(np.max(np.abs(np.diff(result.column("u_d"))))) if len(t) > 1 else 0.0,
+        "max_step_q_d": float(np.max(np.abs(np.diff(result.column("q_d"))))) if len(t) > 1 else 0.0,
+    }
     m["control"] = control(t, result.columns(("X", "M", "N")), spec.h)
     early = t < 10.0
     m["control"]["tv_first_10s"] = [float(np.abs(np.diff(result.column(n)[early])).sum())

@@ -297,6 +297,16 @@ def findings(main, studies):
                          "against " + ", ".join(_f(x, 3) for x in est["peak_error_after_5s"])
                          + " afterwards. The implicit STO holds the model drift over a step, so during "
                          "the violent initial transient its estimate absorbs the O(h df/dt) mismatch.")
+        kin = bench.get((case, "Proposed"), {}).get("kinematic")
+        if kin and kin["x_e_sign_changes"] > 100:
+            notes.append(f"- Case {case}: the virtual command u_d of (7) is discontinuous: its term "
+                         "k_y |y_e| sign(x_e) / (o + |x_e|) jumps whenever x_e changes sign, and the "
+                         "DSC derivative (13) turns each jump into an acceleration of jump / T_u. In "
+                         f"the Proposed run x_e changed sign {kin['x_e_sign_changes']} times (theta_e "
+                         f"{kin['theta_e_sign_changes']} times); the largest one-step change of u_d was "
+                         f"{_f(kin['max_step_u_d'], 3)} m/s (q_d: {_f(kin['max_step_q_d'], 3)} rad/s). "
+                         "This is why the surge force of Methods 3 and 4 still chatters although their "
+                         "dynamic-level law is continuous (Fig. 8).")
     if not notes:
         notes.append("- Every default run converged.")
     return notes

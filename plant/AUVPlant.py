@@ -89,6 +89,10 @@ class AUVPlant(Fmi2Slave):
         self._plant = Plant(vehicle_of(p), [getattr(p, n + "0") for n in STATE_NAMES],
                             p.scenario, p.n_substeps, self._t0)
         io.y[:] = initial_outputs(io.u, p, self._t0)
+        bad = io.non_finite_inputs()
+        if bad:
+            io.log_error("initial inputs are not finite (the first doStep will reject them): "
+                         + ", ".join(bad))
         io.initialized = True
         io.params_changed = io.inputs_changed = False
 
@@ -124,11 +128,13 @@ class AUVPlant(Fmi2Slave):
     def _get_fmu_state(self):
         plant = None if self._plant is None else {"t": self._plant.t,
                                                   "state": list(self._plant.state)}
-        return self._io.get_state(plant=plant, t0=self._t0)
+        return self._io.get_state(plant=plant, t0=self._t0,
+                                  in_init=self._io.before_get is not None)
 
     def _set_fmu_state(self, state):
         self._io.set_state(state)
         self._t0 = state["t0"]
+        self._io.before_get = self._refresh_initial_outputs if state["in_init"] else None
         if state["plant"] is None:
             self._plant = None
             return

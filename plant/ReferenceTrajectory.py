@@ -61,9 +61,10 @@ class ReferenceTrajectory(Fmi2Slave):
         return True
 
     def _get_fmu_state(self):
-        return self._io.get_state(t0=self._t0)
+        return self._io.get_state(t0=self._t0, in_init=self._io.before_get is not None)
 
     def _set_fmu_state(self, state):
         self._io.set_state(state)
         self._t0 = state["t0"]
+        self._io.before_get = self._refresh_initial_outputs if state["in_init"] else None
         self._fun = SHAPES.get(self.params.shape) if self._io.initialized else None

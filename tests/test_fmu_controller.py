@@ -201,3 +201,29 @@ def test_tunable_gain_changes_take_effect_and_bad_values_are_rejected(fmus):
     assert all("discard" in st for st in res["status"][40:])          # until k_x is valid again
     assert all(out == res["outputs"][39] for out in res["outputs"][40:])
     assert any("k_x = nan is not a finite number" in m for s, _, m in res["messages"] if s == "error")
+
+
+def test_wrong_fmi_type_is_refused(fmus):
+    """fmi2SetReal on an enumeration (and fmi2SetInteger on a Real) is an error."""
+    code = r"""
+import json, sys
+sys.path.insert(0, sys.argv[2])
+from harness.fmu import Slave
+s = Slave(sys.argv[1])
+s.setup(0.0)
+s.fmu.setReal([s.vr['method']], [3.9])
+s.fmu.setInteger([s.vr['k_x']], [2])
+s.fmu.setInteger([s.vr['x']], [1])
+print(json.dumps({'method': s.get(['method'])[0], 'k_x': s.get(['k_x'])[0],
+                  'x': s.get(['x'])[0], 'errors': [m for st, _, m in s.messages if st == 'error']}))
+"""
+    import subprocess, sys, json
+    root = Path(__file__).resolve().parents[1]
+    p = subprocess.run([sys.executable, "-c", code, str(fmus["AUVController"]), str(root)],
+                       capture_output=True, text=True, timeout=60)
+    assert p.returncode == 0, p.stderr
+    r = json.loads(p.stdout)
+    assert (r["method"], r["k_x"], r["x"]) == (4, 0.6, 0.0)
+    assert any("method is an Integer/Enumeration parameter: use fmi2SetInteger" in m for m in r["errors"])
+    assert any("k_x is a Real parameter: use fmi2SetReal" in m for m in r["errors"])
+    assert any("x is a Real input: use fmi2SetReal" in m for m in r["errors"])

@@ -183,3 +183,12 @@ def test_paper_pipeline_writes_everything(fmus, tmp_path):
              (13, "metrics"))} <= figs
     assert len(figs) == 30
     assert len(list((tmp_path / "runs").glob("*.csv"))) == 18
+
+
+def test_estimation_of_a_truncated_run_is_not_called_converged():
+    t = np.round(np.arange(0, 70, 0.01), 10)          # the run stopped at 70 s
+    true = np.zeros((len(t), 3))
+    true[t >= 50, 0] = 10.0
+    m = metrics.estimation(t, true.copy(), true, (50.0, 100.0), 150.0, t_reached=70.0)
+    (c,) = [c for c in m["convergence"] if c["t_switch"] == 50.0]
+    assert c["time"] is None and c["truncated"] is True

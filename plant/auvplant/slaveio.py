@@ -25,10 +25,13 @@ def table_io(cls):
         return [int(x) for x in self._io.get(vrs)]
 
     def set_real(self, vrs, values):
-        self._io.set(vrs, values)
+        self._io.set(vrs, values, integer=False)
+
+    def set_integer(self, vrs, values):
+        self._io.set(vrs, values, integer=True)
 
     cls.get_real, cls.get_integer = get_real, get_integer
-    cls.set_real = cls.set_integer = set_real
+    cls.set_real, cls.set_integer = set_real, set_integer
     return cls
 
 
@@ -100,10 +103,19 @@ class SlaveIO:
                 out.append(getattr(p, names[vr - n_io]))
         return out
 
-    def set(self, vrs, values):
+    def set(self, vrs, values, integer=False):
+        """Set variables from ``fmi2SetReal`` (``integer=False``) or
+        ``fmi2SetInteger``/enumerations (``integer=True``). A call of the wrong
+        type, on an output, or on a fixed parameter after initialisation is
+        logged as an error and the value ignored (PythonFMU 0.7 can only return
+        ``fmi2Fatal`` from a setter, which would end the simulation)."""
         n_in, n_io = self.n_in, self.n_io
         for vr, x in zip(vrs, values):
             if vr < n_in:
+                if integer:
+                    self.log_error(f"{self.input_names[vr]} is a Real input: use fmi2SetReal; "
+                                   f"value {x!r} ignored")
+                    continue
                 self.u[vr] = x
                 self.inputs_changed = True
             elif vr < n_io:
@@ -112,12 +124,17 @@ class SlaveIO:
             else:
                 j = vr - n_io
                 name = self.param_names[j]
+                if integer != self._integer[j]:
+                    kind = "an Integer/Enumeration" if self._integer[j] else "a Real"
+                    call = "fmi2SetInteger" if self._integer[j] else "fmi2SetReal"
+                    self.log_error(f"{name} is {kind} parameter: use {call}; value {x!r} ignored")
+                    continue
                 if self.initialized and self._fixed[j]:
                     self.log_error(f"{name} has variability 'fixed' and cannot change after "
                                    f"initialization; value {x!r} ignored "
                                    f"(kept {getattr(self.params, name)!r})")
                     continue
-                setattr(self.params, name, int(x) if self._integer[j] else x)
+                setattr(self.params, name, x)
                 self.params_changed = True
 
     def log_error(self, msg):
