@@ -211,7 +211,7 @@ class CoSimulation:
                 err = math.dist(meas[:3], ref[:3])
                 if not abs(meas[3]) < MAX_PITCH:
                     status = "diverged"
-                    message = (f"pitch reached the singularity |theta| = pi/2 of (2) at "
+                    message = (f"pitch reached the singularity abs(theta) = pi/2 of (2) at "
                                f"t = {t:.2f} s (position error {err:.3g} m)")
                     break
                 if not err < MAX_POSITION_ERROR:

@@ -4,6 +4,7 @@ the sensitivity to ``o`` and ``h``, both STO discretisations; writes
 """
 import datetime
 import json
+import os
 import subprocess
 import time
 from pathlib import Path
@@ -86,7 +87,7 @@ def paper(out="results", fmu_dir="build", jobs=None, T=None, quick=False, progre
 
     meta = {"date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
             "commit": _commit(), "wall_time_s": wall, "runs": len(todo),
-            "jobs": jobs or "all CPUs", "h": 0.01, "T": default_T}
+            "jobs": jobs or os.cpu_count() or 1, "h": 0.01, "T": default_T}
     _write_json(out / "metrics.json", main, studies, meta)
     md = [f"# Metrics (h = 0.01 s, T = {default_T} s)", ""]
     for preset, runs in main.items():

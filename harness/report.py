@@ -133,7 +133,7 @@ def claims(runs):
             per.append((n, smooth < rough, smooth / rough if rough else math.inf))
         allok = all(ok for _, ok, _ in per)
         rows.append((f"Case {case}: Methods 3 and 4 have smoother control inputs than 1 and 2 "
-                     f"(Fig. 8; section 4)", "smoother (qualitative)",
+                     f"({'Fig. 8; ' if case == 1 else ''}section 4)", "smoother (qualitative)",
                      "max TV(3,4) / min TV(1,2): " + ", ".join(f"{n} {_f(r, 3)}" for n, _, r in per),
                      "reproduced" if allok else ("partly" if any(ok for _, ok, _ in per) else "not reproduced"),
                      "criterion: total variation of X, M and N of both terminal-sliding-mode "
@@ -200,7 +200,7 @@ def report(main, studies, meta):
            "trajectory -> controller -> plant, the paper's gains, o = 1, implicit STO, "
            "`psi_r'/cos(theta_r)` read as `d psi_r/dt` (SPEC 2-4). Status `lost` means the run "
            "finished but the mean position error over the last 20 s exceeds 1 m; `diverged` means "
-           "the run stopped (|theta| reached pi/2, error above 1000 m, or a non-finite state).", "",
+           "the run stopped (abs(theta) reached pi/2, error above 1000 m, or a non-finite state).", "",
            "## Paper claims against this run (benchmark vehicle)", "",
            "| claim | paper | measured | verdict | notes |", "|---|---|---|---|---|"]
     for row in claims(bench):
