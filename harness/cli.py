@@ -130,7 +130,8 @@ def cmd_paper(args):
 
 
 def cmd_bench(args):
-    from .master import CoSimulation, RunSpec
+    from .cases import STATE_NAMES
+    from .master import REF_NAMES, CoSimulation, RunSpec
     with CoSimulation(args.fmus) as sim:
         spec = RunSpec(case=1, method="Proposed", T=args.steps * 0.01)
         sim.run(spec)                       # warm-up
@@ -146,7 +147,7 @@ def cmd_bench(args):
             f = slave.fmu
             vin = list(range(nin))
             vout = list(range(nin, nin + nout))
-            values = res.data[-1, 1:11].tolist() + res.data[-1, 16:25].tolist() if nin == 19 else u[:nin]
+            values = res.columns(STATE_NAMES + REF_NAMES)[-1].tolist() if nin == 19 else u[:nin]
             t0 = time.perf_counter()
             for k in range(args.steps):
                 if nin:

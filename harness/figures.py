@@ -41,24 +41,30 @@ def _title(res, what):
     return f"Case {s.case}, {s.preset}: {what}"
 
 
-def disturbance_estimates(results, path):
-    """Figs. 3 and 9: lumped disturbance estimates (ESO of Method 2, STO of
-    Method 4) against the truth, per actuated channel."""
+def _estimate_panels(curves, path, what):
+    """True lumped disturbance and estimates, one panel per actuated channel.
+    ``curves`` is a list of ``(result, label, matplotlib kwargs)``."""
     fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
-    any_res = _longest(results)
+    ref = max((r for r, _, _ in curves), key=lambda r: len(r.data))
     for ax, (c, true, unit) in zip(axes, CH):
-        ax.plot(any_res.time, any_res.column(true), "k-", lw=2.2, label="true")
-        for m, style in (("BDSC_ESO", "--"), ("Proposed", "-")):
-            if m in results:
-                r = results[m]
-                ax.plot(r.time, r.column(true + "_hat"), style, color=COLORS[m], lw=1,
-                        label=("ESO, " if m == "BDSC_ESO" else "STO, ") + METHOD_LABELS[m])
+        ax.plot(ref.time, ref.column(true), "k-", lw=2.2, label="true")
+        for r, label, style in curves:
+            ax.plot(r.time, r.column(true + "_hat"), label=label, **style)
         ax.set_ylabel(f"{true} [{unit}]")
         ax.grid(alpha=0.3)
     axes[0].legend(loc="upper right", fontsize=8)
-    axes[0].set_title(_title(any_res, "disturbance estimation"))
+    axes[0].set_title(_title(ref, what))
     axes[-1].set_xlabel("t [s]")
     return _save(fig, path)
+
+
+def disturbance_estimates(results, path):
+    """Figs. 3 and 9: lumped disturbance estimates (ESO of Method 2, STO of
+    Method 4) against the truth, per actuated channel."""
+    curves = [(results[m], f"{kind}, {METHOD_LABELS[m]}", dict(ls=ls, color=COLORS[m], lw=1))
+              for m, kind, ls in (("BDSC_ESO", "ESO", "--"), ("Proposed", "STO", "-"))
+              if m in results]
+    return _estimate_panels(curves, path, "disturbance estimation")
 
 
 def filter_performance(res, path):
@@ -195,15 +201,5 @@ def sensitivity(table, xlabel, path, title):
 
 def sto_comparison(results, path):
     """Explicit versus implicit super-twisting observer (``results[disc]``)."""
-    fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
-    any_res = _longest(results)
-    for ax, (c, true, unit) in zip(axes, CH):
-        ax.plot(any_res.time, any_res.column(true), "k-", lw=2, label="true")
-        for disc, r in results.items():
-            ax.plot(r.time, r.column(true + "_hat"), lw=0.8, label=f"STO {disc}")
-        ax.set_ylabel(f"{true} [{unit}]")
-        ax.grid(alpha=0.3)
-    axes[0].legend(loc="upper right", fontsize=8)
-    axes[0].set_title(_title(any_res, "super-twisting observer: explicit vs implicit"))
-    axes[-1].set_xlabel("t [s]")
-    return _save(fig, path)
+    curves = [(r, f"STO {disc}", dict(lw=0.8)) for disc, r in results.items()]
+    return _estimate_panels(curves, path, "super-twisting observer: explicit vs implicit")
