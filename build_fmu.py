@@ -234,6 +234,13 @@ Windows: the folder holding <code>python3.dll</code> and <code>python3X.dll</cod
 <code>PATH</code>. If that interpreter cannot find its standard library, set
 <code>PYTHONHOME</code> to its prefix. Tested here with CPython {pyver} and a C host
 compiled against the FMI 2.0 headers.</li>
+<li><b>Known PythonFMU 0.7 defect at process exit</b> (all hosts): the binary's static
+handle on its interpreter state is destroyed by the C++ exit handlers and then used again by
+the library's destructor (a use-after-free; depending on the heap layout the process ends with
+"corrupted double-linked list" or exit status 134). A host avoids it by calling the binary's
+exported <code>void finalizePythonInterpreter(void)</code> after its last
+<code>fmi2FreeInstance</code> and before unloading; the project's fmpy harness and its C test
+host do so (checked clean with valgrind).</li>
 </ul>
 <h2>Error handling</h2>
 <p>PythonFMU turns a Python exception into <code>fmi2Fatal</code>; the FMU therefore never

@@ -7,10 +7,21 @@ messages, and can be reset and reused across runs.
 
 This module imports fmpy only, never the project's ``auvctl``/``auvplant``
 packages: in a Python host the FMUs must run the code they carry.
+
+PythonFMU 0.7 and process exit: its binary keeps a static
+``std::shared_ptr<PyState>`` that the C++ exit handlers destroy, after which
+the library's destructor assigns to it again (a use-after-free that shows up,
+depending on the heap layout, as "corrupted double-linked list" and exit
+status 134). Its library is never really unloaded by ``dlclose``, so this runs
+at every exit. :meth:`Slave.free` therefore calls the binary's exported
+``finalizePythonInterpreter()`` after ``fmi2FreeInstance`` (which releases
+that pointer while the process is alive; in a Python host it touches no
+Python state), and an exit hook frees any instance left open.
 """
+import atexit
 import shutil
 import tempfile
-from ctypes import byref
+import weakref
 
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
@@ -20,6 +31,14 @@ from fmpy import calloc, free
 __all__ = ["Slave", "FMUError"]
 
 STATUS = {0: "ok", 1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "pending"}
+
+_OPEN = weakref.WeakSet()
+
+
+@atexit.register
+def _free_open_instances():
+    for slave in list(_OPEN):
+        slave.free()
 
 
 class FMUError(RuntimeError):
@@ -74,6 +93,7 @@ class Slave:
             shutil.rmtree(self._dir, ignore_errors=True)
             raise FMUError(f"{self.name}: fmi2Instantiate failed ({e}); FMU log: "
                            + " | ".join(m for _, _, m in self.messages), self.messages) from e
+        _OPEN.add(self)
 
     def _log(self, env, instance, status, category, message):
         self.messages.append((STATUS.get(status, status), (category or b"").decode(),
@@ -137,9 +157,16 @@ class Slave:
         self._call("fmi2Terminate", self.fmu.terminate)
 
     def free(self):
+        """``fmi2FreeInstance``, release PythonFMU's interpreter handle (see the
+        module docstring), unload the library and remove the extracted files."""
         if not self._freed:
             self._freed = True
-            self.fmu.freeInstance()
+            _OPEN.discard(self)
+            self.fmu.fmi2FreeInstance(self.fmu.component)
+            release = getattr(self.fmu.dll, "finalizePythonInterpreter", None)
+            if release is not None:
+                release()
+            self.fmu.freeLibrary()
             shutil.rmtree(self._dir, ignore_errors=True)
 
     def __enter__(self):

@@ -276,7 +276,11 @@ for t, h, u in args["steps"]:
     slave.doStep(currentCommunicationPoint=t, communicationStepSize=h)
     steps.append([t] + slave.getReal(vr_out))
 slave.terminate()
-slave.freeInstance()
+# as harness.fmu.Slave.free: release PythonFMU's static interpreter handle before
+# unloading, or its exit-time destructor may touch freed memory (PythonFMU 0.7)
+slave.fmi2FreeInstance(slave.component)
+slave.dll.finalizePythonInterpreter()
+slave.freeLibrary()
 modules = {p: getattr(sys.modules.get(p), "__file__", None) for p in ("auvctl", "auvplant")}
 with open(args["result"], "w") as f:
     json.dump({"init": init, "steps": steps, "log": log, "calls_not_ok": calls_not_ok,

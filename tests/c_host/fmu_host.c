@@ -267,6 +267,17 @@ int main(int argc, char **argv)
     /* ---- shut down ------------------------------------------------------- */
     check("fmi2Terminate", Terminate(c));
     FreeInstance(c);
+    /* PythonFMU 0.7 keeps a static handle on its interpreter state that its
+       exit-time destructor uses after the C++ exit handlers freed it; its
+       exported finalizePythonInterpreter() releases the handle now (the
+       interpreter is finalised here), so nothing is left for process exit. */
+    {
+        void (*release)(void);
+        dlerror();
+        *(void **)(&release) = dlsym(lib, "finalizePythonInterpreter");
+        if (release != NULL)
+            release();
+    }
     fflush(stdout);
     if (dlclose(lib) != 0)
         die(3, "dlclose: %s", dlerror());
