@@ -1,32 +1,47 @@
-"""Build, post-process and validate the project's FMUs.
+"""Build, document and validate the project's FMUs.
 
     python build_fmu.py [--out build] [--only AUVController ...]
 
-For each FMU: PythonFMU builds it from its slave script and bundled packages;
-then ``modelDescription.xml`` is completed (units with display units,
-enumeration types, ``ModelStructure`` with honest dependencies, capability
-flags, default experiment), ``documentation/index.html``, a license and
-``model.png`` are added, and ``fmpy.validation.validate_fmu`` must report no
-finding, otherwise the build fails.
+For each FMU, from its interface tables (:data:`fmislave.variables.Variable`),
+its model adapter script and the packages it bundles:
 
-Dependencies: at communication points no output depends directly on an input
-(outputs change only in ``doStep``), so ``ModelStructure/Outputs`` lists
-``dependencies=""``. The outputs of initialization mode do depend on inputs
-and parameters; ``InitialUnknowns`` lists, per output, every known found to
-change it by perturbing each input and parameter of the slave's
-``initial_outputs`` function around random points, for every combination
-of enumeration values.
+1. ``modelDescription.xml`` is written: units with display units, variables
+   with start, min/max and selector values, log categories, default
+   experiment, capability flags and a ``ModelStructure`` with honest
+   dependencies;
+2. the Python code is bundled in ``resources/python/``, its imports of the
+   project's own packages made relative, so that the C layer can import the
+   bundle under a package name unique to the build (never through
+   ``sys.path``; builds and FMUs never clash);
+3. the GUID is a hash of everything the FMU carries;
+4. the project's FMI layer (``fmu_src/fmi2/``) is compiled with the system C
+   compiler against the FMI 2.0 headers that fmpy ships and the headers of the
+   Python running this script: ``binaries/linux64/<id>.so`` (the FMI API,
+   which references no Python symbol) and ``fmi2_python_bridge.so``;
+5. documentation, license and icon are added, and ``fmpy.validation`` must
+   report no finding, otherwise the build fails.
+
+Dependencies: outputs change only in ``doStep``, so ``ModelStructure/Outputs``
+lists ``dependencies=""``. The outputs of initialization mode do depend on
+inputs and parameters; ``InitialUnknowns`` lists, per output, every known
+found to change it by perturbing each input and parameter of the adapter's
+``initial_outputs`` function around random points, for every combination of
+selector values.
 """
 import argparse
-import contextlib
+import ast
+import hashlib
 import html
 import importlib
 import io
 import itertools
 import math
+import os
 import random
 import shutil
+import subprocess
 import sys
+import sysconfig
 import tempfile
 import zipfile
 from dataclasses import dataclass
@@ -34,10 +49,17 @@ from pathlib import Path
 from xml.etree import ElementTree as ET
 
 ROOT = Path(__file__).resolve().parent
-sys.path[:0] = [str(ROOT / "fmu_src"), str(ROOT / "plant")]
+SOURCE_DIRS = (ROOT / "fmu_src", ROOT / "plant")
+sys.path[:0] = [str(d) for d in SOURCE_DIRS]
 
+from fmislave.variables import choices_text  # noqa: E402
 from auvctl import params as ctl_if  # noqa: E402
 from auvplant import interface as plant_if  # noqa: E402
+
+LAYER = ROOT / "fmu_src" / "fmi2"
+PLATFORM = "linux64"
+BRIDGE_FILE = "fmi2_python_bridge.so"
+VERSION = "0.2.0"
 
 #: unit -> (base-unit exponents, display unit or None)
 UNITS = {
@@ -50,32 +72,45 @@ UNITS = {
     "s": ({"s": 1}, None), "1/s": ({"s": -1}, None), "1/s2": ({"s": -2}, None),
 }
 DEG = 180.0 / math.pi
+LOG_CATEGORIES = (("logStatusError", "errors (always reported)"),
+                  ("logStatusWarning", "warnings, e.g. Levant's condition (24)"),
+                  ("logStatusDiscard", "steps the model rejected"),
+                  ("logAll", "everything"))
 
 
 @dataclass
 class FmuSpec:
     name: str
+    description: str
     script: Path
     packages: tuple
     parameters: tuple
     inputs: tuple
     outputs: tuple
-    enumerations: dict
     params_cls: type
     doc: Path
 
 
 FMUS = (
-    FmuSpec("AUVController", ROOT / "fmu_src" / "AUVController.py",
-            (ROOT / "fmu_src" / "auvctl", ROOT / "plant" / "auvplant"),
-            ctl_if.PARAMETERS, ctl_if.INPUTS, ctl_if.OUTPUTS, ctl_if.ENUMERATIONS,
+    FmuSpec("AUVController",
+            "3-D trajectory-tracking controller for underactuated AUVs: backstepping kinematic law, "
+            "DSC filters, non-singular terminal sliding mode and super-twisting disturbance observer "
+            "(Yuan et al., Machines 2026, 14(3), 354), with the BSMC, BDSC-ESO and NTSMC baselines",
+            ROOT / "fmu_src" / "AUVController.py",
+            (ROOT / "fmu_src" / "fmislave", ROOT / "fmu_src" / "auvctl", ROOT / "plant" / "auvplant"),
+            ctl_if.PARAMETERS, ctl_if.INPUTS, ctl_if.OUTPUTS,
             ctl_if.ControllerParams, ROOT / "fmu_src" / "AUVController.html"),
-    FmuSpec("AUVPlant", ROOT / "plant" / "AUVPlant.py", (ROOT / "plant" / "auvplant",),
+    FmuSpec("AUVPlant",
+            "5-DOF underactuated AUV, eqs. (2)-(3) of Yuan et al. (Machines 2026), with the "
+            "disturbance scenarios (45) and (47)",
+            ROOT / "plant" / "AUVPlant.py", (ROOT / "fmu_src" / "fmislave", ROOT / "plant" / "auvplant"),
             plant_if.PLANT_PARAMETERS, plant_if.PLANT_INPUTS, plant_if.PLANT_OUTPUTS,
-            plant_if.PLANT_ENUMERATIONS, plant_if.PlantParams, ROOT / "plant" / "AUVPlant.html"),
-    FmuSpec("ReferenceTrajectory", ROOT / "plant" / "ReferenceTrajectory.py",
-            (ROOT / "plant" / "auvplant",), plant_if.TRAJECTORY_PARAMETERS, (),
-            plant_if.TRAJECTORY_OUTPUTS, plant_if.TRAJECTORY_ENUMERATIONS,
+            plant_if.PlantParams, ROOT / "plant" / "AUVPlant.html"),
+    FmuSpec("ReferenceTrajectory",
+            "Reference trajectories (44) and (46) of Yuan et al. (Machines 2026)",
+            ROOT / "plant" / "ReferenceTrajectory.py",
+            (ROOT / "fmu_src" / "fmislave", ROOT / "plant" / "auvplant"),
+            plant_if.TRAJECTORY_PARAMETERS, (), plant_if.TRAJECTORY_OUTPUTS,
             plant_if.TrajectoryParams, ROOT / "plant" / "ReferenceTrajectory.html"),
 )
 
@@ -88,22 +123,22 @@ class BuildError(RuntimeError):
 # dependencies of the initialization-mode outputs
 # ---------------------------------------------------------------------------
 def initial_dependencies(spec, initial_outputs, params_cls, samples=2, seed=1):
-    """For each output, the sorted value references of the knowns (inputs and
-    parameters) that change it in initialization mode."""
+    """For each output, the sorted 0-based positions (inputs, outputs,
+    parameters) of the knowns that change it in initialization mode."""
     rng = random.Random(seed)
     knowns = list(spec.inputs) + list(spec.parameters)
     n_in, n_out = len(spec.inputs), len(spec.outputs)
-    enum_items = {v.name: [i for _, i, _ in spec.enumerations[v.kind]]
-                  for v in spec.parameters if v.kind in spec.enumerations}
+    selectors = {v.name: [value for value, _, _ in v.choices]
+                 for v in spec.parameters if v.choices}
     deps = [set() for _ in range(n_out)]
-    combos = list(itertools.product(*enum_items.values())) or [()]
+    combos = list(itertools.product(*selectors.values())) or [()]
     for combo, _ in itertools.product(combos, range(samples)):
         p = params_cls()
         for v in spec.parameters:
             if v.kind == "real" and v.start != 0.0:
                 f = rng.uniform(0.9, 1.1) if 0.0 < v.start < 1.0 else rng.uniform(0.5, 1.5)
                 setattr(p, v.name, v.start * f)
-        for name, value in zip(enum_items, combo):
+        for name, value in zip(selectors, combo):
             setattr(p, name, value)
         u = [_random_input(v, rng) for v in spec.inputs]
         y0 = initial_outputs(u, p)
@@ -112,7 +147,7 @@ def initial_dependencies(spec, initial_outputs, params_cls, samples=2, seed=1):
                 trials = [(u[:j] + [u[j] + 1e-3 * max(1.0, abs(u[j]))] + u[j + 1:], p)]
             else:
                 trials = []
-                for alt in (enum_items.get(v.name) or [_bump(getattr(p, v.name))]):
+                for alt in (selectors.get(v.name) or [_bump(getattr(p, v.name))]):
                     if alt == getattr(p, v.name):
                         continue
                     q = params_cls(**vars(p))
@@ -144,68 +179,203 @@ def _bump(x):
 # ---------------------------------------------------------------------------
 # modelDescription.xml
 # ---------------------------------------------------------------------------
-def postprocess_xml(xml_bytes, spec, deps):
-    root = ET.fromstring(xml_bytes)
-    cs = root.find("CoSimulation")
-    for k, v in {"needsExecutionTool": "false", "canHandleVariableCommunicationStepSize": "true",
-                 "canInterpolateInputs": "false", "canBeInstantiatedOnlyOncePerProcess": "false",
-                 "canGetAndSetFMUstate": "true", "canSerializeFMUstate": "true"}.items():
-        cs.set(k, v)
-    table = {v.name: v for v in (*spec.inputs, *spec.outputs, *spec.parameters)}
-    used = sorted({v.unit for v in table.values() if v.unit})
+def _num(x):
+    return repr(float(x)) if isinstance(x, float) else str(x)
+
+
+def model_description(spec, deps, guid):
+    """``modelDescription.xml`` of ``spec`` as bytes."""
+    root = ET.Element("fmiModelDescription", {
+        "fmiVersion": "2.0", "modelName": spec.name, "guid": guid,
+        "description": spec.description, "author": "AUV STO-NTSMC project", "version": VERSION,
+        "license": "MIT", "generationTool": f"auv-sto-ntsmc build_fmu.py {VERSION}",
+        "variableNamingConvention": "flat", "numberOfEventIndicators": "0"})
+    ET.SubElement(root, "CoSimulation", {
+        "modelIdentifier": spec.name, "needsExecutionTool": "false",
+        "canHandleVariableCommunicationStepSize": "true", "canInterpolateInputs": "false",
+        "maxOutputDerivativeOrder": "0", "canRunAsynchronuously": "false",
+        "canBeInstantiatedOnlyOncePerProcess": "false",
+        "canNotUseMemoryManagementFunctions": "true", "canGetAndSetFMUstate": "true",
+        "canSerializeFMUstate": "true", "providesDirectionalDerivative": "false"})
+    table = (*spec.inputs, *spec.outputs, *spec.parameters)
+    used = sorted({v.unit for v in table if v.unit})
     unknown = [u for u in used if u not in UNITS]
     if unknown:
         raise BuildError(f"{spec.name}: no definition for unit(s) {unknown}")
-    pos = list(root).index(cs) + 1
-    units = ET.Element("UnitDefinitions")
+    units = ET.SubElement(root, "UnitDefinitions")
     for u in used:
         base, display = UNITS[u]
         el = ET.SubElement(units, "Unit", name=u)
         ET.SubElement(el, "BaseUnit", {k: str(e) for k, e in base.items()})
         if display:
             ET.SubElement(el, "DisplayUnit", name=display, factor=repr(DEG))
-    types = ET.Element("TypeDefinitions")
-    for tname, items in spec.enumerations.items():
-        st = ET.SubElement(types, "SimpleType", name=tname)
-        en = ET.SubElement(st, "Enumeration")
-        for item, value, desc in items:
-            ET.SubElement(en, "Item", name=item, value=str(value), description=desc)
-    root.insert(pos, units)
-    root.insert(pos + 1, types)
-    if root.find("DefaultExperiment") is None:
-        root.insert(list(root).index(root.find("ModelVariables")),
-                    ET.Element("DefaultExperiment", startTime="0.0", stopTime="150.0",
-                               stepSize="0.01"))
-    variables = root.find("ModelVariables")
-    for sv in variables:
-        v = table[sv.get("name")]
-        child = sv[0]
-        if v.kind in spec.enumerations:
-            start = child.get("start")
-            sv.remove(child)
-            ET.SubElement(sv, "Enumeration", declaredType=v.kind, start=start)
-        elif child.tag == "Real" and v.unit:
-            child.set("unit", v.unit)
+    cats = ET.SubElement(root, "LogCategories")
+    for name, what in LOG_CATEGORIES:
+        ET.SubElement(cats, "Category", name=name, description=what)
+    ET.SubElement(root, "DefaultExperiment", startTime="0.0", stopTime="150.0", stepSize="0.01")
+    variables = ET.SubElement(root, "ModelVariables")
+    for vr, v in enumerate(table):
+        causality = ("input" if vr < len(spec.inputs) else
+                     "output" if vr < len(spec.inputs) + len(spec.outputs) else "parameter")
+        attrs = {"name": v.name, "valueReference": str(vr), "description": v.description,
+                 "causality": causality}
+        if causality == "parameter":
+            attrs.update(variability=v.variability, initial="exact")
+        else:
+            attrs["variability"] = "continuous"
+            if causality == "output":
+                attrs["initial"] = "calculated"
+        sv = ET.SubElement(variables, "ScalarVariable", attrs)
+        child = {}
+        if causality != "output":
+            child["start"] = _num(float(v.start) if v.kind == "real" else int(v.start))
+        if v.min is not None:
+            child["min"] = _num(v.min)
+        if v.max is not None:
+            child["max"] = _num(v.max)
+        if v.kind == "real" and v.unit:
+            child["unit"] = v.unit
             if UNITS[v.unit][1]:
-                child.set("displayUnit", UNITS[v.unit][1])
-    names = [sv.get("name") for sv in variables]
-    expected = [v.name for v in (*spec.inputs, *spec.outputs, *spec.parameters)]
-    if names != expected:
-        raise BuildError(f"{spec.name}: variable order {names} differs from the table {expected}")
-    ms = root.find("ModelStructure")
-    for child in list(ms):
-        ms.remove(child)
+                child["displayUnit"] = UNITS[v.unit][1]
+        ET.SubElement(sv, "Real" if v.kind == "real" else "Integer", child)
+    ms = ET.SubElement(root, "ModelStructure")
     first_out = len(spec.inputs) + 1
     if spec.outputs:
         outs = ET.SubElement(ms, "Outputs")
-        init = ET.Element("InitialUnknowns")
+        init = ET.SubElement(ms, "InitialUnknowns")
         for i, _ in enumerate(spec.outputs):
             ET.SubElement(outs, "Unknown", index=str(first_out + i), dependencies="")
             ET.SubElement(init, "Unknown", index=str(first_out + i),
                           dependencies=" ".join(str(d + 1) for d in deps[i]))
-        ms.append(init)
     ET.indent(root)
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
+
+
+# ---------------------------------------------------------------------------
+# the Python bundle
+# ---------------------------------------------------------------------------
+def _relative_imports(source, depth, bundled, where):
+    """``source`` with every ``from <bundled package>... import`` made relative
+    (``depth`` = folders below the bundle root). ``import <bundled>`` is refused:
+    it has no relative form."""
+    tree = ast.parse(source)
+    lines = source.splitlines(keepends=True)
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            for alias in node.names:
+                if alias.name.split(".")[0] in bundled:
+                    raise BuildError(f"{where}:{node.lineno}: 'import {alias.name}' of a bundled "
+                                     f"package: write 'from {alias.name.split('.')[0]} import ...'")
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module \
+                and node.module.split(".")[0] in bundled:
+            i = node.lineno - 1
+            old = f"from {node.module}"
+            if old not in lines[i]:
+                raise BuildError(f"{where}:{node.lineno}: cannot rewrite the import of {node.module}")
+            lines[i] = lines[i].replace(old, "from " + "." * (depth + 1) + node.module, 1)
+    out = "".join(lines)
+    for node in ast.walk(ast.parse(out)):   # nothing absolute to a bundled package is left
+        if isinstance(node, ast.ImportFrom) and node.level == 0 and node.module \
+                and node.module.split(".")[0] in bundled:
+            raise BuildError(f"{where}: import of {node.module} left absolute")
+    return out
+
+
+def bundle_files(spec):
+    """``{path in the FMU: bytes}`` of ``resources/python/``."""
+    bundled = {p.name for p in spec.packages} | {spec.script.stem}
+    files = {}
+    for pkg in spec.packages:
+        for path in sorted(pkg.rglob("*.py")):
+            rel = path.relative_to(pkg.parent)
+            text = _relative_imports(path.read_text(encoding="utf-8"), len(rel.parts) - 1,
+                                     bundled, rel)
+            files[f"resources/python/{rel.as_posix()}"] = text.encode()
+    files[f"resources/python/{spec.script.name}"] = _relative_imports(
+        spec.script.read_text(encoding="utf-8"), 0, bundled, spec.script.name).encode()
+    files["resources/python/__init__.py"] = (
+        f'"""Python code of {spec.name}.fmu, imported by the FMU\'s C layer under a package\n'
+        f'name unique to this build (see fmu_src/fmi2/ of the project)."""\n'
+        f"from .{spec.script.stem} import create_slave  # noqa: F401\n").encode()
+    return files
+
+
+# ---------------------------------------------------------------------------
+# compiling the FMI layer
+# ---------------------------------------------------------------------------
+def _fmi_headers():
+    import fmpy
+    d = Path(fmpy.__file__).parent / "c-code"
+    if not (d / "fmi2Functions.h").is_file():
+        raise BuildError(f"fmpy ships no FMI 2.0 headers in {d}")
+    return d
+
+
+def _cc():
+    cc = os.environ.get("CC") or shutil.which("gcc") or shutil.which("cc")
+    if not cc:
+        raise BuildError("no C compiler found (install gcc, or set CC)")
+    return cc
+
+
+def _libpython():
+    libdir = sysconfig.get_config_var("LIBDIR") or ""
+    for name in (sysconfig.get_config_var("INSTSONAME"), sysconfig.get_config_var("LDLIBRARY")):
+        if name and os.path.isfile(os.path.join(libdir, name)) and ".so" in name:
+            return os.path.join(libdir, name)
+    return f"libpython{sys.version_info[0]}.{sys.version_info[1]}.so.1.0"
+
+
+def _run(cmd, what):
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    if r.returncode != 0:
+        raise BuildError(f"compiling {what} failed:\n{' '.join(cmd)}\n{r.stderr}")
+
+
+def layer_digest():
+    h = hashlib.sha256()
+    for p in sorted(LAYER.glob("*.[ch]")):
+        h.update(p.name.encode() + p.read_bytes())
+    h.update(sys.version.encode())
+    return h.hexdigest()
+
+
+def bridge_symbol():
+    return f"auvfmu_bridge_{layer_digest()[:16]}"
+
+
+def compile_bridge(tmp):
+    """Stage 2 (the CPython bridge), shared by all FMUs of the build."""
+    out = Path(tmp) / BRIDGE_FILE
+    include = sysconfig.get_paths()["include"]
+    _run([_cc(), "-shared", "-fPIC", "-O2", "-fvisibility=hidden", "-Wall", "-Wextra", "-Werror",
+          "-Wno-unused-parameter", "-Wno-format-truncation", f"-I{include}", f"-I{LAYER}", f"-DBRIDGE_SYMBOL={bridge_symbol()}",
+          str(LAYER / "fmi2_bridge.c"), "-o", str(out)], BRIDGE_FILE)
+    return out
+
+
+def compile_layer(spec, guid, package, tmp):
+    """Stage 1 (the FMI API) of ``spec``; it must reference no Python symbol."""
+    out = Path(tmp) / f"{spec.name}.so"
+    py = f"{sys.version_info[0]}.{sys.version_info[1]}"
+
+    def s(x):
+        return '"' + str(x).replace("\\", "\\\\").replace('"', '\\"') + '"'
+    _run([_cc(), "-shared", "-fPIC", "-O2", "-fvisibility=hidden", "-Wall", "-Wextra", "-Werror",
+          "-Wno-format-truncation", f"-I{_fmi_headers()}", f"-I{LAYER}", f"-DMODEL_IDENTIFIER={spec.name}",
+          f"-DFMU_GUID={s(guid)}", f"-DBUNDLE_PACKAGE={s(package)}",
+          f"-DBRIDGE_FILE={s(BRIDGE_FILE)}", f"-DBRIDGE_SYMBOL={bridge_symbol()}",
+          f"-DPY_VERSION_BUILD={s(py)}", f"-DLIBPYTHON_BUILD={s(_libpython())}",
+          f"-DPYTHONHOME_BUILD={s(sys.base_prefix)}",
+          str(LAYER / "fmi2_layer.c"), "-o", str(out), "-ldl", "-lpthread", "-lm"], out.name)
+    nm = shutil.which("nm")
+    if nm:
+        r = subprocess.run([nm, "-D", "--undefined-only", str(out)], capture_output=True, text=True)
+        py_syms = [ln.split()[-1] for ln in r.stdout.splitlines() if ln.split()[-1].startswith(("Py", "_Py"))]
+        if py_syms:
+            raise BuildError(f"{out.name} references Python symbols {py_syms}: hosts without "
+                             "Python could not load it")
+    return out
 
 
 # ---------------------------------------------------------------------------
@@ -213,49 +383,60 @@ def postprocess_xml(xml_bytes, spec, deps):
 # ---------------------------------------------------------------------------
 HOST_HTML = """
 <h2>Running this FMU</h2>
-<p>The FMU runs Python code through PythonFMU 0.7: its binary embeds a CPython 3
-interpreter. Its Python code imports only the standard library (<code>math</code>,
-<code>hashlib</code>, <code>os</code>, <code>sys</code>, <code>json</code>,
-<code>dataclasses</code>, <code>collections</code>) and the packages bundled in
-<code>resources/</code> (<code>pythonfmu</code>, <code>auvplant</code>{extra}); nothing
-needs to be installed with pip, and no numpy is loaded (a numpy-importing FMU aborts
-C hosts at process exit).</p>
+<p>The binary <code>binaries/linux64/{name}.so</code> is the project's own FMI 2.0 layer,
+written in C: it implements the FMI state machine, the argument checks, the value buffer
+and the FMU states, and runs the model's Python code (<code>resources/python/</code>,
+standard library only, no numpy) in CPython {pyver} through
+<code>fmi2_python_bridge.so</code>. Nothing needs to be installed with pip.</p>
 <ul>
-<li><b>Python hosts</b> (fmpy, libcosimpy): nothing to do. All FMUs loaded in one
-process share one interpreter and one <code>sys.modules</code>: load FMUs of one build
-together; each FMU checks that the bundled packages it imports are byte-identical to its
-own copy and refuses to instantiate otherwise.</li>
-<li><b>Other hosts</b> (OpenModelica, OMSimulator, Dymola, MWORKS, libcosim, C programs)
-must make libpython visible before loading the FMU.
-Linux: <code>LD_PRELOAD=/path/to/libpython3.X.so</code>, the shared library of a CPython 3
-(the path is printed by <code>python3 -c "import sysconfig, os;
-print(os.path.join(sysconfig.get_config_var('LIBDIR'), sysconfig.get_config_var('LDLIBRARY')))"</code>).
-Windows: the folder holding <code>python3.dll</code> and <code>python3X.dll</code> on
-<code>PATH</code>. If that interpreter cannot find its standard library, set
-<code>PYTHONHOME</code> to its prefix. Tested here with CPython {pyver} and a C host
-compiled against the FMI 2.0 headers.</li>
-<li><b>Known PythonFMU 0.7 defect at process exit</b> (all hosts): the binary's static
-handle on its interpreter state is destroyed by the C++ exit handlers and then used again by
-the library's destructor (a use-after-free; depending on the heap layout the process ends with
-"corrupted double-linked list" or exit status 134). A host avoids it by calling the binary's
-exported <code>void finalizePythonInterpreter(void)</code> after its last
-<code>fmi2FreeInstance</code> and before unloading; the project's fmpy harness and its C test
-host do so (checked clean with valgrind).</li>
+<li><b>Python hosts</b> (fmpy, PyFMI, libcosimpy) must run CPython {pyver}: the FMU joins the
+host's interpreter (it takes the GIL for each call, from any thread) and never loads a second
+one. Another Python version is refused at <code>fmi2Instantiate</code> with a message. Each
+build imports its code under a package name of its own (derived from the GUID), never through
+<code>sys.path</code>: FMUs of different builds can be loaded side by side, and the same FMU
+any number of times.</li>
+<li><b>Other hosts</b> (OpenModelica, OMSimulator, Dymola, MWORKS, libcosim, C programs) need
+nothing: when the process has no Python, the FMU loads the CPython {pyver} shared library
+itself (no <code>LD_PRELOAD</code>) and starts an isolated interpreter without signal
+handlers, which it never finalises. At build time that library was
+<code>{libpython}</code> with prefix <code>{home}</code>. To point the FMU at another
+CPython {pyver} installation, set the environment variables
+<code>AUVFMU_LIBPYTHON=/path/to/libpython{pyver}.so.1.0</code> and
+<code>AUVFMU_PYTHONHOME=/its/prefix</code> (the folder holding
+<code>lib/python{pyver}</code>). Without a usable libpython, <code>fmi2Instantiate</code>
+returns NULL and logs why.</li>
+<li><b>Platforms:</b> linux64 only. There is no win64 binary: Windows users build the FMU on
+Linux and run it there, or in WSL.</li>
 </ul>
 <h2>Error handling</h2>
-<p>PythonFMU turns a Python exception into <code>fmi2Fatal</code>; the FMU therefore never
-raises during stepping. A step it cannot take (a NaN or infinite input, a non-finite result,
-an invalid tunable parameter) returns <code>fmi2Discard</code> from <code>fmi2DoStep</code>
-with a message at category <code>logStatusError</code> naming the variable and value; state
-and outputs keep their last valid values, so the master can correct the input and retry.
-Invalid parameters fail <code>fmi2ExitInitializationMode</code> with a message naming each
-parameter and value. Setting a <code>fixed</code> parameter after initialisation is logged
-as an error and ignored. PythonFMU passes log messages to the host only when the instance
-is created with <code>loggingOn = fmi2True</code>: turn logging on to read them (the status
-codes are returned either way; warnings come with status <code>fmi2OK</code>).
-<code>fmi2GetFMUstate</code>/<code>fmi2SetFMUstate</code> and
-serialisation cover every internal state; <code>fmi2Reset</code> returns to the state after
-instantiation (parameters back to their start values).</p>
+<ul>
+<li>A call the FMI 2.0 state machine does not allow in the current state, a NULL pointer, a
+value reference that does not exist, of the wrong type, an output, or a fixed parameter after
+initialisation: <code>fmi2Error</code> with a log line; the call has no effect.</li>
+<li><code>fmi2DoStep</code> with a non-finite or non-positive step, a communication point
+other than the FMU's current time, or past the stop time: <code>fmi2Error</code>, no effect.</li>
+<li>A step the model cannot take (a NaN or infinite input, a non-finite result, a step above
+the model's limit, an invalid tunable parameter): <code>fmi2Discard</code> with a message
+naming the variable and value at category <code>logStatusDiscard</code>/<code>logStatusError</code>.
+State and outputs keep their last valid values and the FMU does not ask to terminate
+(<code>fmi2GetBooleanStatus(fmi2Terminated)</code> is false). The instance is then in state
+StepFailed, as FMI 2.0 prescribes: restore a state saved before the step with
+<code>fmi2SetFMUstate</code> (or call <code>fmi2Reset</code>) and step again.</li>
+<li>Invalid parameters: <code>fmi2ExitInitializationMode</code> returns <code>fmi2Error</code>
+with a message naming each parameter and value. A Python exception anywhere becomes
+<code>fmi2Error</code> with its traceback in the log. After either, the instance is in the
+Error state and stays usable for <code>fmi2Reset</code>, <code>fmi2SetFMUstate</code>,
+<code>fmi2GetXXX</code> and <code>fmi2FreeInstance</code>. <code>fmi2Fatal</code> is never
+returned.</li>
+<li>Errors are always passed to the logger; warnings and other messages when the instance was
+created with <code>loggingOn</code> (categories: <code>logStatusError</code>,
+<code>logStatusWarning</code>, <code>logStatusDiscard</code>, <code>logAll</code>).</li>
+<li>FMU states cover every internal state. <code>fmi2GetFMUstate</code> into an existing state
+reuses it; a serialised state carries a format version and this FMU's GUID, and a state of
+another FMU or build, or a corrupted one, is refused with <code>fmi2Error</code>.
+<code>fmi2Reset</code> returns to the state after instantiation (parameters back to their
+start values).</li>
+</ul>
 """
 
 
@@ -265,36 +446,36 @@ def interface_table(spec):
                              ("parameter", spec.parameters)):
         for v in table:
             start = "" if v.start is None else v.start
-            if v.kind in spec.enumerations:
-                start = f"{start} ({[n for n, i, _ in spec.enumerations[v.kind] if i == v.start][0]})"
-                kind = f"enumeration {v.kind}"
-            else:
-                kind = "Integer" if v.kind == "integer" else "Real"
+            kind = "Integer" if v.kind == "integer" else "Real"
             var = v.variability if causality == "parameter" else "continuous"
             disp = UNITS.get(v.unit, (None, None))[1] if v.unit else None
             unit = v.unit + (f" (display {disp})" if disp else "")
+            bounds = "" if v.min is None and v.max is None else f" [{v.min}, {v.max}]"
+            desc = v.description + (f"; values: {choices_text(v)}" if v.choices else "")
             rows.append(f"<tr><td><code>{v.name}</code></td><td>{causality}</td><td>{kind}</td>"
-                        f"<td>{var}</td><td>{html.escape(unit)}</td><td>{start}</td>"
-                        f"<td>{html.escape(v.description)}</td></tr>")
-    enums = "".join(
-        f"<li><code>{t}</code>: " + ", ".join(f"{n} = {i} ({html.escape(d)})" for n, i, d in items)
-        + "</li>" for t, items in spec.enumerations.items())
+                        f"<td>{var}</td><td>{html.escape(unit)}</td><td>{start}{bounds}</td>"
+                        f"<td>{html.escape(desc)}</td></tr>")
+    selectors = "".join(f"<li><code>{v.name}</code> (FMI Integer): {html.escape(choices_text(v))}</li>"
+                        for v in spec.parameters if v.choices)
     counts = (f"{len(spec.inputs)} inputs, {len(spec.outputs)} outputs, "
               f"{len(spec.parameters)} parameters")
     return (f"<h2>Interface</h2><p>{counts}.</p><table border='1' cellspacing='0' cellpadding='3'>"
             "<tr><th>name</th><th>causality</th><th>type</th><th>variability</th><th>unit</th>"
-            f"<th>start</th><th>description</th></tr>{''.join(rows)}</table>"
-            f"<h3>Enumerations</h3><ul>{enums}</ul>")
+            f"<th>start [min, max]</th><th>description</th></tr>{''.join(rows)}</table>"
+            "<h3>Selectors</h3><p>Selectors are FMI Integer parameters, not Enumerations "
+            "(libcosim and ecos drop Enumeration variables):</p>"
+            f"<ul>{selectors}</ul>")
 
 
 def documentation(spec):
-    extra = ", <code>auvctl</code>" if any(p.name == "auvctl" for p in spec.packages) else ""
     body = spec.doc.read_text(encoding="utf-8")
-    pyver = ".".join(map(str, sys.version_info[:3]))
+    pyver = f"{sys.version_info[0]}.{sys.version_info[1]}"
     return ("<!DOCTYPE html><html><head><meta charset='utf-8'>"
             f"<title>{spec.name}</title></head><body>"
-            f"{body}{interface_table(spec)}{HOST_HTML.format(extra=extra, pyver=pyver)}"
-            "</body></html>")
+            f"{body}{interface_table(spec)}"
+            + HOST_HTML.format(name=spec.name, pyver=pyver, libpython=html.escape(_libpython()),
+                               home=html.escape(sys.base_prefix))
+            + "</body></html>")
 
 
 def icon_png(spec):
@@ -312,34 +493,42 @@ def icon_png(spec):
     ax.text(0.5, 0.3, f"{len(spec.inputs)} in / {len(spec.outputs)} out", ha="center",
             fontsize=10, color="#1f4e79")
     buf = io.BytesIO()
-    fig.savefig(buf, format="png")
+    fig.savefig(buf, format="png", metadata={"Software": None})
     plt.close(fig)
     return buf.getvalue()
 
 
 # ---------------------------------------------------------------------------
-def build_one(spec, out_dir):
-    from pythonfmu import FmuBuilder
+def _guid(spec, deps, files):
+    h = hashlib.sha256()
+    h.update(model_description(spec, deps, "{}"))
+    for name in sorted(files):
+        h.update(name.encode() + b"\0" + files[name])
+    h.update(layer_digest().encode())
+    d = h.hexdigest()
+    return f"{{{d[:8]}-{d[8:12]}-{d[12:16]}-{d[16:20]}-{d[20:32]}}}"
+
+
+def build_one(spec, out_dir, bridge_so, tmp):
     from fmpy.validation import validate_fmu
 
     slave = importlib.import_module(spec.script.stem)
     deps = initial_dependencies(spec, slave.initial_outputs, spec.params_cls)
-    with tempfile.TemporaryDirectory() as tmp:
-        with contextlib.redirect_stdout(io.StringIO()):
-            raw = FmuBuilder.build_FMU(spec.script, dest=tmp, project_files=spec.packages,
-                                       needsExecutionTool="false",
-                                       canGetAndSetFMUstate="true", canSerializeFMUstate="true")
-        target = out_dir / f"{spec.name}.fmu"
-        with zipfile.ZipFile(raw) as zin, zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as zout:
-            for item in zin.infolist():
-                data = zin.read(item)
-                if item.filename == "modelDescription.xml":
-                    data = postprocess_xml(data, spec, deps)
-                zout.writestr(item, data)
-            zout.writestr("documentation/index.html", documentation(spec))
-            zout.writestr("documentation/licenses/LICENSE.txt",
-                          (ROOT / "LICENSE").read_text(encoding="utf-8"))
-            zout.writestr("model.png", icon_png(spec))
+    files = bundle_files(spec)
+    guid = _guid(spec, deps, files)
+    package = "_auvfmu_" + guid.strip("{}").replace("-", "")[:20]
+    layer_so = compile_layer(spec, guid, package, tmp)
+    target = out_dir / f"{spec.name}.fmu"
+    with zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as z:
+        z.writestr("modelDescription.xml", model_description(spec, deps, guid))
+        z.write(layer_so, f"binaries/{PLATFORM}/{spec.name}.so")
+        z.write(bridge_so, f"binaries/{PLATFORM}/{BRIDGE_FILE}")
+        for name, data in files.items():
+            z.writestr(name, data)
+        z.writestr("documentation/index.html", documentation(spec))
+        z.writestr("documentation/licenses/LICENSE.txt",
+                   (ROOT / "LICENSE").read_text(encoding="utf-8"))
+        z.writestr("model.png", icon_png(spec))
     problems = validate_fmu(str(target))
     if problems:
         raise BuildError(f"{target.name} failed fmpy validation:\n  " + "\n  ".join(problems))
@@ -353,18 +542,24 @@ def main(argv=None):
     args = ap.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    for spec in FMUS:
-        if args.only and spec.name not in args.only:
-            continue
+    with tempfile.TemporaryDirectory() as tmp:
         try:
-            target = build_one(spec, out)
+            bridge_so = compile_bridge(tmp)
         except BuildError as e:
             print(f"build_fmu: {e}", file=sys.stderr)
             return 1
-        n = len(spec.inputs) + len(spec.outputs) + len(spec.parameters)
-        print(f"built {target.relative_to(ROOT) if target.is_relative_to(ROOT) else target}: "
-              f"{n} variables ({len(spec.inputs)} in, {len(spec.outputs)} out, "
-              f"{len(spec.parameters)} parameters), fmpy validation: no findings")
+        for spec in FMUS:
+            if args.only and spec.name not in args.only:
+                continue
+            try:
+                target = build_one(spec, out, bridge_so, tmp)
+            except BuildError as e:
+                print(f"build_fmu: {e}", file=sys.stderr)
+                return 1
+            n = len(spec.inputs) + len(spec.outputs) + len(spec.parameters)
+            shown = target.relative_to(ROOT) if target.is_relative_to(ROOT) else target
+            print(f"built {shown}: {n} variables ({len(spec.inputs)} in, {len(spec.outputs)} out, "
+                  f"{len(spec.parameters)} parameters), fmpy validation: no findings")
     return 0
 
 

@@ -1,123 +1,92 @@
-"""PythonFMU slave of AUVController.fmu: adapts :class:`auvctl.controller.Controller`
-to FMI 2.0 co-simulation (SPEC sections 4 and 6). No control law lives here.
+"""AUVController.fmu: adapts :class:`auvctl.controller.Controller` (SPEC sections 3, 4
+and 6) to the project's FMI layer (:mod:`fmislave`). No control law lives here.
 
-Error handling (PythonFMU 0.7 maps a Python exception to ``fmi2Fatal`` and
-``do_step() -> False`` to ``fmi2Discard``):
+Statuses (set by the FMI layer from what happens here):
 
-* non-finite input, non-finite result, or an invalid tunable parameter set
-  during the run: ``fmi2DoStep`` returns ``fmi2Discard`` with a log line at
-  ``logStatusError`` naming the variable and value; the state and outputs
-  keep their last valid values, so the step can be retried.
-* invalid parameters at ``fmi2ExitInitializationMode``: initialisation fails
-  (status ``fmi2Fatal`` from PythonFMU) with a message naming each parameter
-  and value.
-* STO gains violating Levant's condition (24) for ``delta_bar``: a warning.
+* a NaN or infinite input, a non-finite result, a step ``h`` above
+  :data:`H_MAX` or an invalid tunable parameter set during the run:
+  ``fmi2DoStep`` returns ``fmi2Discard`` with a log line naming the variable
+  and value; state and outputs keep their last valid values;
+* invalid parameters: ``fmi2ExitInitializationMode`` returns ``fmi2Error``
+  with a message naming each parameter and value;
+* STO gains that violate Levant's condition (24) for ``delta_bar``:
+  ``fmi2Warning`` with a message.
 """
-from pythonfmu import Fmi2Slave
+from dataclasses import asdict
+import math
 
-from auvplant.bundle import check_bundled
-from auvplant.slaveio import SlaveIO, table_io
+from fmislave import Model, StepRejected, TableSlave
 from auvctl.controller import Controller, ControllerState
 from auvctl.params import (INPUTS, OUTPUTS, PARAMETERS, ControllerParams, levant_warnings,
                            validate_params)
 
 N_MEAS = 10
+#: Largest communication step [s] the sampled-data law is run with (its filters
+#: have time constants of 0.1 s; a longer step is refused, not extrapolated).
+H_MAX = 1.0
 
 
-def initial_outputs(inputs, params):
+def initial_outputs(inputs, params, t0=0.0):
     """Outputs in initialization mode: ``tau_0`` from the initial inputs,
     no state advanced (SPEC section 4)."""
     return tuple(Controller(params).evaluate(inputs[:N_MEAS], inputs[N_MEAS:]))
 
 
-@table_io
-class AUVController(Fmi2Slave):
-    author = "AUV STO-NTSMC project"
-    description = ("3-D trajectory-tracking controller for underactuated AUVs: backstepping "
-                   "kinematic law, DSC filters, non-singular terminal sliding mode and "
-                   "super-twisting disturbance observer (Yuan et al., Machines 2026, 14(3), 354), "
-                   "with the BSMC, BDSC-ESO and NTSMC baselines")
-    license = "MIT"
-    version = "0.1.0"
+def _finite_state(st):
+    return math.isfinite(st.h_prev + sum(st.v_d_prev) + sum(st.v_df) + sum(st.z1) + sum(st.z2)
+                         + sum(st.nu_hat) + sum(st.D) + sum(st.pred))
 
-    def __init__(self, **kwargs):
-        super().__init__(**kwargs)
-        problems = check_bundled(self.resources, ("auvplant", "auvctl"))
-        if problems:
-            raise RuntimeError("; ".join(problems))
-        self.params = ControllerParams()
-        self._io = SlaveIO(self, self.params, PARAMETERS, INPUTS, OUTPUTS)
-        self._ctl = None
 
-    # -- initialization ---------------------------------------------------
-    def enter_initialization_mode(self):
-        self._io.before_get = self._refresh_initial_outputs
+class _Stepper:
+    def __init__(self, ctl):
+        self.ctl = ctl
 
-    def _refresh_initial_outputs(self):
-        io = self._io
-        if not (io.inputs_changed or io.params_changed) or validate_params(self.params):
-            return
-        try:
-            io.y[:] = initial_outputs(io.u, self.params)
-            io.inputs_changed = io.params_changed = False
-        except ValueError:
-            pass  # reported by exit_initialization_mode / the first doStep
+    def step(self, u, t, h):
+        if not h <= H_MAX:
+            raise StepRejected(f"communication step h = {h!r} s is above H_MAX = {H_MAX} s")
+        ctl = self.ctl
+        st = ctl.state
+        saved = ControllerState(st.k, st.h_prev, st.v_d_prev[:], st.v_df[:], st.z1[:], st.z2[:],
+                                st.nu_hat[:], st.D[:], st.pred[:])
+        out = ctl.step(u[:N_MEAS], u[N_MEAS:], h)
+        if not _finite_state(ctl.state):
+            ctl.state = saved
+            raise StepRejected("the observer or filter state would become non-finite")
+        return out
 
-    def exit_initialization_mode(self):
-        io = self._io
-        io.before_get = None
-        problems = validate_params(self.params)
-        if problems:
-            raise ValueError("AUVController: invalid parameter(s): " + "; ".join(problems))
-        self._ctl = Controller(self.params)
-        for w in levant_warnings(self.params):
-            io.log_warning(w)
-        try:
-            io.y[:] = self._ctl.evaluate(io.u[:N_MEAS], io.u[N_MEAS:])
-        except ValueError as e:
-            io.log_error(f"initial outputs not computed: {e}")
-        io.initialized = True
-        io.params_changed = io.inputs_changed = False
+    def reconfigure(self, params):
+        self.ctl.params = params
+        self.ctl.configure()
 
-    # -- stepping ---------------------------------------------------------
-    def do_step(self, current_time, step_size):
-        io = self._io
-        if self._ctl is None:
-            io.log_error("doStep called before exitInitializationMode")
-            return False
-        try:
-            if io.params_changed:
-                self._ctl.configure()
-                io.params_changed = False
-                for w in levant_warnings(self.params):
-                    io.log_warning(w)
-            out = self._ctl.step(io.u[:N_MEAS], io.u[N_MEAS:], step_size)
-        except ValueError as e:
-            io.log_error(f"doStep at t = {current_time!r} rejected, outputs and state kept: {e}")
-            return False
-        except Exception as e:  # never let an exception reach the host as fmi2Fatal
-            io.log_error(f"doStep at t = {current_time!r} failed: {type(e).__name__}: {e}")
-            return False
-        io.y[:] = out
-        return True
+    def state(self):
+        return {"params": asdict(self.ctl.params), "controller": self.ctl.state.to_dict()}
 
-    def _get_fmu_state(self):
-        ctl = None if self._ctl is None else self._ctl.state.to_dict()
-        return self._io.get_state(controller=ctl, in_init=self._io.before_get is not None)
 
-    def _set_fmu_state(self, state):
-        io = self._io
-        io.set_state(state)
-        io.before_get = self._refresh_initial_outputs if state["in_init"] else None
-        if state["controller"] is None:
-            self._ctl = None
-            return
-        try:
-            self._ctl = Controller(self.params)
-        except ValueError:
-            # the state was saved after an invalid tunable value was set: keep a
-            # controller for the state and let the next doStep report the parameter
-            self._ctl = Controller(ControllerParams())
-            self._ctl.params = self.params
-            io.params_changed = True
-        self._ctl.state = ControllerState.from_dict(state["controller"])
+def _make(params, t0):
+    return _Stepper(Controller(params))
+
+
+def _restore(state, t0):
+    params = ControllerParams(**state["params"])
+    problems = validate_params(params)
+    if problems:
+        raise ValueError("; ".join(problems))
+    st = ControllerState.from_dict(state["controller"])
+    if not (isinstance(st.k, int) and st.k >= 0 and isinstance(st.h_prev, float)):
+        raise ValueError("step counter or previous step invalid")
+    for name in ("v_d_prev", "v_df", "z1", "z2", "nu_hat", "D", "pred"):
+        x = getattr(st, name)
+        if not (isinstance(x, list) and len(x) == 3 and all(isinstance(a, float) for a in x)):
+            raise ValueError(f"controller state {name} = {x!r} is not three floats")
+    ctl = Controller(params)
+    ctl.state = st
+    return _Stepper(ctl)
+
+
+MODEL = Model("AUVController", INPUTS, OUTPUTS, PARAMETERS, ControllerParams, validate_params,
+              initial_outputs, _make, _restore, levant_warnings)
+
+
+def create_slave(instance_name, resource_dir, guid):
+    """Entry point of the FMI layer (see :mod:`fmislave.slave`)."""
+    return TableSlave(MODEL, instance_name, resource_dir, guid)

@@ -2,13 +2,22 @@
 as plain data the master turns into FMU parameters."""
 from dataclasses import dataclass, field
 
-__all__ = ["Case", "CASES", "METHODS", "METHOD_LABELS", "PRESETS", "SWITCH_TIMES",
+__all__ = ["Case", "CASES", "METHODS", "SELECTORS", "METHOD_LABELS", "PRESETS", "SWITCH_TIMES",
            "STATE_NAMES", "run_name"]
 
 STATE_NAMES = ("x", "y", "z", "theta", "psi", "u", "v", "w", "q", "r")
 
 #: Controller ``method`` enumeration values (SPEC section 3).
 METHODS = {"BSMC": 1, "BDSC_ESO": 2, "NTSMC": 3, "Proposed": 4}
+#: Named values of the FMUs' selectors (FMI Integer parameters, SPEC section 6),
+#: by parameter name; the harness accepts either the name or the number.
+SELECTORS = {
+    "method": METHODS,
+    "sto_discretization": {"explicit": 1, "implicit": 2},
+    "yaw_reference_term": {"derivative": 1, "paper_literal": 2},
+    "scenario": {"none": 0, "case1": 1, "case2": 2},
+    "shape": {"spiral_44": 1, "helix_46": 2},
+}
 METHOD_LABELS = {"BSMC": "Method 1 (BSMC)", "BDSC_ESO": "Method 2 (BDSC-ESO)",
                  "NTSMC": "Method 3 (NTSMC)", "Proposed": "Method 4 (Proposed)"}
 

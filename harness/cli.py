@@ -62,8 +62,9 @@ def parse_set(items, fmu_dir):
 
 
 def _parse_value(var, text):
-    if var.type == "Enumeration":
-        items = {i.name: i.value for i in var.declaredType.items}
+    from .cases import SELECTORS
+    if var.type in ("Enumeration", "Integer") and var.name in SELECTORS:
+        items = SELECTORS[var.name]
         if text in items:
             return items[text]
         try:

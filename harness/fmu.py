@@ -8,15 +8,9 @@ messages, and can be reset and reused across runs.
 This module imports fmpy only, never the project's ``auvctl``/``auvplant``
 packages: in a Python host the FMUs must run the code they carry.
 
-PythonFMU 0.7 and process exit: its binary keeps a static
-``std::shared_ptr<PyState>`` that the C++ exit handlers destroy, after which
-the library's destructor assigns to it again (a use-after-free that shows up,
-depending on the heap layout, as "corrupted double-linked list" and exit
-status 134). Its library is never really unloaded by ``dlclose``, so this runs
-at every exit. :meth:`Slave.free` therefore calls the binary's exported
-``finalizePythonInterpreter()`` after ``fmi2FreeInstance`` (which releases
-that pointer while the process is alive; in a Python host it touches no
-Python state), and an exit hook frees any instance left open.
+The project's FMUs need nothing special at process exit (their FMI layer
+never finalises an interpreter); an exit hook still frees instances left
+open, as a host should.
 """
 import atexit
 import shutil
@@ -157,15 +151,11 @@ class Slave:
         self._call("fmi2Terminate", self.fmu.terminate)
 
     def free(self):
-        """``fmi2FreeInstance``, release PythonFMU's interpreter handle (see the
-        module docstring), unload the library and remove the extracted files."""
+        """``fmi2FreeInstance``, unload the library and remove the extracted files."""
         if not self._freed:
             self._freed = True
             _OPEN.discard(self)
             self.fmu.fmi2FreeInstance(self.fmu.component)
-            release = getattr(self.fmu.dll, "finalizePythonInterpreter", None)
-            if release is not None:
-                release()
             self.fmu.freeLibrary()
             shutil.rmtree(self._dir, ignore_errors=True)
 

@@ -1,24 +1,27 @@
-"""PythonFMU slave of AUVPlant.fmu: adapts :class:`auvplant.plant.Plant`
-(eqs. (2)-(3), disturbances (45)/(47)) to FMI 2.0 co-simulation.
+"""AUVPlant.fmu: adapts :class:`auvplant.plant.Plant` (eqs. (2)-(3), disturbances
+(45)/(47)) to the project's FMI layer (:mod:`fmislave`).
 
 Each ``doStep(t, h)`` integrates [t, t + h] with the inputs held and the
 scenario disturbance evaluated inside the step (classic RK4, ``n_substeps``
-per step, split at switching instants). Errors: a non-finite input or a
-non-finite state after the step makes ``doStep`` return ``fmi2Discard`` with
-an error log line naming it (state kept); invalid parameters fail
-``fmi2ExitInitializationMode`` with a message naming them.
+per step, split at switching instants). A non-finite input, a Runge-Kutta
+step above :data:`H_MAX_SUBSTEP` or a non-finite state after the step makes
+``doStep`` return ``fmi2Discard`` with an error log line naming it (state
+kept); invalid parameters fail ``fmi2ExitInitializationMode`` (``fmi2Error``)
+with a message naming them.
 """
+from dataclasses import asdict
 import math
 
-from pythonfmu import Fmi2Slave
-
-from auvplant.bundle import check_bundled
+from fmislave import Model, StepRejected, TableSlave
 from auvplant.disturbances import SCENARIOS
-from auvplant.interface import (PLANT_INPUTS, PLANT_OUTPUTS, PLANT_PARAMETERS, STATE_NAMES,
-                                PlantParams)
+from auvplant.interface import (MAX_SUBSTEPS, PLANT_INPUTS, PLANT_OUTPUTS, PLANT_PARAMETERS,
+                                STATE_NAMES, PlantParams)
 from auvplant.plant import Plant
-from auvplant.slaveio import SlaveIO, table_io
 from auvplant.vehicle import VEHICLE_PARAMETER_NAMES, VehicleParams, validate_vehicle
+
+#: Largest Runge-Kutta step h / n_substeps [s] (well inside RK4's stability
+#: region for both vehicle presets, whose fastest linear mode is ~0.65 1/s).
+H_MAX_SUBSTEP = 1.0
 
 
 def validate_plant_params(p):
@@ -32,8 +35,8 @@ def validate_plant_params(p):
         problems.append(f"theta0 = {p.theta0!r} must satisfy |theta0| < pi/2 (eq. (2))")
     if p.scenario not in SCENARIOS:
         problems.append(f"scenario = {p.scenario!r} is not one of 0=none, 1=case1, 2=case2")
-    if p.n_substeps < 1:
-        problems.append(f"n_substeps = {p.n_substeps!r} must be >= 1")
+    if not 1 <= p.n_substeps <= MAX_SUBSTEPS:
+        problems.append(f"n_substeps = {p.n_substeps!r} must lie in 1..{MAX_SUBSTEPS}")
     return problems
 
 
@@ -41,103 +44,74 @@ def vehicle_of(p):
     return VehicleParams(**{n: getattr(p, n) for n in VEHICLE_PARAMETER_NAMES})
 
 
+def _plant(p, state, t):
+    return Plant(vehicle_of(p), state, p.scenario, p.n_substeps, t)
+
+
 def initial_outputs(inputs, params, t0=0.0):
     """Outputs in initialization mode: the initial state and ``tau_d(t0)``."""
-    plant = Plant(vehicle_of(params), [getattr(params, n + "0") for n in STATE_NAMES],
-                  params.scenario, params.n_substeps, t0)
+    plant = _plant(params, [getattr(params, n + "0") for n in STATE_NAMES], t0)
     d = plant.disturbance()
     return tuple(plant.state) + tuple(a + b for a, b in zip(d, inputs[3:]))
 
 
-@table_io
-class AUVPlant(Fmi2Slave):
-    author = "AUV STO-NTSMC project"
-    description = ("5-DOF underactuated AUV, eqs. (2)-(3) of Yuan et al. (Machines 2026), with "
-                   "the disturbance scenarios (45) and (47)")
-    license = "MIT"
-    version = "0.1.0"
+class _Stepper:
+    def __init__(self, params, plant):
+        self.params = params
+        self.plant = plant
 
-    def __init__(self, **kwargs):
-        super().__init__(**kwargs)
-        problems = check_bundled(self.resources, ("auvplant",))
-        if problems:
-            raise RuntimeError("; ".join(problems))
-        self.params = PlantParams()
-        self._io = SlaveIO(self, self.params, PLANT_PARAMETERS, PLANT_INPUTS, PLANT_OUTPUTS)
-        self._plant = None
-        self._t0 = 0.0
-
-    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
-        self._t0 = float(start_time)
-
-    def enter_initialization_mode(self):
-        self._io.before_get = self._refresh_initial_outputs
-
-    def _refresh_initial_outputs(self):
-        io = self._io
-        if (io.inputs_changed or io.params_changed) and not validate_plant_params(self.params):
-            io.y[:] = initial_outputs(io.u, self.params, self._t0)
-            io.inputs_changed = io.params_changed = False
-
-    def exit_initialization_mode(self):
-        io = self._io
-        io.before_get = None
-        problems = validate_plant_params(self.params)
-        if problems:
-            raise ValueError("AUVPlant: invalid parameter(s): " + "; ".join(problems))
-        p = self.params
-        self._plant = Plant(vehicle_of(p), [getattr(p, n + "0") for n in STATE_NAMES],
-                            p.scenario, p.n_substeps, self._t0)
-        io.y[:] = initial_outputs(io.u, p, self._t0)
-        bad = io.non_finite_inputs()
-        if bad:
-            io.log_error("initial inputs are not finite (the first doStep will reject them): "
-                         + ", ".join(bad))
-        io.initialized = True
-        io.params_changed = io.inputs_changed = False
-
-    def do_step(self, current_time, step_size):
-        io, plant = self._io, self._plant
-        if plant is None:
-            io.log_error("doStep called before exitInitializationMode")
-            return False
-        bad = io.non_finite_inputs()
-        if bad or not (step_size > 0.0 and math.isfinite(step_size)):
-            io.log_error(f"doStep at t = {current_time!r} rejected, state kept: "
-                         + ", ".join(bad or [f"step size h = {step_size!r} must be > 0"]))
-            return False
-        X, M, N, *ext = io.u
+    def step(self, u, t, h):
+        if not all(math.isfinite(x) for x in u):
+            bad = ", ".join(f"{n} = {x!r}" for n, x in zip((v.name for v in PLANT_INPUTS), u)
+                            if not math.isfinite(x))
+            raise StepRejected(f"input(s) not finite: {bad}")
+        plant = self.plant
+        if not h <= H_MAX_SUBSTEP * plant.n_substeps:
+            raise StepRejected(f"h = {h!r} s gives Runge-Kutta steps above {H_MAX_SUBSTEP} s: "
+                               f"use a smaller step or more n_substeps (now {plant.n_substeps})")
+        X, M, N, *ext = u
         old = plant.t, plant.state
         try:
-            plant.t = current_time
-            state = plant.step(X, M, N, step_size, ext)
-        except (ArithmeticError, ValueError) as e:
-            state = (math.nan,)
-            err = f"{type(e).__name__}: {e}"
-        else:
-            err = ""
-        if not all(math.isfinite(a) for a in state):
+            plant.t = t
+            state = plant.step(X, M, N, h, ext)
+            finite = math.isfinite(sum(state))
+        except (ArithmeticError, ValueError):
+            finite = False
+        if not finite:
             plant.t, plant.state = old
-            io.log_error(f"doStep at t = {current_time!r} rejected, state kept: the vehicle "
-                         f"state became non-finite (inputs X = {X!r}, M = {M!r}, N = {N!r}) {err}")
-            return False
+            raise StepRejected(f"the vehicle state became non-finite (inputs X = {X!r}, "
+                               f"M = {M!r}, N = {N!r})")
         d = plant.disturbance()
-        io.y[:] = tuple(state) + tuple(a + b for a, b in zip(d, ext))
-        return True
+        return tuple(state) + tuple(a + b for a, b in zip(d, ext))
 
-    def _get_fmu_state(self):
-        plant = None if self._plant is None else {"t": self._plant.t,
-                                                  "state": list(self._plant.state)}
-        return self._io.get_state(plant=plant, t0=self._t0,
-                                  in_init=self._io.before_get is not None)
+    def reconfigure(self, params):
+        self.params = params     # every plant parameter is fixed: nothing else changes
 
-    def _set_fmu_state(self, state):
-        self._io.set_state(state)
-        self._t0 = state["t0"]
-        self._io.before_get = self._refresh_initial_outputs if state["in_init"] else None
-        if state["plant"] is None:
-            self._plant = None
-            return
-        p = self.params
-        self._plant = Plant(vehicle_of(p), state["plant"]["state"], p.scenario, p.n_substeps,
-                            state["plant"]["t"])
+    def state(self):
+        return {"params": asdict(self.params), "t": self.plant.t, "state": list(self.plant.state)}
+
+
+def _make(params, t0):
+    return _Stepper(params, _plant(params, [getattr(params, n + "0") for n in STATE_NAMES], t0))
+
+
+def _restore(state, t0):
+    params = PlantParams(**state["params"])
+    problems = validate_plant_params(params)
+    if problems:
+        raise ValueError("; ".join(problems))
+    x, t = state["state"], state["t"]
+    if not (isinstance(x, list) and len(x) == 10 and all(isinstance(a, float) and math.isfinite(a)
+                                                         for a in x)
+            and isinstance(t, float) and math.isfinite(t)):
+        raise ValueError("the plant state is not 10 finite floats at a finite time")
+    return _Stepper(params, _plant(params, x, t))
+
+
+MODEL = Model("AUVPlant", PLANT_INPUTS, PLANT_OUTPUTS, PLANT_PARAMETERS, PlantParams,
+              validate_plant_params, initial_outputs, _make, _restore)
+
+
+def create_slave(instance_name, resource_dir, guid):
+    """Entry point of the FMI layer (see :mod:`fmislave.slave`)."""
+    return TableSlave(MODEL, instance_name, resource_dir, guid)

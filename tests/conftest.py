@@ -13,7 +13,7 @@ FMU_NAMES = ("AUVController", "AUVPlant", "ReferenceTrajectory")
 def _sources():
     yield ROOT / "build_fmu.py"
     for folder in (ROOT / "fmu_src", ROOT / "plant"):
-        yield from (p for p in folder.rglob("*") if p.suffix in (".py", ".html"))
+        yield from (p for p in folder.rglob("*") if p.suffix in (".py", ".html", ".c", ".h"))
 
 
 @pytest.fixture(scope="session")

@@ -5,7 +5,13 @@ before the FMU does.
 
 Job keys: fmu (path), op ("run" or "state"), params ({name: value}),
 inputs (list of names), steps (list of input-value lists), h, t0.
+
+A step the FMU rejects (fmi2Discard) leaves the instance in StepFailed, as
+FMI 2.0 prescribes; like a master that retries, the worker saves the FMU
+state before every step (into the same state object) and restores it after
+a discard, then retries the same communication point with the next inputs.
 """
+import ctypes
 import json
 import os
 import sys
@@ -18,10 +24,23 @@ def outputs_of(s):
     return [v.name for v in s.md.modelVariables if v.causality == "output"]
 
 
+def bundled_origins(packages=("auvctl", "auvplant", "fmislave")):
+    """Where the FMU's packages were imported from: the modules named
+    ``_auvfmu_<build>.<package>``; and whether a top-level package of that
+    name was imported at all."""
+    out = {}
+    for name, mod in list(sys.modules.items()):
+        head, _, tail = name.partition(".")
+        if head.startswith("_auvfmu_") and tail in packages:
+            out[tail] = getattr(mod, "__file__", None)
+    top = {p: p in sys.modules for p in packages}
+    return out, top
+
+
 def start(job):
     if job.get("preimport"):            # simulate a foreign copy imported first
         sys.path.insert(0, job["preimport"])
-        __import__("auvplant")
+        __import__("auvplant.vehicle")
         sys.path.pop(0)
     s = Slave(job["fmu"])
     s.setup(job.get("t0", 0.0), job.get("params"))
@@ -40,15 +59,23 @@ def steps(s, job, first, last):
     outs, status = [], []
     names = outputs_of(s)
     h, t0 = job["h"], job.get("t0", 0.0)
+    saved = ctypes.c_void_p()
+    rejected = 0               # time advances only with accepted steps
     for k in range(first, last):
         s.set(dict(zip(job["inputs"], job["steps"][k])))
         s.set(job.get("set_at", {}).get(str(k), {}))     # parameters tuned during the run
+        assert s.fmu.fmi2GetFMUstate(s.fmu.component, ctypes.byref(saved)) == 0
         try:
-            s.do_step(t0 + k * h, h)
+            s.do_step(t0 + (k - rejected) * h, h)
             status.append("ok")
         except FMUError as e:
             status.append(str(e))
+            outs.append(s.get(names))
+            assert s.fmu.fmi2SetFMUstate(s.fmu.component, saved) == 0   # retry from the saved state
+            rejected += 1
+            continue
         outs.append(s.get(names))
+    s.fmu.fmi2FreeFMUstate(s.fmu.component, ctypes.byref(saved))
     return outs, status
 
 
@@ -58,10 +85,16 @@ def op_run(job):
         res["after_init"] = s.get(outputs_of(s))
         res["outputs"], res["status"] = steps(s, job, 0, len(job["steps"]))
     res["messages"] = s.messages
-    res["origin"] = {m: getattr(sys.modules.get(m), "__file__", None) for m in ("auvctl", "auvplant")}
+    res["origin"], res["top_level_imported"] = bundled_origins()
     res["unzip"] = str(s.unzip_directory)
     if job.get("set_after_init"):
-        s.set(job["set_after_init"])
+        res["set_status"] = {}
+        for name, value in job["set_after_init"].items():
+            try:
+                s.set({name: value})
+                res["set_status"][name] = "ok"
+            except FMUError as e:
+                res["set_status"][name] = str(e)
         res["after_set"] = s.get(list(job["set_after_init"]))
         res["messages"] = s.messages
     s.free()
@@ -110,18 +143,22 @@ def op_multi(job):
         s.initialize()
         outs, status = steps(s, sub, 0, len(seq))
         runs.append({"init_outputs": init, "outputs": outs, "status": status})
-    origin = {m: getattr(sys.modules.get(m), "__file__", None) for m in ("auvctl", "auvplant")}
+    origin, top = bundled_origins()
     unzip = str(s.unzip_directory)
     s.free()
-    return {"runs": runs, "origin": origin, "unzip": unzip}
+    return {"runs": runs, "origin": origin, "top_level_imported": top, "unzip": unzip}
 
 
 def op_instantiate(job):
     try:
-        start(job)
-        return {"ok": True}
+        s, res = start(job)
     except Exception as e:  # fmpy: "Failed to instantiate model"
         return {"ok": False, "error": str(e)}
+    origin, _ = bundled_origins()
+    foreign = sys.modules.get("auvplant")
+    return {"ok": res["init_error"] is None, "origin": origin, "unzip": str(s.unzip_directory),
+            "foreign": getattr(foreign, "__file__", None),
+            "foreign_marker": getattr(sys.modules.get("auvplant.vehicle"), "FOREIGN", None)}
 
 
 if __name__ == "__main__":

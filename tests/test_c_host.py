@@ -2,8 +2,8 @@
 versus fmpy's ``FMU2Slave`` in a fresh interpreter.
 
 The C program ``tests/c_host/fmu_host.c`` is compiled with gcc against the FMI 2
-headers that fmpy ships and run with ``LD_PRELOAD`` set to the running
-interpreter's libpython (a PythonFMU binary does not link libpython itself).
+headers that fmpy ships and run WITHOUT ``LD_PRELOAD`` and without libpython
+anywhere in its environment: the FMU's FMI layer loads libpython itself.
 It must run the whole life cycle (instantiate ... free, dlclose) with every FMI
 call returning ``fmi2OK``, exit with status 0 (no crash at interpreter
 finalisation) and print no error. Its outputs must equal those of the same
@@ -19,7 +19,6 @@ import os
 import shutil
 import subprocess
 import sys
-import sysconfig
 import zipfile
 from pathlib import Path
 
@@ -142,16 +141,6 @@ def host_exe(tmp_path_factory):
     return exe
 
 
-def libpython_path():
-    path = os.path.join(sysconfig.get_config_var("LIBDIR") or "",
-                        sysconfig.get_config_var("LDLIBRARY") or "")
-    if not os.path.isfile(path):
-        pytest.fail(f"the CPython shared library of this interpreter ({sys.executable}) "
-                    f"was not found at {path!r} (LIBDIR/LDLIBRARY); a C host cannot run "
-                    f"the PythonFMU binary without it (is CPython built with --enable-shared?)")
-    return path
-
-
 def clean_env(**extra):
     """Environment for the child processes: no PYTHONPATH (nothing of the
     project's sources may be importable), plus ``extra``."""
@@ -196,7 +185,7 @@ def run_c_host(exe, fmu_dir, interface, ints, reals, init_u, steps, work):
     cmd = [str(exe), str(lib), interface["guid"], resources, str(config), str(inputs)]
     try:
         r = subprocess.run(cmd, capture_output=True, text=True, timeout=TIMEOUT, cwd=work,
-                           env=clean_env(LD_PRELOAD=libpython_path()))
+                           env=clean_env())
     except subprocess.TimeoutExpired as e:
         pytest.fail(f"C host did not finish within {TIMEOUT} s\nstderr:\n{e.stderr}")
     return r
@@ -276,12 +265,11 @@ for t, h, u in args["steps"]:
     slave.doStep(currentCommunicationPoint=t, communicationStepSize=h)
     steps.append([t] + slave.getReal(vr_out))
 slave.terminate()
-# as harness.fmu.Slave.free: release PythonFMU's static interpreter handle before
-# unloading, or its exit-time destructor may touch freed memory (PythonFMU 0.7)
 slave.fmi2FreeInstance(slave.component)
-slave.dll.finalizePythonInterpreter()
 slave.freeLibrary()
-modules = {p: getattr(sys.modules.get(p), "__file__", None) for p in ("auvctl", "auvplant")}
+modules = {n.split(".")[1]: getattr(m, "__file__", None) for n, m in list(sys.modules.items())
+           if n.startswith("_auvfmu_") and n.count(".") == 1 and n.split(".")[1] in ("auvctl", "auvplant")}
+assert "auvctl" not in sys.modules and "auvplant" not in sys.modules
 with open(args["result"], "w") as f:
     json.dump({"init": init, "steps": steps, "log": log, "calls_not_ok": calls_not_ok,
                "modules": modules}, f)
@@ -341,6 +329,7 @@ def test_c_host_matches_fmpy(case, host_exe, fmu_dir, interface, tmp_path):
     ref = run_fmpy(fmu_dir, interface, ints, reals, init_u, steps, tmp_path)
     assert not ref["calls_not_ok"], "fmpy: FMI calls not OK:\n" + "\n".join(ref["calls_not_ok"])
     assert not [m for m in ref["log"] if m[0] != 0], f"fmpy: FMU logged {ref['log']}"
+    assert set(ref["modules"]) == {"auvctl", "auvplant"}, ref["modules"]
     for pkg, path in ref["modules"].items():
         assert path and Path(path).resolve().is_relative_to(fmu_dir.resolve()), \
             f"fmpy run imported {pkg} from {path}, not from the FMU's resources"

@@ -42,23 +42,26 @@ def test_validate_fmu_has_no_findings(fmus):
     assert validate_fmu(str(fmus["AUVController"])) == []
 
 
-def test_units_enumerations_and_structure_in_xml(fmus):
+def test_units_selectors_and_structure_in_xml(fmus):
     with zipfile.ZipFile(fmus["AUVController"]) as z:
         root = ET.fromstring(z.read("modelDescription.xml"))
         names = set(z.namelist())
-    assert {"documentation/index.html", "model.png", "documentation/licenses/LICENSE.txt"} <= names
+    assert {"documentation/index.html", "model.png", "documentation/licenses/LICENSE.txt",
+            "binaries/linux64/AUVController.so", "resources/python/__init__.py"} <= names
     cs = root.find("CoSimulation").attrib
     assert cs["needsExecutionTool"] == "false" and cs["canGetAndSetFMUstate"] == "true"
     assert cs["canSerializeFMUstate"] == "true"
     units = {u.get("name"): u for u in root.iter("Unit")}
     assert units["rad"].find("DisplayUnit").get("name") == "deg"
     assert {"m", "m/s", "rad/s", "N", "N.m", "kg", "s"} <= set(units)
-    enums = {t.get("name"): [(i.get("name"), i.get("value")) for i in t.iter("Item")]
-             for t in root.iter("SimpleType")}
-    assert enums["Method"] == [("BSMC", "1"), ("BDSC_ESO", "2"), ("NTSMC", "3"), ("Proposed", "4")]
-    assert enums["StoDiscretization"] == [("explicit", "1"), ("implicit", "2")]
+    # selectors are FMI Integer with bounds and named values, never Enumerations (SPEC 6)
+    assert root.find("TypeDefinitions") is None and not list(root.iter("Enumeration"))
     sv = {v.get("name"): v for v in root.iter("ScalarVariable")}
-    assert sv["method"].find("Enumeration").get("declaredType") == "Method"
+    method = sv["method"].find("Integer")
+    assert (method.get("start"), method.get("min"), method.get("max")) == ("4", "1", "4")
+    assert "1 = BSMC, 2 = BDSC_ESO, 3 = NTSMC, 4 = Proposed" in sv["method"].get("description")
+    sto = sv["sto_discretization"].find("Integer")
+    assert (sto.get("start"), sto.get("min"), sto.get("max")) == ("2", "1", "2")
     assert sv["method"].get("variability") == "fixed" and sv["m1"].get("variability") == "fixed"
     assert sv["Proposed_k1_u"].get("variability") == "tunable"
     assert sv["psi"].find("Real").get("unit") == "rad" and sv["X"].find("Real").get("unit") == "N"
@@ -90,9 +93,11 @@ def test_fmu_matches_library(fmus, params):
     sequences = [input_sequence(seed * 1000 + i, 20) for i in range(200)] + [input_sequence(seed)]
     res = run_job(op="multi", fmu=str(fmus["AUVController"]), params=params,
                   inputs=list(INPUT_NAMES), sequences=sequences, h=0.01)
-    # the FMU ran the code it carries, not a source tree
+    # the FMU ran the code it carries, imported under its build's own package name
+    assert set(res["origin"]) == {"auvctl", "auvplant", "fmislave"}
     for pkg, origin in res["origin"].items():
         assert origin is not None and Path(origin).is_relative_to(res["unzip"]), (pkg, origin)
+    assert not any(res["top_level_imported"].values()), res["top_level_imported"]
     worst = 0.0
     for seq, run in zip(sequences, res["runs"]):
         assert run["status"] == ["ok"] * len(seq)
@@ -165,22 +170,24 @@ def test_fixed_parameter_cannot_change_after_initialization(fmus):
                   inputs=list(INPUT_NAMES), steps=input_sequence(2, 3), h=0.01,
                   set_after_init={"method": 1, "NTSMC_k1_u": 25.0})
     assert res["after_set"] == [3, 25.0]       # fixed kept, tunable taken
-    assert any("method has variability 'fixed'" in m for s, _, m in res["messages"] if s == "error")
+    assert "status 3" in res["set_status"]["method"] and res["set_status"]["NTSMC_k1_u"] == "ok"
+    assert any("is a fixed parameter" in m for s, _, m in res["messages"] if s == "error")
 
 
-def test_foreign_copy_of_a_bundled_package_is_refused(fmus, tmp_path):
-    """In one interpreter, a different auvplant imported first must not be run."""
+def test_a_foreign_copy_of_a_bundled_package_is_never_run(fmus, tmp_path):
+    """In one interpreter, a different auvplant imported first (a source tree, an
+    older build) neither blocks the FMU nor gets run by it."""
     import shutil
     src = Path(__file__).resolve().parents[1] / "plant" / "auvplant"
-    same, other = tmp_path / "same", tmp_path / "other"
-    shutil.copytree(src, same / "auvplant")
+    other = tmp_path / "other"
     shutil.copytree(src, other / "auvplant")
     with open(other / "auvplant" / "vehicle.py", "a") as f:
-        f.write("\n# a different build\n")
-    ok = run_job(op="instantiate", fmu=str(fmus["AUVController"]), preimport=str(same), steps=[])
-    assert ok == {"ok": True}                       # byte-identical copy: accepted
-    bad = run_job(op="instantiate", fmu=str(fmus["AUVController"]), preimport=str(other), steps=[])
-    assert bad["ok"] is False and "refusing to run foreign code" in bad["error"], bad
+        f.write("\nFOREIGN = 'a different build'\n")
+    res = run_job(op="instantiate", fmu=str(fmus["AUVController"]), preimport=str(other),
+                  steps=[[0.0] * 19], inputs=list(INPUT_NAMES), params={})
+    assert res["ok"] is True, res
+    assert res["foreign"].startswith(str(other)) and res["foreign_marker"] == "a different build"
+    assert Path(res["origin"]["auvplant"]).is_relative_to(res["unzip"]), res
 
 
 def test_tunable_gain_changes_take_effect_and_bad_values_are_rejected(fmus):
@@ -204,18 +211,26 @@ def test_tunable_gain_changes_take_effect_and_bad_values_are_rejected(fmus):
 
 
 def test_wrong_fmi_type_is_refused(fmus):
-    """fmi2SetReal on an enumeration (and fmi2SetInteger on a Real) is an error."""
+    """fmi2SetReal on an Integer selector, fmi2SetInteger on a Real, a value
+    reference that does not exist: fmi2Error with a log line, nothing changed."""
     code = r"""
 import json, sys
 sys.path.insert(0, sys.argv[2])
 from harness.fmu import Slave
+from fmpy.fmi2 import fmi2Real, fmi2Integer, fmi2ValueReference
 s = Slave(sys.argv[1])
 s.setup(0.0)
-s.fmu.setReal([s.vr['method']], [3.9])
-s.fmu.setInteger([s.vr['k_x']], [2])
-s.fmu.setInteger([s.vr['x']], [1])
-print(json.dumps({'method': s.get(['method'])[0], 'k_x': s.get(['k_x'])[0],
-                  'x': s.get(['x'])[0], 'errors': [m for st, _, m in s.messages if st == 'error']}))
+f = s.fmu
+def call(fn, vr, value, ctype):
+    return fn(f.component, (fmi2ValueReference * 1)(vr), 1, (ctype * 1)(value))
+st = [call(f.dll.fmi2SetReal, s.vr['method'], 3.9, fmi2Real),
+      call(f.dll.fmi2SetInteger, s.vr['k_x'], 2, fmi2Integer),
+      call(f.dll.fmi2SetInteger, s.vr['x'], 1, fmi2Integer),
+      call(f.dll.fmi2SetReal, 0xFFFFFFFF, 123.5, fmi2Real),
+      call(f.dll.fmi2SetReal, s.vr['X'], 1.0, fmi2Real)]
+print(json.dumps({'status': st, 'method': s.get(['method'])[0], 'k_x': s.get(['k_x'])[0],
+                  'x': s.get(['x'])[0], 'zdd_r': s.get(['zdd_r'])[0],
+                  'errors': [m for st, _, m in s.messages if st == 'error']}))
 """
     import subprocess, sys, json
     root = Path(__file__).resolve().parents[1]
@@ -223,7 +238,9 @@ print(json.dumps({'method': s.get(['method'])[0], 'k_x': s.get(['k_x'])[0],
                        capture_output=True, text=True, timeout=60)
     assert p.returncode == 0, p.stderr
     r = json.loads(p.stdout)
-    assert (r["method"], r["k_x"], r["x"]) == (4, 0.6, 0.0)
-    assert any("method is an Integer/Enumeration parameter: use fmi2SetInteger" in m for m in r["errors"])
-    assert any("k_x is a Real parameter: use fmi2SetReal" in m for m in r["errors"])
-    assert any("x is a Real input: use fmi2SetReal" in m for m in r["errors"])
+    assert r["status"] == [3, 3, 3, 3, 3]
+    assert (r["method"], r["k_x"], r["x"], r["zdd_r"]) == (4, 0.6, 0.0, 0.0)
+    errors = " | ".join(r["errors"])
+    assert "is an Integer, not Real" in errors and "is a Real, not Integer" in errors
+    assert "value reference 4294967295 does not exist" in errors
+    assert "is an output and cannot be set" in errors

@@ -118,7 +118,9 @@ with CoSimulation('build') as sim:
     gs = sim.run(RunSpec(case=1, method='NTSMC', T=2.0))
     ja = sim.run(RunSpec(case=1, method='NTSMC', T=2.0, scheme='jacobi'))
     gs2 = sim.run(RunSpec(case=1, method='NTSMC', T=2.0))   # instances reset and reused
-    origin = {m: sys.modules[m].__file__ for m in ('auvctl', 'auvplant')}
+    origin = {n.split('.')[1]: m.__file__ for n, m in list(sys.modules.items())
+              if n.startswith('_auvfmu_') and n.count('.') == 1}
+    assert 'auvctl' not in sys.modules and 'auvplant' not in sys.modules
     print(json.dumps({'origin': origin, 'unzip': str(sim.ctl.unzip_directory),
                       'same': bool((gs.data == gs2.data).all()),
                       'diff': float(abs(gs.data - ja.data).max()),

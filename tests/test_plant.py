@@ -153,7 +153,8 @@ def test_plant_fmu_error_paths(fmus):
     assert res["outputs"][2] == res["outputs"][1]
     for params, fragment in (({"theta0": 2.0}, "theta0 = 2.0 must satisfy |theta0| < pi/2"),
                              ({"scenario": 5}, "scenario = 5 is not one of"),
-                             ({"n_substeps": 0}, "n_substeps = 0 must be >= 1"),
+                             ({"n_substeps": 0}, "n_substeps = 0 must lie in 1..1000"),
+                             ({"n_substeps": 2**31 - 1}, "n_substeps = 2147483647 must lie in 1..1000"),
                              ({"d3": -1.0}, "d3 = -1.0 must be >= 0")):
         res = run_job(op="run", fmu=str(fmus["AUVPlant"]), params=params, inputs=names,
                       steps=steps[:1], h=0.01)

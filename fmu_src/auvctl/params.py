@@ -4,32 +4,33 @@ The tables here are the single source of the controller's public interface
 (SPEC section 6): :class:`ControllerParams` is built from
 :data:`PARAMETERS`; the FMU slave registers its variables from
 :data:`PARAMETERS`, :data:`INPUTS` and :data:`OUTPUTS`; ``build_fmu.py``
-takes units, enumerations and documentation from them.
+takes units, bounds, selector values and documentation from them.
 """
 import math
 
-from auvplant.interface import VEHICLE_DOC, Variable, params_class
+from fmislave.variables import Variable, params_class
+from auvplant.interface import VEHICLE_DOC
 from auvplant.vehicle import VehicleParams, VEHICLE_PARAMETER_NAMES, validate_vehicle
 
 from .observers import levant_condition
 
-__all__ = ["Variable", "ENUMERATIONS", "METHODS", "PARAMETERS", "INPUTS",
+__all__ = ["Variable", "SELECTORS", "METHODS", "PARAMETERS", "INPUTS",
            "OUTPUTS", "INPUT_NAMES", "OUTPUT_NAMES", "ControllerParams",
            "validate_params", "levant_warnings", "method_gains", "CHANNELS"]
 
-#: FMI enumeration types: name -> ((item, value, description), ...).
-ENUMERATIONS = {
-    "Method": (("BSMC", 1, "backstepping sliding mode, eq. (A1)"),
-               ("BDSC_ESO", 2, "backstepping DSC with ESO, eqs. (A2)-(A4)"),
-               ("NTSMC", 3, "non-singular terminal sliding mode, eqs. (A5)-(A6)"),
-               ("Proposed", 4, "DSC + NTSMC + super-twisting observer, eq. (33)")),
-    "StoDiscretization": (("explicit", 1, "forward Euler of (21); chatters"),
-                          ("implicit", 2, "backward Euler of (21); chattering-free")),
-    "YawReferenceTerm": (("derivative", 1, "psi_r'/cos(theta_r) of (7) read as d psi_r/dt"),
-                         ("paper_literal", 2, "(d psi_r/dt) / cos(theta_r) as printed")),
+#: The selectors (FMI Integer parameters, SPEC section 6): name -> ((value, item, meaning), ...).
+SELECTORS = {
+    "method": ((1, "BSMC", "backstepping sliding mode, eq. (A1)"),
+               (2, "BDSC_ESO", "backstepping DSC with ESO, eqs. (A2)-(A4)"),
+               (3, "NTSMC", "non-singular terminal sliding mode, eqs. (A5)-(A6)"),
+               (4, "Proposed", "DSC + NTSMC + super-twisting observer, eq. (33)")),
+    "sto_discretization": ((1, "explicit", "forward Euler of (21); chatters"),
+                           (2, "implicit", "backward Euler of (21); chattering-free")),
+    "yaw_reference_term": ((1, "derivative", "psi_r'/cos(theta_r) of (7) read as d psi_r/dt"),
+                           (2, "paper_literal", "(d psi_r/dt) / cos(theta_r) as printed")),
 }
 
-METHODS = {item: value for item, value, _ in ENUMERATIONS["Method"]}
+METHODS = {item: value for value, item, _ in SELECTORS["method"]}
 CHANNELS = ("u", "q", "r")
 
 _RATE = {"u": "m/s2", "q": "rad/s2", "r": "rad/s2"}
@@ -48,11 +49,13 @@ def _gain(name, value, unit, what, variability="tunable"):
 
 
 PARAMETERS = (
-    Variable("method", 4, "", "control method (SPEC 3)", "fixed", "Method"),
-    Variable("sto_discretization", 2, "", "super-twisting observer discretisation (SPEC 4)",
-             "fixed", "StoDiscretization"),
-    Variable("yaw_reference_term", 1, "", "reading of psi_r'/cos(theta_r) in (7) (SPEC 2)",
-             "fixed", "YawReferenceTerm"),
+    Variable("method", 4, "", "control method (SPEC 3): 1 = BSMC, 2 = BDSC_ESO, 3 = NTSMC, "
+             "4 = Proposed", "fixed", "integer", 1, 4, SELECTORS["method"]),
+    Variable("sto_discretization", 2, "", "super-twisting observer discretisation (SPEC 4): "
+             "1 = explicit, 2 = implicit", "fixed", "integer", 1, 2, SELECTORS["sto_discretization"]),
+    Variable("yaw_reference_term", 1, "", "reading of psi_r'/cos(theta_r) in (7) (SPEC 2): "
+             "1 = derivative d psi_r/dt, 2 = paper_literal", "fixed", "integer", 1, 2,
+             SELECTORS["yaw_reference_term"]),
     _gain("k_x", 0.6, "1/s", "surge position gain of (7)"),
     _gain("k_y", 0.5, "m/s", "sway-error gain of (7)"),
     _gain("k_z", 0.45, "", "heave-error gain of (7) [rad/(m.s)]"),
@@ -136,7 +139,7 @@ OUTPUTS = (
 
 INPUT_NAMES = tuple(v.name for v in INPUTS)
 OUTPUT_NAMES = tuple(v.name for v in OUTPUTS)
-_ENUM_VALUES = {name: {value for _, value, _ in items} for name, items in ENUMERATIONS.items()}
+_SELECTOR_VALUES = {name: {value for value, _, _ in items} for name, items in SELECTORS.items()}
 
 ControllerParams = params_class(
     "ControllerParams", PARAMETERS,
@@ -153,7 +156,7 @@ _NON_NEGATIVE = {"X_max", "M_max", "N_max", "delta_bar"}
 def validate_params(params):
     """Check every parameter; return a list of readable problems (empty if valid).
 
-    Rules: enumerations take one of their values; exponents ``p, q`` lie in
+    Rules: selectors take one of their values; exponents ``p, q`` lie in
     (0, 1); ``delta_bar`` and actuator limits are >= 0; the vehicle model is
     valid (:func:`auvplant.vehicle.validate_vehicle`); every other gain and
     time constant is finite and > 0. Each message names the parameter and
@@ -163,8 +166,8 @@ def validate_params(params):
     for v in PARAMETERS:
         name, value = v.name, getattr(params, v.name)
         if v.kind != "real":
-            if value not in _ENUM_VALUES[v.kind]:
-                allowed = ", ".join(f"{i}={n}" for n, i, _ in ENUMERATIONS[v.kind])
+            if value not in _SELECTOR_VALUES[name]:
+                allowed = ", ".join(f"{i}={n}" for i, n, _ in SELECTORS[name])
                 problems.append(f"{name} = {value!r} is not one of {allowed}")
             continue
         if name in VEHICLE_PARAMETER_NAMES:

@@ -1,33 +1,17 @@
 """Interface tables of the plant and reference-trajectory FMUs (SPEC section 6),
-and the :data:`Variable` record every FMU's table uses.
+written in the :data:`fmislave.variables.Variable` record every FMU's table uses.
 
 The FMU slaves register their variables from these tables; ``build_fmu.py``
-takes units, enumerations and documentation from them.
+takes units, bounds, selector values and documentation from them.
 """
-from collections import namedtuple
-from dataclasses import field, make_dataclass
+from fmislave.variables import Variable, params_class
 
 from .vehicle import VehicleParams
 
-__all__ = ["Variable", "PLANT_ENUMERATIONS", "PLANT_PARAMETERS", "PLANT_INPUTS",
-           "PLANT_OUTPUTS", "TRAJECTORY_ENUMERATIONS", "TRAJECTORY_PARAMETERS",
+__all__ = ["Variable", "SCENARIO_CHOICES", "MAX_SUBSTEPS", "PLANT_PARAMETERS", "PLANT_INPUTS",
+           "PLANT_OUTPUTS", "SHAPE_CHOICES", "TRAJECTORY_PARAMETERS",
            "TRAJECTORY_OUTPUTS", "STATE_NAMES", "VEHICLE_DOC", "CASE_INITIAL_STATES",
            "params_class", "PlantParams", "TrajectoryParams"]
-
-#: One interface variable. ``kind`` is ``"real"``, ``"integer"`` or the name of
-#: an enumeration type; ``variability`` applies to parameters (``"fixed"`` or
-#: ``"tunable"``).
-Variable = namedtuple("Variable", "name start unit description variability kind",
-                      defaults=(None, "", "", "continuous", "real"))
-
-
-def params_class(name, parameters, doc="", namespace=None):
-    """A dataclass with one field per parameter of a :data:`Variable` table,
-    defaulted to its start value."""
-    return make_dataclass(name, [(v.name, float if v.kind == "real" else int,
-                                  field(default=v.start)) for v in parameters],
-                          namespace={"__doc__": doc or f"Parameters of {name}.",
-                                     **(namespace or {})})
 
 STATE_NAMES = ("x", "y", "z", "theta", "psi", "u", "v", "w", "q", "r")
 _STATE_UNITS = ("m", "m", "m", "rad", "rad", "m/s", "m/s", "m/s", "rad/s", "rad/s")
@@ -50,21 +34,23 @@ VEHICLE_DOC = {
     "W_GML": ("N.m", "weight x longitudinal metacentric height"),
 }
 
-PLANT_ENUMERATIONS = {
-    "Scenario": (("none", 0, "no disturbance"),
-                 ("case1", 1, "eq. (45), on for 50 <= t <= 100 s"),
-                 ("case2", 2, "eq. (47), piecewise, always on")),
-}
+#: Values of the plant's ``scenario`` selector (an FMI Integer, SPEC section 6).
+SCENARIO_CHOICES = ((0, "none", "no disturbance"),
+                    (1, "case1", "eq. (45), on for 50 <= t <= 100 s"),
+                    (2, "case2", "eq. (47), piecewise, always on"))
+#: Upper bound of ``n_substeps`` (a step costs n_substeps RK4 steps).
+MAX_SUBSTEPS = 1000
 
 PLANT_PARAMETERS = (
     *(Variable(n, float(getattr(VehicleParams(), n)), unit, what, "fixed")
       for n, (unit, what) in VEHICLE_DOC.items()),
     *(Variable(n + "0", float(x0), unit, "initial " + doc, "fixed")
       for n, x0, unit, doc in zip(STATE_NAMES, CASE_INITIAL_STATES[1], _STATE_UNITS, _STATE_DOC)),
-    Variable("scenario", 0, "", "disturbance scenario (selects the disturbance only)",
-             "fixed", "Scenario"),
+    Variable("scenario", 0, "", "disturbance scenario (selects the disturbance only): "
+             "0 = none, 1 = case 1 eq. (45), 2 = case 2 eq. (47)", "fixed", "integer", 0, 2,
+             SCENARIO_CHOICES),
     Variable("n_substeps", 1, "", "Runge-Kutta-4 steps per communication step", "fixed",
-             "integer"),
+             "integer", 1, MAX_SUBSTEPS),
 )
 
 PLANT_INPUTS = (
@@ -87,13 +73,13 @@ PLANT_OUTPUTS = (
     Variable("tau_dr", None, "N.m", "true lumped yaw disturbance"),
 )
 
-TRAJECTORY_ENUMERATIONS = {
-    "Shape": (("spiral_44", 1, "variable-pitch spiral, eq. (44)"),
-              ("helix_46", 2, "helix, eq. (46)")),
-}
+#: Values of the trajectory's ``shape`` selector (an FMI Integer).
+SHAPE_CHOICES = ((1, "spiral_44", "variable-pitch spiral, eq. (44)"),
+                 (2, "helix_46", "helix, eq. (46)"))
 
 TRAJECTORY_PARAMETERS = (
-    Variable("shape", 1, "", "reference trajectory", "fixed", "Shape"),
+    Variable("shape", 1, "", "reference trajectory: 1 = spiral eq. (44), 2 = helix eq. (46)",
+             "fixed", "integer", 1, 2, SHAPE_CHOICES),
 )
 
 TRAJECTORY_OUTPUTS = (

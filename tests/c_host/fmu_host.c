@@ -4,8 +4,8 @@
  *   fmu_host <library.so> <guid> <resource-uri> <config-file> <input-file>
  *
  * The FMU's shared library is loaded at run time with dlopen/dlsym: the program
- * has no link-time dependency on the FMU or on libpython (a PythonFMU binary
- * needs libpython made visible by the caller, e.g. with LD_PRELOAD).
+ * has no link-time dependency on the FMU or on libpython, and needs no
+ * LD_PRELOAD: the FMU's own FMI layer loads libpython when the process has none.
  *
  * config-file: whitespace-separated keywords, all value references taken from
  * modelDescription.xml by the caller:
@@ -267,17 +267,6 @@ int main(int argc, char **argv)
     /* ---- shut down ------------------------------------------------------- */
     check("fmi2Terminate", Terminate(c));
     FreeInstance(c);
-    /* PythonFMU 0.7 keeps a static handle on its interpreter state that its
-       exit-time destructor uses after the C++ exit handlers freed it; its
-       exported finalizePythonInterpreter() releases the handle now (the
-       interpreter is finalised here), so nothing is left for process exit. */
-    {
-        void (*release)(void);
-        dlerror();
-        *(void **)(&release) = dlsym(lib, "finalizePythonInterpreter");
-        if (release != NULL)
-            release();
-    }
     fflush(stdout);
     if (dlclose(lib) != 0)
         die(3, "dlclose: %s", dlerror());

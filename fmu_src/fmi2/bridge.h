@@ -1,0 +1,69 @@
+/*
+ * Interface between the two stages of the project's FMI 2.0 layer.
+ *
+ * Stage 1 (fmi2_layer.c, compiled once per FMU as binaries/<platform>/<modelIdentifier>.so)
+ * implements the FMI 2.0 co-simulation API in plain C: the state machine, the
+ * value buffer, argument checks, FMU states and logging. It references no
+ * Python symbol, so any host can dlopen it.
+ *
+ * Stage 2 (fmi2_bridge.c, binaries/<platform>/fmi2_python_bridge.so) joins or
+ * starts CPython and runs the FMU's bundled Python code. Stage 1 loads it
+ * after making sure libpython is loaded into the process (globally), and
+ * reaches it only through the table below, which it gets from the exported
+ * function named by BRIDGE_SYMBOL.
+ *
+ * Every bridge call takes and releases the GIL itself; stage 1 never touches
+ * Python. No Python exception ever crosses a bridge call: it becomes a status
+ * (BRIDGE_ERROR) and an error message through the log callback.
+ */
+#ifndef AUVFMU_BRIDGE_H
+#define AUVFMU_BRIDGE_H
+
+#include <stddef.h>
+
+#define BRIDGE_ABI_VERSION 1
+
+/* statuses returned by bridge calls (same numbers as fmi2Status) */
+enum { BRIDGE_OK = 0, BRIDGE_WARNING = 1, BRIDGE_DISCARD = 2, BRIDGE_ERROR = 3 };
+
+/* what bridge_call runs (methods of the Python slave object) */
+enum {
+    CALL_SETUP_EXPERIMENT = 0,  /* setup_experiment(a = start time, b = stop time or NaN) */
+    CALL_ENTER_INIT,            /* enter_initialization_mode() */
+    CALL_REFRESH,               /* refresh(): initial outputs from the current values */
+    CALL_EXIT_INIT,             /* exit_initialization_mode() */
+    CALL_DO_STEP,               /* do_step(a = t, b = h, flag = parameters changed) */
+    CALL_RESET,                 /* reset(): start values, state after instantiation */
+    CALL_TERMINATE,             /* terminate() */
+    CALL_COUNT
+};
+
+typedef struct BridgeSlave BridgeSlave;
+
+/* status: 0 ok, 1 warning, 2 discard, 3 error, 4 fatal; category: a log category */
+typedef void (*bridge_log_fn)(void *env, int status, const char *category, const char *message);
+
+typedef struct {
+    int abi_version;
+    /* Start CPython when the process has none (python_home may be NULL: the
+     * interpreter's own default). Returns 0 on success, else writes a message. */
+    int (*init)(const char *python_home, char *err, size_t errlen);
+    /* Import the bundle in `bundle_dir` as package `package` (once per process),
+     * create the slave and its value buffer. On success returns the slave and
+     * sets *values (n doubles, owned by the bridge) and *table (3 n bytes:
+     * type, causality, variability of each value reference). NULL on failure,
+     * with the reason logged. */
+    BridgeSlave *(*create)(const char *bundle_dir, const char *package, const char *instance_name,
+                           const char *resource_dir, const char *guid, bridge_log_fn log, void *env,
+                           double **values, size_t *n, const unsigned char **table);
+    int (*call)(BridgeSlave *s, int what, double a, double b, int flag);
+    /* Python part of an FMU state: a malloc'd copy in *data, *size bytes. */
+    int (*get_state)(BridgeSlave *s, char **data, size_t *size);
+    int (*set_state)(BridgeSlave *s, const char *data, size_t size);
+    /* Release the slave, its Python objects and its value buffer. */
+    void (*destroy)(BridgeSlave *s);
+} Bridge;
+
+typedef const Bridge *(*bridge_entry_fn)(void);
+
+#endif

@@ -1,0 +1,397 @@
+/*
+ * Stage 2 of the project's FMI 2.0 layer: the CPython bridge (see bridge.h).
+ *
+ * Compiled against the headers of the Python that runs build_fmu.py and not
+ * linked to libpython: stage 1 makes sure libpython's symbols are in the
+ * process (a Python host has them; otherwise stage 1 loads libpython with
+ * RTLD_GLOBAL) before it loads this library.
+ *
+ * Rules kept here:
+ * - every entry point takes the GIL with PyGILState_Ensure and releases it,
+ *   so any host thread may call; an interpreter this bridge started is
+ *   released (PyEval_SaveThread) right after initialisation and never
+ *   finalised;
+ * - no Python exception leaves a call: it is formatted (message only for the
+ *   model's own errors, the whole traceback otherwise) and logged at status
+ *   error, and the call returns BRIDGE_ERROR with every object still valid;
+ * - a bundle is imported as a package named after its build (stage 1 passes
+ *   the name), never through sys.path, and is kept in sys.modules, so the
+ *   same build loads any number of times and different builds never meet;
+ * - the value buffer is exported to Python as a memoryview that is released
+ *   before the buffer is freed: Python code that kept it gets ValueError,
+ *   never freed memory.
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "bridge.h"
+
+#ifndef BRIDGE_SYMBOL
+#error BRIDGE_SYMBOL must name the exported entry point
+#endif
+
+#define EXPORT __attribute__((visibility("default")))
+
+struct BridgeSlave {
+    PyObject *obj;          /* the Python slave */
+    PyObject *raw_view;     /* memoryview over values (format 'B') */
+    PyObject *do_step;      /* bound method, the hot path */
+    PyObject *messages;     /* list of (status, category, text) the slave appends to */
+    double *values;
+    size_t n;
+    unsigned char *table;
+    bridge_log_fn log;
+    void *env;
+};
+
+static PyObject *helpers = NULL;   /* dict of the helper functions below */
+
+static const char *HELPER_CODE =
+    "import importlib.util, sys, traceback\n"
+    "def load(name, path):\n"
+    "    mod = sys.modules.get(name)\n"
+    "    if mod is not None:\n"
+    "        return mod\n"
+    "    spec = importlib.util.spec_from_file_location(\n"
+    "        name, path + '/__init__.py', submodule_search_locations=[path])\n"
+    "    if spec is None:\n"
+    "        raise ImportError('no Python bundle in ' + path)\n"
+    "    mod = importlib.util.module_from_spec(spec)\n"
+    "    sys.modules[name] = mod\n"
+    "    try:\n"
+    "        spec.loader.exec_module(mod)\n"
+    "    except BaseException:\n"
+    "        for key in [k for k in sys.modules if k == name or k.startswith(name + '.')]:\n"
+    "            del sys.modules[key]\n"
+    "        raise\n"
+    "    return mod\n"
+    "def describe(exc):\n"
+    "    if getattr(exc, 'fmi_user_error', False):\n"
+    "        return str(exc)\n"
+    "    return ''.join(traceback.format_exception(type(exc), exc, exc.__traceback__)).rstrip()\n";
+
+static const char *METHODS[CALL_COUNT] = {
+    "setup_experiment", "enter_initialization_mode", "refresh", "exit_initialization_mode",
+    "do_step", "reset", "terminate"};
+static const char *FMI_NAMES[CALL_COUNT] = {
+    "fmi2SetupExperiment", "fmi2EnterInitializationMode", "fmi2GetXXX (initial outputs)",
+    "fmi2ExitInitializationMode", "fmi2DoStep", "fmi2Reset", "fmi2Terminate"};
+
+static int finalizing(void)
+{
+#if PY_VERSION_HEX >= 0x030D0000
+    return Py_IsFinalizing();
+#else
+    return _Py_IsFinalizing();
+#endif
+}
+
+static void log_to(bridge_log_fn log, void *env, int status, const char *category,
+                   const char *msg)
+{
+    if (log) log(env, status, category, msg);
+}
+
+/* Log the pending Python exception (and clear it). */
+static void log_exception(bridge_log_fn log, void *env, const char *what)
+{
+    PyObject *type, *value, *tb;
+    PyErr_Fetch(&type, &value, &tb);
+    if (!type) return;
+    PyErr_NormalizeException(&type, &value, &tb);
+    if (tb && value) PyException_SetTraceback(value, tb);
+    const char *text = NULL;
+    PyObject *describe = helpers ? PyDict_GetItemString(helpers, "describe") : NULL;
+    PyObject *s = (describe && value) ? PyObject_CallOneArg(describe, value) : NULL;
+    if (s && PyUnicode_Check(s)) text = PyUnicode_AsUTF8(s);
+    if (!text) {
+        PyErr_Clear();
+        text = "a Python exception that could not be formatted";
+    }
+    size_t len = strlen(what) + strlen(text) + 4;
+    char *msg = malloc(len);
+    if (msg) {
+        snprintf(msg, len, "%s: %s", what, text);
+        log_to(log, env, BRIDGE_ERROR, "logStatusError", msg);
+        free(msg);
+    }
+    Py_XDECREF(s);
+    Py_XDECREF(type);
+    Py_XDECREF(value);
+    Py_XDECREF(tb);
+    PyErr_Clear();
+}
+
+/* Forward the messages the slave queued, then empty the queue. */
+static void drain(BridgeSlave *s)
+{
+    if (!s->messages || PyList_GET_SIZE(s->messages) == 0) return;
+    Py_ssize_t n = PyList_GET_SIZE(s->messages);
+    for (Py_ssize_t i = 0; i < n; i++) {
+        PyObject *item = PyList_GET_ITEM(s->messages, i);
+        long status = BRIDGE_ERROR;
+        const char *category = "logStatusError", *text = NULL;
+        if (PyTuple_Check(item) && PyTuple_GET_SIZE(item) == 3) {
+            status = PyLong_AsLong(PyTuple_GET_ITEM(item, 0));
+            category = PyUnicode_AsUTF8(PyTuple_GET_ITEM(item, 1));
+            text = PyUnicode_AsUTF8(PyTuple_GET_ITEM(item, 2));
+        }
+        if (PyErr_Occurred() || !category || !text) {
+            PyErr_Clear();
+            log_to(s->log, s->env, BRIDGE_ERROR, "logStatusError",
+                   "the slave queued a malformed log message");
+            continue;
+        }
+        log_to(s->log, s->env, (int)status, category, text);
+    }
+    if (PyList_SetSlice(s->messages, 0, n, NULL) < 0) PyErr_Clear();
+}
+
+static int bridge_init(const char *python_home, char *err, size_t errlen)
+{
+    if (Py_IsInitialized()) {
+        PyGILState_STATE g = PyGILState_Ensure();
+        int ok = 0;
+        if (!helpers) {
+            PyObject *d = PyDict_New();
+            PyObject *b = d ? PyEval_GetBuiltins() : NULL;   /* borrowed */
+            if (d && b && PyDict_SetItemString(d, "__builtins__", b) == 0) {
+                PyObject *r = PyRun_String(HELPER_CODE, Py_file_input, d, d);
+                if (r) {
+                    Py_DECREF(r);
+                    helpers = d;
+                    d = NULL;
+                }
+            }
+            Py_XDECREF(d);
+        }
+        if (!helpers) {
+            PyErr_Clear();
+            snprintf(err, errlen, "the bridge's helper code did not run in this interpreter");
+            ok = -1;
+        }
+        PyGILState_Release(g);
+        return ok;
+    }
+    /* No interpreter in this process: start one, isolated from the host's
+     * environment, without signal handlers, and release the GIL at once. */
+    PyConfig config;
+    PyConfig_InitIsolatedConfig(&config);
+    config.install_signal_handlers = 0;
+    config.site_import = 0;
+    config.parse_argv = 0;
+    config.configure_c_stdio = 0;
+    config.write_bytecode = 0;
+    PyStatus st = PyConfig_SetBytesString(&config, &config.program_name, "auvfmu");
+    if (!PyStatus_Exception(st) && python_home && *python_home)
+        st = PyConfig_SetBytesString(&config, &config.home, python_home);
+    if (!PyStatus_Exception(st)) st = Py_InitializeFromConfig(&config);
+    PyConfig_Clear(&config);
+    if (PyStatus_Exception(st)) {
+        snprintf(err, errlen, "CPython could not be started (home %s): %s%s%s",
+                 python_home && *python_home ? python_home : "(default)",
+                 st.func ? st.func : "", st.func ? ": " : "", st.err_msg ? st.err_msg : "unknown error");
+        return -1;
+    }
+    PyEval_SaveThread();
+    return bridge_init(python_home, err, errlen);
+}
+
+static BridgeSlave *bridge_create(const char *bundle_dir, const char *package,
+                                  const char *instance_name, const char *resource_dir,
+                                  const char *guid, bridge_log_fn log, void *env,
+                                  double **values, size_t *n, const unsigned char **table)
+{
+    PyGILState_STATE g = PyGILState_Ensure();
+    BridgeSlave *s = calloc(1, sizeof(BridgeSlave));
+    PyObject *mod = NULL, *factory = NULL, *tab = NULL, *r = NULL;
+    if (!s) goto fail;
+    s->log = log;
+    s->env = env;
+    PyObject *load = PyDict_GetItemString(helpers, "load");   /* borrowed */
+    mod = PyObject_CallFunction(load, "ss", package, bundle_dir);
+    if (!mod) { log_exception(log, env, "importing the FMU's Python code failed"); goto fail; }
+    factory = PyObject_GetAttrString(mod, "create_slave");
+    if (!factory) { log_exception(log, env, "the FMU's Python code has no create_slave"); goto fail; }
+    s->obj = PyObject_CallFunction(factory, "sss", instance_name, resource_dir, guid);
+    if (!s->obj) { log_exception(log, env, "creating the slave failed"); goto fail; }
+    s->messages = PyObject_GetAttrString(s->obj, "messages");
+    if (!s->messages || !PyList_Check(s->messages)) {
+        if (PyErr_Occurred()) log_exception(log, env, "slave.messages");
+        log_to(log, env, BRIDGE_ERROR, "logStatusError", "slave.messages must be a list");
+        goto fail;
+    }
+    tab = PyObject_GetAttrString(s->obj, "table");
+    if (!tab || !PyBytes_Check(tab) || PyBytes_GET_SIZE(tab) % 3 != 0 || PyBytes_GET_SIZE(tab) == 0) {
+        if (PyErr_Occurred()) log_exception(log, env, "slave.table");
+        log_to(log, env, BRIDGE_ERROR, "logStatusError",
+               "slave.table must be bytes, 3 per variable");
+        goto fail;
+    }
+    s->n = (size_t)PyBytes_GET_SIZE(tab) / 3;
+    s->table = malloc(3 * s->n);
+    s->values = calloc(s->n, sizeof(double));
+    if (!s->table || !s->values) goto fail;
+    memcpy(s->table, PyBytes_AS_STRING(tab), 3 * s->n);
+    s->raw_view = PyMemoryView_FromMemory((char *)s->values, (Py_ssize_t)(s->n * sizeof(double)),
+                                          PyBUF_WRITE);
+    if (!s->raw_view) { log_exception(log, env, "memoryview"); goto fail; }
+    r = PyObject_CallMethod(s->obj, "attach", "O", s->raw_view);
+    if (!r) { log_exception(log, env, "attaching the value buffer failed"); goto fail; }
+    s->do_step = PyObject_GetAttrString(s->obj, "do_step");
+    if (!s->do_step) { log_exception(log, env, "slave.do_step"); goto fail; }
+    drain(s);
+    Py_XDECREF(r);
+    Py_XDECREF(tab);
+    Py_XDECREF(factory);
+    Py_XDECREF(mod);
+    *values = s->values;
+    *n = s->n;
+    *table = s->table;
+    PyGILState_Release(g);
+    return s;
+fail:
+    if (PyErr_Occurred()) log_exception(log, env, "creating the slave failed");
+    if (s) drain(s);
+    Py_XDECREF(r);
+    Py_XDECREF(tab);
+    Py_XDECREF(factory);
+    Py_XDECREF(mod);
+    PyGILState_Release(g);
+    if (s) {
+        /* release what was made; the buffer only once no view can reach it */
+        g = PyGILState_Ensure();
+        int view_released = 1;
+        if (s->raw_view) {
+            PyObject *x = PyObject_CallMethod(s->raw_view, "release", NULL);
+            if (!x) { PyErr_Clear(); view_released = 0; }
+            Py_XDECREF(x);
+        }
+        Py_XDECREF(s->do_step);
+        Py_XDECREF(s->raw_view);
+        Py_XDECREF(s->messages);
+        Py_XDECREF(s->obj);
+        PyGILState_Release(g);
+        free(s->table);
+        if (view_released) free(s->values);
+        free(s);
+    }
+    return NULL;
+}
+
+static int status_of(BridgeSlave *s, PyObject *r, const char *what)
+{
+    long st = BRIDGE_OK;
+    if (!r) {
+        log_exception(s->log, s->env, what);
+        return BRIDGE_ERROR;
+    }
+    if (r != Py_None) {
+        st = PyLong_AsLong(r);
+        if (PyErr_Occurred() || st < BRIDGE_OK || st > BRIDGE_DISCARD) {
+            PyErr_Clear();
+            log_to(s->log, s->env, BRIDGE_ERROR, "logStatusError",
+                   "the slave returned an invalid status");
+            st = BRIDGE_ERROR;
+        }
+    }
+    Py_DECREF(r);
+    return (int)st;
+}
+
+static int bridge_call(BridgeSlave *s, int what, double a, double b, int flag)
+{
+    if (what < 0 || what >= CALL_COUNT) return BRIDGE_ERROR;
+    PyGILState_STATE g = PyGILState_Ensure();
+    PyObject *r;
+    if (what == CALL_DO_STEP) {
+        PyObject *args[3] = {PyFloat_FromDouble(a), PyFloat_FromDouble(b), PyBool_FromLong(flag)};
+        r = (args[0] && args[1] && args[2]) ? PyObject_Vectorcall(s->do_step, args, 3, NULL) : NULL;
+        Py_XDECREF(args[0]);
+        Py_XDECREF(args[1]);
+        Py_XDECREF(args[2]);
+    } else if (what == CALL_SETUP_EXPERIMENT) {
+        r = PyObject_CallMethod(s->obj, METHODS[what], "dd", a, b);
+    } else {
+        r = PyObject_CallMethod(s->obj, METHODS[what], NULL);
+    }
+    int st = status_of(s, r, FMI_NAMES[what]);
+    drain(s);
+    PyGILState_Release(g);
+    return st;
+}
+
+static int bridge_get_state(BridgeSlave *s, char **data, size_t *size)
+{
+    PyGILState_STATE g = PyGILState_Ensure();
+    int st = BRIDGE_ERROR;
+    PyObject *r = PyObject_CallMethod(s->obj, "get_state", NULL);
+    if (!r) {
+        log_exception(s->log, s->env, "fmi2GetFMUstate");
+    } else if (!PyBytes_Check(r)) {
+        log_to(s->log, s->env, BRIDGE_ERROR, "logStatusError", "get_state must return bytes");
+    } else {
+        *size = (size_t)PyBytes_GET_SIZE(r);
+        *data = malloc(*size ? *size : 1);
+        if (*data) {
+            memcpy(*data, PyBytes_AS_STRING(r), *size);
+            st = BRIDGE_OK;
+        }
+    }
+    Py_XDECREF(r);
+    drain(s);
+    PyGILState_Release(g);
+    return st;
+}
+
+static int bridge_set_state(BridgeSlave *s, const char *data, size_t size)
+{
+    PyGILState_STATE g = PyGILState_Ensure();
+    PyObject *b = PyBytes_FromStringAndSize(data, (Py_ssize_t)size);
+    PyObject *r = b ? PyObject_CallMethod(s->obj, "set_state", "O", b) : NULL;
+    int st = status_of(s, r, "fmi2SetFMUstate");
+    Py_XDECREF(b);
+    drain(s);
+    PyGILState_Release(g);
+    return st;
+}
+
+static void bridge_destroy(BridgeSlave *s)
+{
+    if (!s) return;
+    int view_released = 0;
+    if (!finalizing()) {
+        PyGILState_STATE g = PyGILState_Ensure();
+        PyObject *r = PyObject_CallMethod(s->obj, "close", NULL);
+        if (!r) log_exception(s->log, s->env, "fmi2FreeInstance");
+        Py_XDECREF(r);
+        drain(s);
+        r = PyObject_CallMethod(s->raw_view, "release", NULL);
+        if (r) view_released = 1;
+        else log_exception(s->log, s->env, "releasing the value buffer (kept allocated)");
+        Py_XDECREF(r);
+        Py_CLEAR(s->do_step);
+        Py_CLEAR(s->raw_view);
+        Py_CLEAR(s->messages);
+        Py_CLEAR(s->obj);
+        PyGILState_Release(g);
+    }
+    /* while the interpreter is finalizing, its objects are left to it and the
+     * buffer is kept: a view may still reach it */
+    free(s->table);
+    if (view_released) free(s->values);
+    free(s);
+}
+
+static const Bridge BRIDGE = {
+    BRIDGE_ABI_VERSION, bridge_init, bridge_create, bridge_call, bridge_get_state,
+    bridge_set_state, bridge_destroy};
+
+EXPORT const Bridge *BRIDGE_SYMBOL(void)
+{
+    return &BRIDGE;
+}

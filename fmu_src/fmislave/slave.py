@@ -1,0 +1,266 @@
+"""The run-time protocol between the C layer (``fmu_src/fmi2/``) and a model.
+
+The C layer implements FMI 2.0 itself (state machine, argument checks, value
+buffer, FMU states) and calls Python only for what a model does. It creates
+one :class:`TableSlave` per instance through the bundle's ``create_slave``,
+gives it the value buffer of all variables (a memoryview of doubles, value
+reference = index; Integer values are exact doubles) and calls:
+
+================================  ==========================================
+C call                            method (returns 0 ok, 1 warning, 2 discard)
+================================  ==========================================
+fmi2SetupExperiment               :meth:`TableSlave.setup_experiment`
+fmi2EnterInitializationMode       :meth:`TableSlave.enter_initialization_mode`
+fmi2GetXXX in initialization      :meth:`TableSlave.refresh` (when a value was set)
+fmi2ExitInitializationMode        :meth:`TableSlave.exit_initialization_mode`
+fmi2DoStep                        :meth:`TableSlave.do_step`
+fmi2Reset                         :meth:`TableSlave.reset`
+fmi2Get/SetFMUstate               :meth:`TableSlave.get_state` / ``set_state``
+fmi2FreeInstance                  :meth:`TableSlave.close`
+================================  ==========================================
+
+A :class:`ModelError` (invalid parameters, a corrupted state) reaches the host
+as fmi2Error with its message; any other exception as fmi2Error with its
+traceback; a step the model rejects (``ValueError``/``ArithmeticError`` from
+the stepper, e.g. a NaN input) as fmi2Discard with its message, the model's
+state and outputs kept. Log lines are queued in :attr:`TableSlave.messages`
+as ``(status, category, text)``; the C layer forwards them.
+"""
+from array import array
+from dataclasses import dataclass
+import json
+import math
+
+__all__ = ["Model", "TableSlave", "ModelError", "StepRejected", "OK", "WARNING", "DISCARD"]
+
+OK, WARNING, DISCARD, ERROR = 0, 1, 2, 3
+STATE_FORMAT = "auvfmu-model-state"
+STATE_VERSION = 1
+
+_TYPE = {"real": "r", "integer": "i"}
+
+
+class ModelError(ValueError):
+    """A user error the host should read as it is: fmi2Error and this message
+    (no traceback)."""
+    fmi_user_error = True
+
+
+class StepRejected(ValueError):
+    """The model cannot take this step (fmi2Discard); state and outputs are kept."""
+
+
+@dataclass(frozen=True)
+class Model:
+    """What a model gives the FMI layer.
+
+    Attributes
+    ----------
+    name : str
+        Model name (the FMU's model identifier).
+    inputs, outputs, parameters : tuple of Variable
+        The interface tables; value references are positions in that order.
+    params_cls : type
+        Dataclass with one field per parameter.
+    validate : callable
+        ``validate(params) -> list of str``: readable problems, [] if valid.
+    initial_outputs : callable
+        ``initial_outputs(u, params, t0) -> sequence of float``: the outputs
+        in initialization mode (raise ``ValueError`` when they cannot be
+        computed yet, e.g. NaN inputs).
+    make : callable
+        ``make(params, t0) -> stepper``: a stepper with ``step(u, t, h) ->
+        outputs`` (raising ``ValueError``/``ArithmeticError`` to reject a
+        step, its state unchanged), ``reconfigure(params)`` for a tunable
+        change, and ``state() -> dict`` (JSON-serialisable).
+    restore : callable
+        ``restore(state_dict, t0) -> stepper``; raise ``ValueError`` for a
+        corrupted state.
+    warnings : callable
+        ``warnings(params) -> list of str`` logged at initialisation and after
+        a tunable change.
+    """
+    name: str
+    inputs: tuple
+    outputs: tuple
+    parameters: tuple
+    params_cls: type
+    validate: object
+    initial_outputs: object
+    make: object
+    restore: object
+    warnings: object = lambda params: []
+
+
+def _table(model):
+    out = bytearray()
+    for v in model.inputs:
+        out += b"ric"
+    for v in model.outputs:
+        out += b"roc"
+    for v in model.parameters:
+        out += (_TYPE[v.kind] + "p" + ("f" if v.variability == "fixed" else "t")).encode()
+    return bytes(out)
+
+
+class TableSlave:
+    """One FMU instance on the Python side (see the module docstring).
+
+    Parameters
+    ----------
+    model : Model
+    instance_name, resource_dir, guid : str
+        From fmi2Instantiate (the C layer has checked the GUID).
+    """
+
+    def __init__(self, model, instance_name, resource_dir, guid):
+        self.model = model
+        self.instance_name = instance_name
+        self.resource_dir = resource_dir
+        self.guid = guid
+        self.messages = []
+        self.table = _table(model)
+        self._n_in = len(model.inputs)
+        self._n_io = self._n_in + len(model.outputs)
+        self._slots = tuple((self._n_io + j, v.name, v.kind != "real")
+                            for j, v in enumerate(model.parameters))
+        self._start = ([float(v.start) for v in model.inputs] + [0.0] * len(model.outputs)
+                       + [float(v.start) for v in model.parameters])
+        self._values = None
+        self._t0 = 0.0
+        self._stepper = None
+        self._warned = False
+
+    # -- plumbing -----------------------------------------------------------
+    def attach(self, raw):
+        """Take the value buffer (a writable memoryview of 8 n bytes)."""
+        self._values = raw.cast("d")
+        self._values[:] = array("d", self._start)
+
+    def close(self):
+        if self._values is not None:
+            self._values.release()
+            self._values = None
+        self._stepper = None
+
+    def log(self, status, text, category=None):
+        category = category or {WARNING: "logStatusWarning", DISCARD: "logStatusDiscard",
+                                ERROR: "logStatusError"}.get(status, "logAll")
+        self.messages.append((status, category, f"{self.model.name} ({self.instance_name}): {text}"))
+        if status == WARNING:
+            self._warned = True
+
+    def params(self):
+        """The parameter values now in the buffer, as the model's dataclass."""
+        v = self._values
+        return self.model.params_cls(**{name: (int(v[vr]) if integer else v[vr])
+                                        for vr, name, integer in self._slots})
+
+    def inputs(self):
+        return self._values[0:self._n_in].tolist()
+
+    def _write_outputs(self, y):
+        self._values[self._n_in:self._n_io] = array("d", y)
+
+    def _status(self):
+        warned, self._warned = self._warned, False
+        return WARNING if warned else OK
+
+    # -- FMI calls ----------------------------------------------------------
+    def setup_experiment(self, start_time, stop_time):
+        self._t0 = float(start_time)
+        return OK
+
+    def enter_initialization_mode(self):
+        return OK
+
+    def refresh(self):
+        """Initialization mode: outputs from the current inputs and parameters
+        (left as they are while the parameters are invalid or the inputs not
+        yet usable: exitInitializationMode reports it)."""
+        p = self.params()
+        if not self.model.validate(p):
+            try:
+                self._write_outputs(self.model.initial_outputs(self.inputs(), p, self._t0))
+            except (ValueError, ArithmeticError):
+                pass
+        return OK
+
+    def exit_initialization_mode(self):
+        p = self.params()
+        problems = self.model.validate(p)
+        if problems:
+            raise ModelError(f"{self.model.name}: invalid parameter(s): " + "; ".join(problems))
+        self._stepper = self.model.make(p, self._t0)
+        for w in self.model.warnings(p):
+            self.log(WARNING, w)
+        try:
+            self._write_outputs(self.model.initial_outputs(self.inputs(), p, self._t0))
+        except (ValueError, ArithmeticError) as e:
+            self.log(ERROR, f"initial outputs not computed (the first doStep will report it): {e}")
+        return self._status()
+
+    def do_step(self, t, h, params_changed):
+        stepper = self._stepper
+        if params_changed:
+            p = self.params()
+            problems = self.model.validate(p)
+            if problems:
+                self.log(ERROR, f"doStep at t = {t!r} rejected, outputs and state kept: invalid "
+                                "tunable parameter(s): " + "; ".join(problems))
+                return DISCARD
+            stepper.reconfigure(p)
+            for w in self.model.warnings(p):
+                self.log(WARNING, w)
+        try:
+            y = stepper.step(self._values[0:self._n_in].tolist(), t, h)
+        except (ValueError, ArithmeticError) as e:
+            self.log(ERROR, f"doStep at t = {t!r} with h = {h!r} rejected, outputs and state kept: {e}")
+            return DISCARD
+        self._values[self._n_in:self._n_io] = array("d", y)
+        if self._warned:
+            return self._status()
+        return OK
+
+    def reset(self):
+        self._values[:] = array("d", self._start)
+        self._t0 = 0.0
+        self._stepper = None
+        return OK
+
+    def terminate(self):
+        return OK
+
+    # -- FMU state ----------------------------------------------------------
+    def get_state(self):
+        doc = {"format": STATE_FORMAT, "version": STATE_VERSION, "model": self.model.name,
+               "guid": self.guid, "t0": self._t0,
+               "stepper": None if self._stepper is None else self._stepper.state()}
+        return json.dumps(doc, separators=(",", ":"), allow_nan=True).encode()
+
+    def set_state(self, data):
+        try:
+            doc = json.loads(bytes(data).decode())
+        except (UnicodeDecodeError, ValueError) as e:
+            raise ModelError(f"{self.model.name}: the FMU state is corrupted ({e})") from None
+        if not isinstance(doc, dict) or doc.get("format") != STATE_FORMAT:
+            raise ModelError(f"{self.model.name}: the data is not an FMU state of this project")
+        if doc.get("version") != STATE_VERSION:
+            raise ModelError(f"{self.model.name}: FMU state format version {doc.get('version')!r}, "
+                             f"expected {STATE_VERSION}")
+        if doc.get("model") != self.model.name or doc.get("guid") != self.guid:
+            raise ModelError(f"{self.model.name}: the FMU state belongs to {doc.get('model')!r} "
+                             f"with GUID {doc.get('guid')!r}")
+        t0 = doc.get("t0")
+        if not (isinstance(t0, (int, float)) and math.isfinite(t0)):
+            raise ModelError(f"{self.model.name}: the FMU state is corrupted (t0 = {t0!r})")
+        stepper = None
+        if doc.get("stepper") is not None:
+            try:
+                stepper = self.model.restore(doc["stepper"], float(t0))
+            except (ValueError, TypeError, KeyError, AttributeError) as e:
+                raise ModelError(f"{self.model.name}: the FMU state is corrupted "
+                                 f"({type(e).__name__}: {e})") from None
+        self._t0 = float(t0)
+        self._stepper = stepper
+        return OK
