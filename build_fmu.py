@@ -119,6 +119,67 @@ class BuildError(RuntimeError):
     pass
 
 
+FLOOR_SCRIPT = '''"""Floor{name}: the interface of {name} with a model that does nothing (constant
+outputs), built by ``build_fmu.py --floor`` so that ``harness bench`` can
+measure the cost of the FMI boundary alone."""
+from fmislave import Model, TableSlave
+from {module} import {inputs} as INPUTS, {outputs} as OUTPUTS, {parameters} as PARAMETERS, {cls} as PARAMS
+
+ZERO = (0.0,) * len(OUTPUTS)
+
+
+def initial_outputs(inputs, params, t0=0.0):
+    return ZERO
+
+
+class _Stepper:
+    def step(self, u, t, h):
+        return ZERO
+
+    def reconfigure(self, params):
+        pass
+
+    def state(self):
+        return {{}}
+
+
+MODEL = Model("Floor{name}", INPUTS, OUTPUTS, PARAMETERS, PARAMS, lambda p: [], initial_outputs,
+              lambda p, t0: _Stepper(), lambda state, t0: _Stepper())
+
+
+def create_slave(instance_name, resource_dir, guid):
+    return TableSlave(MODEL, instance_name, resource_dir, guid)
+'''
+
+_FLOOR_TABLES = {
+    "AUVController": ("auvctl.params", "INPUTS", "OUTPUTS", "PARAMETERS", "ControllerParams"),
+    "AUVPlant": ("auvplant.interface", "PLANT_INPUTS", "PLANT_OUTPUTS", "PLANT_PARAMETERS",
+                 "PlantParams"),
+    "ReferenceTrajectory": ("auvplant.interface", "()", "TRAJECTORY_OUTPUTS",
+                            "TRAJECTORY_PARAMETERS", "TrajectoryParams"),
+}
+
+
+def floor_specs(folder):
+    """Specs of the trivial ``Floor<Name>`` FMUs (same interface, no model)."""
+    folder = Path(folder)
+    sys.path.insert(0, str(folder))
+    out = []
+    for spec in FMUS:
+        module, inputs, outputs, parameters, cls = _FLOOR_TABLES[spec.name]
+        script = folder / f"Floor{spec.name}.py"
+        text = FLOOR_SCRIPT.format(name=spec.name, module=module, inputs=inputs, outputs=outputs,
+                                   parameters=parameters, cls=cls)
+        if inputs == "()":
+            text = text.replace("import () as INPUTS, ", "import ").replace(
+                "\nZERO", "\nINPUTS = ()\nZERO", 1)
+        script.write_text(text, encoding="utf-8")
+        out.append(FmuSpec(f"Floor{spec.name}", f"{spec.name} interface, trivial model (bench floor)",
+                           script, spec.packages, spec.parameters, spec.inputs, spec.outputs,
+                           spec.params_cls, spec.doc))
+    return out
+
+
 # ---------------------------------------------------------------------------
 # dependencies of the initialization-mode outputs
 # ---------------------------------------------------------------------------
@@ -539,6 +600,8 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=str(ROOT / "build"), help="output folder (default build/)")
     ap.add_argument("--only", nargs="*", help="build only these FMUs")
+    ap.add_argument("--floor", action="store_true",
+                    help="build the trivial Floor<Name> FMUs of 'harness bench' instead")
     args = ap.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -548,7 +611,7 @@ def main(argv=None):
         except BuildError as e:
             print(f"build_fmu: {e}", file=sys.stderr)
             return 1
-        for spec in FMUS:
+        for spec in (floor_specs(tmp) if args.floor else FMUS):
             if args.only and spec.name not in args.only:
                 continue
             try:

@@ -131,32 +131,8 @@ def cmd_paper(args):
 
 
 def cmd_bench(args):
-    from .cases import STATE_NAMES
-    from .master import REF_NAMES, CoSimulation, RunSpec
-    with CoSimulation(args.fmus) as sim:
-        spec = RunSpec(case=1, method="Proposed", T=args.steps * 0.01)
-        sim.run(spec)                       # warm-up
-        res = sim.run(spec)
-        n = len(res.data)
-        print(f"closed loop (3 FMUs, Gauss-Seidel): {n} steps in {res.wall_time:.3f} s = "
-              f"{1e6 * res.wall_time / n:.1f} us per communication step, "
-              f"{res.wall_time / (n * 0.01):.4f} s per simulated second")
-        u = [0.0] * 19
-        for name, slave, nin, nout in (("AUVController", sim.ctl, 19, 20),
-                                       ("AUVPlant", sim.plant, 8, 15),
-                                       ("ReferenceTrajectory", sim.traj, 0, 9)):
-            f = slave.fmu
-            vin = list(range(nin))
-            vout = list(range(nin, nin + nout))
-            values = res.columns(STATE_NAMES + REF_NAMES)[-1].tolist() if nin == 19 else u[:nin]
-            t0 = time.perf_counter()
-            for k in range(args.steps):
-                if nin:
-                    f.setReal(vin, values)
-                f.doStep(res.time[-1] + 0.01 * k, 0.01)
-                f.getReal(vout)
-            dt = time.perf_counter() - t0
-            print(f"{name}: set {nin} + doStep + get {nout}: {1e6 * dt / args.steps:.1f} us per step")
+    from .bench import bench
+    bench(args.fmus, n=args.steps, repeats=args.repeats)
     return 0
 
 
@@ -184,7 +160,8 @@ def build_parser():
     pp.add_argument("--quick", action="store_true", help="fewer study values (for smoke tests)")
     pp.set_defaults(func=cmd_paper)
     b = sub.add_parser("bench", help="time the FMUs (prints figures; not a test)")
-    b.add_argument("--steps", type=int, default=2000)
+    b.add_argument("--steps", type=int, default=2000, help="steps per repeat")
+    b.add_argument("--repeats", type=int, default=7)
     b.set_defaults(func=cmd_bench)
     return p
 

@@ -61,19 +61,20 @@ class _Stepper:
         self.plant = plant
 
     def step(self, u, t, h):
-        if not all(math.isfinite(x) for x in u):
-            bad = ", ".join(f"{n} = {x!r}" for n, x in zip((v.name for v in PLANT_INPUTS), u)
+        X, M, N, e1, e2, e3, e4, e5 = u
+        if not math.isfinite(X + M + N + e1 + e2 + e3 + e4 + e5):   # fast path: all finite
+            bad = ", ".join(f"{v.name} = {x!r}" for v, x in zip(PLANT_INPUTS, u)
                             if not math.isfinite(x))
-            raise StepRejected(f"input(s) not finite: {bad}")
+            if bad:
+                raise StepRejected(f"input(s) not finite: {bad}")
         plant = self.plant
         if not h <= H_MAX_SUBSTEP * plant.n_substeps:
             raise StepRejected(f"h = {h!r} s gives Runge-Kutta steps above {H_MAX_SUBSTEP} s: "
                                f"use a smaller step or more n_substeps (now {plant.n_substeps})")
-        X, M, N, *ext = u
         old = plant.t, plant.state
         try:
             plant.t = t
-            state = plant.step(X, M, N, h, ext)
+            state = plant.step(X, M, N, h, (e1, e2, e3, e4, e5))
             finite = math.isfinite(sum(state))
         except (ArithmeticError, ValueError):
             finite = False
@@ -82,7 +83,7 @@ class _Stepper:
             raise StepRejected(f"the vehicle state became non-finite (inputs X = {X!r}, "
                                f"M = {M!r}, N = {N!r})")
         d = plant.disturbance()
-        return tuple(state) + tuple(a + b for a, b in zip(d, ext))
+        return (*state, d[0] + e1, d[1] + e2, d[2] + e3, d[3] + e4, d[4] + e5)
 
     def reconfigure(self, params):
         self.params = params     # every plant parameter is fixed: nothing else changes

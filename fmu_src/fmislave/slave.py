@@ -30,6 +30,7 @@ from array import array
 from dataclasses import dataclass
 import json
 import math
+import struct
 
 __all__ = ["Model", "TableSlave", "ModelError", "StepRejected", "OK", "WARNING", "DISCARD"]
 
@@ -127,6 +128,10 @@ class TableSlave:
         self._start = ([float(v.start) for v in model.inputs] + [0.0] * len(model.outputs)
                        + [float(v.start) for v in model.parameters])
         self._values = None
+        self._raw = None
+        self._inputs = struct.Struct(f"{self._n_in}d")
+        self._outputs = struct.Struct(f"{len(model.outputs)}d")
+        self._out_offset = 8 * self._n_in
         self._t0 = 0.0
         self._stepper = None
         self._warned = False
@@ -134,6 +139,7 @@ class TableSlave:
     # -- plumbing -----------------------------------------------------------
     def attach(self, raw):
         """Take the value buffer (a writable memoryview of 8 n bytes)."""
+        self._raw = raw
         self._values = raw.cast("d")
         self._values[:] = array("d", self._start)
 
@@ -141,6 +147,7 @@ class TableSlave:
         if self._values is not None:
             self._values.release()
             self._values = None
+        self._raw = None         # the C layer releases the raw view itself
         self._stepper = None
 
     def log(self, status, text, category=None):
@@ -157,10 +164,10 @@ class TableSlave:
                                         for vr, name, integer in self._slots})
 
     def inputs(self):
-        return self._values[0:self._n_in].tolist()
+        return self._inputs.unpack_from(self._raw, 0)
 
     def _write_outputs(self, y):
-        self._values[self._n_in:self._n_io] = array("d", y)
+        self._outputs.pack_into(self._raw, self._out_offset, *y)
 
     def _status(self):
         warned, self._warned = self._warned, False
@@ -213,11 +220,11 @@ class TableSlave:
             for w in self.model.warnings(p):
                 self.log(WARNING, w)
         try:
-            y = stepper.step(self._values[0:self._n_in].tolist(), t, h)
+            y = stepper.step(self._inputs.unpack_from(self._raw, 0), t, h)
         except (ValueError, ArithmeticError) as e:
             self.log(ERROR, f"doStep at t = {t!r} with h = {h!r} rejected, outputs and state kept: {e}")
             return DISCARD
-        self._values[self._n_in:self._n_io] = array("d", y)
+        self._outputs.pack_into(self._raw, self._out_offset, *y)
         if self._warned:
             return self._status()
         return OK

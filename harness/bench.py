@@ -1,0 +1,136 @@
+"""``python -m harness bench``: what a communication step costs, printed (never a test).
+
+Four figures, each the median and the spread (min-max) over repeats:
+
+1. the law alone, in-process: :meth:`auvctl.controller.Controller.step`,
+   :meth:`auvplant.plant.Plant.step` and a trajectory function;
+2. each FMU through the FMI boundary: ``fmi2SetReal`` (inputs) +
+   ``fmi2DoStep`` + ``fmi2GetReal`` (outputs) with preallocated ctypes arrays;
+3. the floor: the same loop on trivial FMUs with the same interfaces and a
+   model that does nothing (``build_fmu.py --floor``, built into a temporary
+   folder), i.e. the cost of the boundary itself;
+4. one whole 150 s case (case 1, Proposed, h = 0.01 s) through the harness's
+   master and the three FMUs.
+
+The machine's load changes every figure; compare figures of one run.
+"""
+import ctypes
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+__all__ = ["law_costs", "fmu_costs", "whole_case", "bench"]
+
+STATE0 = (-5.0, 45.0, 3.0, 0.0, 0.0, 0.15, 0.0, 0.0, 0.0, 0.0)
+REF0 = (0.0, 40.0, 0.0, 2.0, 0.0, 1.0, 0.0, -0.1, 0.0)
+SHAPES = {"AUVController": (19, 20), "AUVPlant": (8, 15), "ReferenceTrajectory": (0, 9)}
+
+
+def _stats(samples):
+    return statistics.median(samples), min(samples), max(samples)
+
+
+def _per_call(fn, n, repeats):
+    out = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for _ in range(n):
+            fn()
+        out.append(1e6 * (time.perf_counter() - t0) / n)
+    return _stats(out)
+
+
+def law_costs(n=2000, repeats=7):
+    """In-process cost [us] of one step of each model, by name."""
+    from auvctl.controller import Controller
+    from auvctl.params import ControllerParams
+    from auvplant.plant import Plant
+    from auvplant.trajectories import spiral_44
+    out = {}
+    for method in (1, 2, 3, 4):
+        ctl = Controller(ControllerParams(method=method))
+        meas, ref = list(STATE0), list(REF0)
+        out[f"Controller.step (method {method})"] = _per_call(lambda: ctl.step(meas, ref, 0.01), n, repeats)
+    plant = Plant(None, STATE0, 1, 1, 60.0)
+
+    def plant_step():
+        plant.t = 60.0
+        plant.step(10.0, 1.0, -1.0, 0.01, (0.0, 0.0, 0.0, 0.0, 0.0))
+        plant.state = STATE0
+    out["Plant.step (scenario 1)"] = _per_call(plant_step, n, repeats)
+    out["spiral_44"] = _per_call(lambda: spiral_44(12.3), n, repeats)
+    return out
+
+
+def fmu_costs(fmu_dir, names=tuple(SHAPES), prefix="", n=2000, repeats=7):
+    """Cost [us] of set + doStep + get per FMU of ``fmu_dir`` (``prefix`` + name)."""
+    from fmpy.fmi2 import fmi2Real, fmi2ValueReference
+    from .fmu import Slave
+    out = {}
+    for name in names:
+        n_in, n_out = SHAPES[name]
+        s = Slave(Path(fmu_dir) / f"{prefix}{name}.fmu", "bench")
+        try:
+            s.setup(0.0)
+            u = (fmi2Real * max(1, n_in))(*((STATE0 + REF0)[:n_in] if n_in == 19 else [1.0] * n_in))
+            s.initialize()
+            dll, c = s.fmu.dll, s.fmu.component
+            vin = (fmi2ValueReference * max(1, n_in))(*range(n_in))
+            vout = (fmi2ValueReference * n_out)(*range(n_in, n_in + n_out))
+            y = (fmi2Real * n_out)()
+            set_real, get_real, do_step = dll.fmi2SetReal, dll.fmi2GetReal, dll.fmi2DoStep
+            clock = [0.0]
+
+            def step():
+                if n_in:
+                    set_real(c, vin, n_in, u)
+                if do_step(c, fmi2Real(clock[0]), fmi2Real(0.01), 1) != 0:
+                    raise RuntimeError(f"{name}: fmi2DoStep failed: {s.messages[-3:]}")
+                get_real(c, vout, n_out, y)
+                clock[0] += 0.01
+            out[prefix + name] = _per_call(step, n, repeats)
+        finally:
+            s.free()
+    return out
+
+
+def whole_case(fmu_dir, repeats=3):
+    """Wall time [s] of case 1, Proposed, 150 s at h = 0.01 s through the master."""
+    from .master import CoSimulation, RunSpec
+    times = []
+    with CoSimulation(fmu_dir) as sim:
+        for _ in range(repeats):
+            res = sim.run(RunSpec(case=1, method="Proposed"))
+            times.append(res.wall_time)
+    return _stats(times), len(res.data)
+
+
+def _floor_fmus(folder):
+    build = Path(__file__).resolve().parents[1] / "build_fmu.py"
+    r = subprocess.run([sys.executable, str(build), "--floor", "--out", str(folder)],
+                       capture_output=True, text=True)
+    if r.returncode != 0:
+        raise RuntimeError(f"building the floor FMUs failed:\n{r.stderr}")
+
+
+def bench(fmu_dir="build", n=2000, repeats=7, out=print):
+    """Run and print all four figures; returns them as a dict."""
+    res = {"law": law_costs(n, repeats), "fmu": fmu_costs(fmu_dir, n=n, repeats=repeats)}
+    with tempfile.TemporaryDirectory() as tmp:
+        _floor_fmus(tmp)
+        res["floor"] = fmu_costs(tmp, prefix="Floor", n=n, repeats=repeats)
+    res["case"], steps = whole_case(fmu_dir)
+    out(f"per communication step [us], median (min-max) over {repeats} repeats of {n}:")
+    for group, title in (("law", "law in-process"), ("fmu", "through the FMI boundary "
+                                                             "(set inputs + doStep + get outputs)"),
+                         ("floor", "floor: same interface, trivial model")):
+        out(f"  {title}:")
+        for name, (med, lo, hi) in res[group].items():
+            out(f"    {name:34s} {med:7.1f}  ({lo:.1f}-{hi:.1f})")
+    (med, lo, hi) = res["case"]
+    out(f"  whole case 1 (Proposed, 150 s, h = 0.01 s, {steps} steps, 3 FMUs + master): "
+        f"{med:.3f} s ({lo:.3f}-{hi:.3f}) = {1e6 * med / steps:.1f} us per step")
+    return res
