@@ -48,15 +48,22 @@ from dataclasses import dataclass
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
-ROOT = Path(__file__).resolve().parent
+_HERE = Path(__file__).resolve().parent
+#: The sources: this source tree, or, for an installed package (``auv-harness build``),
+#: the data files the wheel installs under ``<prefix>/share/auv-sto-ntsmc``.
+ROOT = _HERE if (_HERE / "fmu_src" / "fmi2").is_dir() else Path(sys.prefix) / "share" / "auv-sto-ntsmc"
 SOURCE_DIRS = (ROOT / "fmu_src", ROOT / "plant")
 sys.path[:0] = [str(d) for d in SOURCE_DIRS]
 
+import auvctl  # noqa: E402
+import auvplant  # noqa: E402
+import fmislave  # noqa: E402
 from fmislave.variables import choices_text  # noqa: E402
 from auvctl import params as ctl_if  # noqa: E402
 from auvplant import interface as plant_if  # noqa: E402
 
 LAYER = ROOT / "fmu_src" / "fmi2"
+PKG = {m.__name__: Path(m.__file__).parent for m in (auvctl, auvplant, fmislave)}
 PLATFORM = "linux64"
 BRIDGE_FILE = "fmi2_python_bridge.so"
 VERSION = "0.2.0"
@@ -97,19 +104,18 @@ FMUS = (
             "DSC filters, non-singular terminal sliding mode and super-twisting disturbance observer "
             "(Yuan et al., Machines 2026, 14(3), 354), with the BSMC, BDSC-ESO and NTSMC baselines",
             ROOT / "fmu_src" / "AUVController.py",
-            (ROOT / "fmu_src" / "fmislave", ROOT / "fmu_src" / "auvctl", ROOT / "plant" / "auvplant"),
+            (PKG["fmislave"], PKG["auvctl"], PKG["auvplant"]),
             ctl_if.PARAMETERS, ctl_if.INPUTS, ctl_if.OUTPUTS,
             ctl_if.ControllerParams, ROOT / "fmu_src" / "AUVController.html"),
     FmuSpec("AUVPlant",
             "5-DOF underactuated AUV, eqs. (2)-(3) of Yuan et al. (Machines 2026), with the "
             "disturbance scenarios (45) and (47)",
-            ROOT / "plant" / "AUVPlant.py", (ROOT / "fmu_src" / "fmislave", ROOT / "plant" / "auvplant"),
+            ROOT / "plant" / "AUVPlant.py", (PKG["fmislave"], PKG["auvplant"]),
             plant_if.PLANT_PARAMETERS, plant_if.PLANT_INPUTS, plant_if.PLANT_OUTPUTS,
             plant_if.PlantParams, ROOT / "plant" / "AUVPlant.html"),
     FmuSpec("ReferenceTrajectory",
             "Reference trajectories (44) and (46) of Yuan et al. (Machines 2026)",
-            ROOT / "plant" / "ReferenceTrajectory.py",
-            (ROOT / "fmu_src" / "fmislave", ROOT / "plant" / "auvplant"),
+            ROOT / "plant" / "ReferenceTrajectory.py", (PKG["fmislave"], PKG["auvplant"]),
             plant_if.TRAJECTORY_PARAMETERS, (), plant_if.TRAJECTORY_OUTPUTS,
             plant_if.TrajectoryParams, ROOT / "plant" / "ReferenceTrajectory.html"),
 )
@@ -598,7 +604,7 @@ def build_one(spec, out_dir, bridge_so, tmp):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", default=str(ROOT / "build"), help="output folder (default build/)")
+    ap.add_argument("--out", default="build", help="output folder (default: build)")
     ap.add_argument("--only", nargs="*", help="build only these FMUs")
     ap.add_argument("--floor", action="store_true",
                     help="build the trivial Floor<Name> FMUs of 'harness bench' instead")
@@ -620,7 +626,7 @@ def main(argv=None):
                 print(f"build_fmu: {e}", file=sys.stderr)
                 return 1
             n = len(spec.inputs) + len(spec.outputs) + len(spec.parameters)
-            shown = target.relative_to(ROOT) if target.is_relative_to(ROOT) else target
+            shown = target.resolve().relative_to(Path.cwd()) if target.resolve().is_relative_to(Path.cwd()) else target
             print(f"built {shown}: {n} variables ({len(spec.inputs)} in, {len(spec.outputs)} out, "
                   f"{len(spec.parameters)} parameters), fmpy validation: no findings")
     return 0

@@ -109,8 +109,8 @@ def whole_case(fmu_dir, repeats=3):
 
 
 def _floor_fmus(folder):
-    build = Path(__file__).resolve().parents[1] / "build_fmu.py"
-    r = subprocess.run([sys.executable, str(build), "--floor", "--out", str(folder)],
+    import build_fmu
+    r = subprocess.run([sys.executable, build_fmu.__file__, "--floor", "--out", str(folder)],
                        capture_output=True, text=True)
     if r.returncode != 0:
         raise RuntimeError(f"building the floor FMUs failed:\n{r.stderr}")

@@ -130,6 +130,11 @@ def cmd_paper(args):
     return 0
 
 
+def cmd_build(args):
+    import build_fmu
+    return build_fmu.main(["--out", args.out or args.fmus])
+
+
 def cmd_bench(args):
     from .bench import bench
     bench(args.fmus, n=args.steps, repeats=args.repeats)
@@ -159,6 +164,9 @@ def build_parser():
     pp.add_argument("--T", type=float, default=None, help="end time [s] (default 150)")
     pp.add_argument("--quick", action="store_true", help="fewer study values (for smoke tests)")
     pp.set_defaults(func=cmd_paper)
+    bd = sub.add_parser("build", help="build the three FMUs (from this source tree or the installed package)")
+    bd.add_argument("--out", default=None, help="output folder (default: the --fmus folder, build)")
+    bd.set_defaults(func=cmd_build)
     b = sub.add_parser("bench", help="time the FMUs (prints figures; not a test)")
     b.add_argument("--steps", type=int, default=2000, help="steps per repeat")
     b.add_argument("--repeats", type=int, default=7)

@@ -1,0 +1,56 @@
+"""An installed package (a wheel, not the source tree) builds the FMUs and runs them:
+``auv-harness build`` then ``auv-harness run``, from a folder outside the project."""
+import os
+import site
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_wheel_builds_and_runs_the_fmus(tmp_path):
+    wheels = tmp_path / "wheels"
+    r = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(wheels),
+                        str(ROOT)], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-3000:]
+    wheel = next(wheels.glob("auv_sto_ntsmc-*.whl"))
+    names = zipfile.ZipFile(wheel).namelist()
+    for needed in ("build_fmu.py", "fmislave/slave.py", "auvctl/controller.py",
+                   "/data/share/auv-sto-ntsmc/fmu_src/fmi2/fmi2_layer.c",
+                   "/data/share/auv-sto-ntsmc/fmu_src/AUVController.py",
+                   "/data/share/auv-sto-ntsmc/plant/AUVPlant.html"):
+        assert any(n.endswith(needed) for n in names), (needed, names)
+
+    # a fresh environment: the wheel, and this environment's dependencies through a .pth
+    venv = tmp_path / "venv"
+    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True, timeout=120)
+    py = venv / "bin" / "python"
+    purelib = Path(subprocess.run([str(py), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+                                  capture_output=True, text=True, check=True).stdout.strip())
+    deps = [p for p in site.getsitepackages() if Path(p).is_dir()]
+    (purelib / "deps.pth").write_text("\n".join(deps) + "\n")
+    r = subprocess.run([sys.executable, "-m", "pip", "--python", str(py), "install", "--no-deps", "-q",
+                        str(wheel)], capture_output=True, text=True, timeout=300)
+    if "no such option: --python" in r.stderr:    # pip < 22.3
+        r = subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--prefix",
+                            str(venv), str(wheel)], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-3000:]
+    work = tmp_path / "work"
+    work.mkdir()
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH",)}
+    exe = venv / "bin" / "auv-harness"
+    r = subprocess.run([str(exe), "build"], cwd=work, capture_output=True, text=True, timeout=300, env=env)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert r.stdout.count("fmpy validation: no findings") == 3, r.stdout
+    for name in ("AUVController", "AUVPlant", "ReferenceTrajectory"):
+        assert (work / "build" / f"{name}.fmu").is_file()
+    # the installed copy was used, not this source tree
+    where = subprocess.run([str(py), "-c", "import build_fmu; print(build_fmu.ROOT)"], cwd=work,
+                           capture_output=True, text=True, env=env)
+    assert str(venv) in where.stdout and str(ROOT) not in where.stdout, where.stdout + where.stderr
+    r = subprocess.run([str(exe), "run", "--case", "1", "--T", "1", "--out", str(work / "runs")],
+                       cwd=work, capture_output=True, text=True, timeout=300, env=env)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "case 1, Proposed" in r.stdout
