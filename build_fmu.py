@@ -483,8 +483,9 @@ initialisation: <code>fmi2Error</code> with a log line; the call has no effect.<
 <li><code>fmi2DoStep</code> with a non-finite or non-positive step, a communication point
 other than the FMU's current time, or past the stop time: <code>fmi2Error</code>, no effect.</li>
 <li>A step the model cannot take (a NaN or infinite input, a non-finite result, a step above
-the model's limit, an invalid tunable parameter): <code>fmi2Discard</code> with a message
-naming the variable and value at category <code>logStatusDiscard</code>/<code>logStatusError</code>.
+the model's limit, an invalid tunable parameter): <code>fmi2Discard</code>, with a message
+naming the variable and value logged at status error (category <code>logStatusError</code>,
+so that it reaches the host even with logging off).
 State and outputs keep their last valid values and the FMU does not ask to terminate
 (<code>fmi2GetBooleanStatus(fmi2Terminated)</code> is false). The instance is then in state
 StepFailed, as FMI 2.0 prescribes: restore a state saved before the step with
