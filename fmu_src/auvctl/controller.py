@@ -15,7 +15,6 @@ from collections import namedtuple
 from dataclasses import dataclass, field, asdict
 import math
 
-
 from .params import (CHANNELS, INPUT_NAMES, METHODS, OUTPUT_NAMES, ControllerParams,
                      method_gains, validate_params)
 
@@ -191,11 +190,13 @@ class Controller:
     #   4. dynamic-level law and force tau = M (a - f0), limited;
     #   5. (step only, after the outputs proved finite) advance filters and
     #      observers to t_k + h with tau held.
-    # For speed the one-line per-channel laws of steps 2-5 are written out
-    # here, operation for operation as in their modules (the functions named
-    # in the comments are the definitions); tests/test_fastpath.py asserts
-    # that every output and state is bit-identical to the composition of
-    # those functions over many random states.
+    # For speed (issue 6: the FMU calls this every communication step) the
+    # laws of kinematic.py, dsc.py, observers.py, laws.py and the drift of
+    # auvplant.vehicle are written out here, operation for operation, with
+    # shared sines/cosines and per-h constants computed once. The functions
+    # named in the comments are the definitions; tests/test_fastpath.py
+    # asserts that every output, state and error message is bit-identical to
+    # the plain composition of those functions over many random states.
     # ------------------------------------------------------------------
     def _kinematic_level(self, measurement, reference):
         """Step 1 after checking the inputs: ``(v_d, errors, nu, f)``.

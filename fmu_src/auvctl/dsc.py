@@ -2,6 +2,9 @@
 
 One channel at a time; ``T`` is the filter time constant ``tau_u``,
 ``tau_q`` or ``tau_r`` of (10)-(12) [s].
+
+:class:`auvctl.controller.Controller` writes these laws out in its fast path;
+``tests/test_fastpath.py`` keeps it bit-identical to the functions here.
 """
 import math
 

@@ -2,6 +2,9 @@
 virtual velocities (7) of Yuan et al. (2026).
 
 All functions are scalar and use :mod:`math` only (they run inside the FMU).
+
+:class:`auvctl.controller.Controller` writes these laws out in its fast path;
+``tests/test_fastpath.py`` keeps it bit-identical to the functions here.
 """
 import math
 

@@ -5,6 +5,9 @@ Per channel (u, q or r). The control force is ``tau = M (a - f0)``
 ``C(v)v + D(v)v + g(eta) = -M f0``. ``v_e = nu - v_ref`` is the velocity error
 (30) and ``v_ref_dot`` the reference acceleration (``v_d'`` for BSMC,
 ``v_df'`` of (13) otherwise) [m/s^2 or rad/s^2].
+
+:class:`auvctl.controller.Controller` writes these laws out in its fast path;
+``tests/test_fastpath.py`` keeps it bit-identical to the functions here.
 """
 from .signals import sign
 

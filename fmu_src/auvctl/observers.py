@@ -4,6 +4,9 @@ Per channel, in acceleration units: the lumped disturbance estimate is
 ``Delta_hat = M^-1 tau_d_hat`` [m/s^2 or rad/s^2] of (20). ``f`` is the model
 drift of (3) and ``b`` the control acceleration ``tau / M``, both held over
 the step. Discretisations are those of SPEC section 4.
+
+:class:`auvctl.controller.Controller` writes these laws out in its fast path;
+``tests/test_fastpath.py`` keeps it bit-identical to the functions here.
 """
 import math
 

@@ -1,4 +1,8 @@
-"""Elementary functions shared by the control laws (standard library only)."""
+"""Elementary functions shared by the control laws (standard library only).
+
+:class:`auvctl.controller.Controller` writes these functions out in its fast path;
+``tests/test_fastpath.py`` keeps it bit-identical to the functions here.
+"""
 import math
 
 __all__ = ["sign", "sig", "wrap_angle"]

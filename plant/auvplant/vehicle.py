@@ -10,7 +10,10 @@ This module is the single place of the vehicle equations: the plant FMU
 integrates :func:`derivatives`, and the controller's model drift ``f0`` of
 (3) (the ``C(v)v + D(v)v + g(eta)`` of (33), divided by ``-M``) is
 :func:`drift`. It imports the standard library only, because it runs inside
-FMUs (see the FMU documentation).
+FMUs (see the FMU documentation). For speed, :meth:`auvplant.plant.Plant.step`
+writes out the Runge-Kutta step of :func:`derivatives` and the controller writes
+out :func:`drift`; ``tests/test_fastpath.py`` keeps both bit-identical to the
+functions here.
 """
 from dataclasses import dataclass, fields
 import math
