@@ -140,8 +140,10 @@ class Controller:
             self._one_minus_p = 1.0 - self._p
             self._kvp = tuple(k * self._p for k in self._k_v)
         self._sto = m == PROPOSED
-        self._kernel = {BSMC: self._kernel_bsmc, BDSC_ESO: self._kernel_bdsc_eso,
-                        NTSMC: self._kernel_terminal, PROPOSED: self._kernel_terminal}[m]
+        # plain function, not a bound method: no reference cycle through the instance
+        C = Controller
+        self._kernel = {BSMC: C._kernel_bsmc, BDSC_ESO: C._kernel_bdsc_eso,
+                        NTSMC: C._kernel_terminal, PROPOSED: C._kernel_terminal}[m]
         self._decay_h = self._sto_h = None   # caches keyed by the step size
 
     def reset(self):
@@ -174,12 +176,12 @@ class Controller:
         """
         if not (h > 0.0 and _isfinite(h)):
             raise ValueError(f"communication step h = {h!r} must be finite and > 0")
-        return self._kernel(measurement, reference, h)
+        return self._kernel(self, measurement, reference, h)
 
     def evaluate(self, measurement, reference):
         """``tau_k`` and outputs for the current inputs without changing the
         state (initialization mode, SPEC section 4)."""
-        return self._kernel(measurement, reference, None)
+        return self._kernel(self, measurement, reference, None)
 
     # ------------------------------------------------------------------
     # The per-method kernels below compose the laws of kinematic.py, dsc.py,
@@ -270,8 +272,8 @@ class Controller:
         if not _isfinite(_sum(out)):  # find and name the offending output (or overflow only)
             for name, value in zip(OUTPUT_NAMES, out):
                 if not _isfinite(value):
-                    raise ValueError(f"output {name} = {value!r} is not finite "
-                                     f"(inputs {dict(zip(INPUT_NAMES, (*measurement, *reference)))})")
+                    inputs = dict(zip(INPUT_NAMES, (*measurement, *reference)))
+                    raise ValueError(f"output {name} = {value!r} is not finite (inputs {inputs})")
         return out
 
     def _decay(self, h):
