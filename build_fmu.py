@@ -56,6 +56,7 @@ SOURCE_DIRS = (ROOT / "fmu_src", ROOT / "plant")
 sys.path[:0] = [str(d) for d in SOURCE_DIRS]
 
 import auvctl  # noqa: E402
+import auvmodel  # noqa: E402
 import auvplant  # noqa: E402
 import fmislave  # noqa: E402
 from fmislave.variables import choices_text  # noqa: E402
@@ -63,7 +64,7 @@ from auvctl import params as ctl_if  # noqa: E402
 from auvplant import interface as plant_if  # noqa: E402
 
 LAYER = ROOT / "fmu_src" / "fmi2"
-PKG = {m.__name__: Path(m.__file__).parent for m in (auvctl, auvplant, fmislave)}
+PKG = {m.__name__: Path(m.__file__).parent for m in (auvctl, auvmodel, auvplant, fmislave)}
 PLATFORM = "linux64"
 BRIDGE_FILE = "fmi2_python_bridge.so"
 VERSION = "0.2.0"
@@ -104,18 +105,18 @@ FMUS = (
             "DSC filters, non-singular terminal sliding mode and super-twisting disturbance observer "
             "(Yuan et al., Machines 2026, 14(3), 354), with the BSMC, BDSC-ESO and NTSMC baselines",
             ROOT / "fmu_src" / "AUVController.py",
-            (PKG["fmislave"], PKG["auvctl"], PKG["auvplant"]),
+            (PKG["fmislave"], PKG["auvmodel"], PKG["auvctl"]),
             ctl_if.PARAMETERS, ctl_if.INPUTS, ctl_if.OUTPUTS,
             ctl_if.ControllerParams, ROOT / "fmu_src" / "AUVController.html"),
     FmuSpec("AUVPlant",
             "5-DOF underactuated AUV, eqs. (2)-(3) of Yuan et al. (Machines 2026), with the "
             "disturbance scenarios (45) and (47)",
-            ROOT / "plant" / "AUVPlant.py", (PKG["fmislave"], PKG["auvplant"]),
+            ROOT / "plant" / "AUVPlant.py", (PKG["fmislave"], PKG["auvmodel"], PKG["auvplant"]),
             plant_if.PLANT_PARAMETERS, plant_if.PLANT_INPUTS, plant_if.PLANT_OUTPUTS,
             plant_if.PlantParams, ROOT / "plant" / "AUVPlant.html"),
     FmuSpec("ReferenceTrajectory",
             "Reference trajectories (44) and (46) of Yuan et al. (Machines 2026)",
-            ROOT / "plant" / "ReferenceTrajectory.py", (PKG["fmislave"], PKG["auvplant"]),
+            ROOT / "plant" / "ReferenceTrajectory.py", (PKG["fmislave"], PKG["auvmodel"], PKG["auvplant"]),
             plant_if.TRAJECTORY_PARAMETERS, (), plant_if.TRAJECTORY_OUTPUTS,
             plant_if.TrajectoryParams, ROOT / "plant" / "ReferenceTrajectory.html"),
 )

@@ -17,7 +17,7 @@ from auvplant.disturbances import SCENARIOS
 from auvplant.interface import (MAX_SUBSTEPS, PLANT_INPUTS, PLANT_OUTPUTS, PLANT_PARAMETERS,
                                 STATE_NAMES, PlantParams)
 from auvplant.plant import Plant
-from auvplant.vehicle import VEHICLE_PARAMETER_NAMES, VehicleParams, validate_vehicle
+from auvmodel.vehicle import VEHICLE_PARAMETER_NAMES, VehicleParams, validate_vehicle
 
 #: Largest Runge-Kutta step h / n_substeps [s] (well inside RK4's stability
 #: region for both vehicle presets, whose fastest linear mode is ~0.65 1/s).

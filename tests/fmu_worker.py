@@ -24,7 +24,7 @@ def outputs_of(s):
     return [v.name for v in s.md.modelVariables if v.causality == "output"]
 
 
-def bundled_origins(packages=("auvctl", "auvplant", "fmislave")):
+def bundled_origins(packages=("auvctl", "auvmodel", "auvplant", "fmislave")):
     """Where the FMU's packages were imported from: the modules named
     ``_auvfmu_<build>.<package>``; and whether a top-level package of that
     name was imported at all."""
@@ -40,7 +40,7 @@ def bundled_origins(packages=("auvctl", "auvplant", "fmislave")):
 def start(job):
     if job.get("preimport"):            # simulate a foreign copy imported first
         sys.path.insert(0, job["preimport"])
-        __import__("auvplant.vehicle")
+        __import__("auvmodel.vehicle")
         sys.path.pop(0)
     s = Slave(job["fmu"])
     s.setup(job.get("t0", 0.0), job.get("params"))
@@ -155,10 +155,10 @@ def op_instantiate(job):
     except Exception as e:  # fmpy: "Failed to instantiate model"
         return {"ok": False, "error": str(e)}
     origin, _ = bundled_origins()
-    foreign = sys.modules.get("auvplant")
+    foreign = sys.modules.get("auvmodel")
     return {"ok": res["init_error"] is None, "origin": origin, "unzip": str(s.unzip_directory),
             "foreign": getattr(foreign, "__file__", None),
-            "foreign_marker": getattr(sys.modules.get("auvplant.vehicle"), "FOREIGN", None)}
+            "foreign_marker": getattr(sys.modules.get("auvmodel.vehicle"), "FOREIGN", None)}
 
 
 if __name__ == "__main__":

@@ -217,7 +217,7 @@ project = args["project_root"]
 # after the path entries the FMU inserts; the origin check below confirms it)
 for src in ("fmu_src", "plant"):
     assert not any(p and p.rstrip("/").endswith(project.rstrip("/") + "/" + src) for p in sys.path), sys.path
-for pkg in ("auvctl", "auvplant", "AUVController"):
+for pkg in ("auvctl", "auvmodel", "auvplant", "AUVController"):
     assert pkg not in sys.modules, pkg
 
 from fmpy import calloc, free
@@ -268,8 +268,8 @@ slave.terminate()
 slave.fmi2FreeInstance(slave.component)
 slave.freeLibrary()
 modules = {n.split(".")[1]: getattr(m, "__file__", None) for n, m in list(sys.modules.items())
-           if n.startswith("_auvfmu_") and n.count(".") == 1 and n.split(".")[1] in ("auvctl", "auvplant")}
-assert "auvctl" not in sys.modules and "auvplant" not in sys.modules
+           if n.startswith("_auvfmu_") and n.count(".") == 1 and n.split(".")[1] in ("auvctl", "auvmodel", "auvplant")}
+assert "auvctl" not in sys.modules and "auvmodel" not in sys.modules
 with open(args["result"], "w") as f:
     json.dump({"init": init, "steps": steps, "log": log, "calls_not_ok": calls_not_ok,
                "modules": modules}, f)
@@ -329,7 +329,7 @@ def test_c_host_matches_fmpy(case, host_exe, fmu_dir, interface, tmp_path):
     ref = run_fmpy(fmu_dir, interface, ints, reals, init_u, steps, tmp_path)
     assert not ref["calls_not_ok"], "fmpy: FMI calls not OK:\n" + "\n".join(ref["calls_not_ok"])
     assert not [m for m in ref["log"] if m[0] != 0], f"fmpy: FMU logged {ref['log']}"
-    assert set(ref["modules"]) == {"auvctl", "auvplant"}, ref["modules"]
+    assert set(ref["modules"]) == {"auvctl", "auvmodel"}, ref["modules"]   # no plant code
     for pkg, path in ref["modules"].items():
         assert path and Path(path).resolve().is_relative_to(fmu_dir.resolve()), \
             f"fmpy run imported {pkg} from {path}, not from the FMU's resources"

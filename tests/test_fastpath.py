@@ -21,7 +21,7 @@ from auvctl.params import INPUT_NAMES, OUTPUT_NAMES, PARAMETERS, ControllerParam
 from auvplant.disturbances import SCENARIOS
 from auvplant.plant import Plant, rk4
 from auvplant.trajectories import helix_46, spiral_44
-from auvplant.vehicle import PRESETS, VehicleParams, derivatives, drift
+from auvmodel.vehicle import PRESETS, VehicleParams, derivatives, drift
 
 
 class ReadableController(Controller):

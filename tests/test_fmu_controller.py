@@ -94,7 +94,7 @@ def test_fmu_matches_library(fmus, params):
     res = run_job(op="multi", fmu=str(fmus["AUVController"]), params=params,
                   inputs=list(INPUT_NAMES), sequences=sequences, h=0.01)
     # the FMU ran the code it carries, imported under its build's own package name
-    assert set(res["origin"]) == {"auvctl", "auvplant", "fmislave"}
+    assert set(res["origin"]) == {"auvctl", "auvmodel", "fmislave"}   # no plant code
     for pkg, origin in res["origin"].items():
         assert origin is not None and Path(origin).is_relative_to(res["unzip"]), (pkg, origin)
     assert not any(res["top_level_imported"].values()), res["top_level_imported"]
@@ -175,19 +175,19 @@ def test_fixed_parameter_cannot_change_after_initialization(fmus):
 
 
 def test_a_foreign_copy_of_a_bundled_package_is_never_run(fmus, tmp_path):
-    """In one interpreter, a different auvplant imported first (a source tree, an
+    """In one interpreter, a different auvmodel imported first (a source tree, an
     older build) neither blocks the FMU nor gets run by it."""
     import shutil
-    src = Path(__file__).resolve().parents[1] / "plant" / "auvplant"
+    src = Path(__file__).resolve().parents[1] / "fmu_src" / "auvmodel"
     other = tmp_path / "other"
-    shutil.copytree(src, other / "auvplant")
-    with open(other / "auvplant" / "vehicle.py", "a") as f:
+    shutil.copytree(src, other / "auvmodel")
+    with open(other / "auvmodel" / "vehicle.py", "a") as f:
         f.write("\nFOREIGN = 'a different build'\n")
     res = run_job(op="instantiate", fmu=str(fmus["AUVController"]), preimport=str(other),
                   steps=[[0.0] * 19], inputs=list(INPUT_NAMES), params={})
     assert res["ok"] is True, res
     assert res["foreign"].startswith(str(other)) and res["foreign_marker"] == "a different build"
-    assert Path(res["origin"]["auvplant"]).is_relative_to(res["unzip"]), res
+    assert Path(res["origin"]["auvmodel"]).is_relative_to(res["unzip"]), res
 
 
 def test_tunable_gain_changes_take_effect_and_bad_values_are_rejected(fmus):

@@ -120,7 +120,7 @@ with CoSimulation('build') as sim:
     gs2 = sim.run(RunSpec(case=1, method='NTSMC', T=2.0))   # instances reset and reused
     origin = {n.split('.')[1]: m.__file__ for n, m in list(sys.modules.items())
               if n.startswith('_auvfmu_') and n.count('.') == 1}
-    assert 'auvctl' not in sys.modules and 'auvplant' not in sys.modules
+    assert not {'auvctl', 'auvmodel', 'auvplant', 'fmislave'} & set(sys.modules)
     print(json.dumps({'origin': origin, 'unzip': str(sim.ctl.unzip_directory),
                       'same': bool((gs.data == gs2.data).all()),
                       'diff': float(abs(gs.data - ja.data).max()),

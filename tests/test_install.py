@@ -1,6 +1,7 @@
 """An installed package (a wheel, not the source tree) builds the FMUs and runs them:
 ``auv-harness build`` then ``auv-harness run``, from a folder outside the project."""
 import os
+import shutil
 import site
 import subprocess
 import sys
@@ -12,8 +13,11 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def test_wheel_builds_and_runs_the_fmus(tmp_path):
     wheels = tmp_path / "wheels"
+    src = tmp_path / "src"      # setuptools builds in the source folder: use a copy
+    shutil.copytree(ROOT, src, ignore=shutil.ignore_patterns(".venv", "build", "results", ".git",
+                                                             "__pycache__", "*.egg-info"))
     r = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(wheels),
-                        str(ROOT)], capture_output=True, text=True, timeout=300)
+                        str(src)], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr[-3000:]
     wheel = next(wheels.glob("auv_sto_ntsmc-*.whl"))
     names = zipfile.ZipFile(wheel).namelist()

@@ -8,7 +8,7 @@ from scipy.spatial.transform import Rotation
 from auvctl.kinematic import kinematic_law, reference_angles, tracking_errors
 from auvctl.signals import wrap_angle
 from auvplant.trajectories import helix_46, spiral_44
-from auvplant.vehicle import kinematics
+from auvmodel.vehicle import kinematics
 
 GAINS = dict(k_x=0.6, k_y=0.5, k_z=0.45, k_theta=5.0, k_psi=3.0, o=1.0)
 

@@ -11,7 +11,7 @@ from auvplant.disturbances import SCENARIOS, disturbance
 from auvplant.interface import CASE_INITIAL_STATES, PLANT_INPUTS
 from auvplant.plant import Plant
 from auvplant.trajectories import helix_46, reference, spiral_44
-from auvplant.vehicle import PRESETS, VehicleParams, derivatives, drift
+from auvmodel.vehicle import PRESETS, VehicleParams, derivatives, drift
 from fmu_helpers import run_job
 
 P = VehicleParams()

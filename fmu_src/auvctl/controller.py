@@ -194,7 +194,7 @@ class Controller:
     #      observers to t_k + h with tau held.
     # For speed (issue 6: the FMU calls this every communication step) the
     # laws of kinematic.py, dsc.py, observers.py, laws.py and the drift of
-    # auvplant.vehicle are written out here, operation for operation, with
+    # auvmodel.vehicle are written out here, operation for operation, with
     # shared sines/cosines and per-h constants computed once. The functions
     # named in the comments are the definitions; tests/test_fastpath.py
     # asserts that every output, state and error message is bit-identical to
@@ -206,7 +206,7 @@ class Controller:
         :func:`~auvctl.kinematic.reference_angles`,
         :func:`~auvctl.kinematic.tracking_errors` (4),
         :func:`~auvctl.kinematic.kinematic_law` (7) and the surge, pitch and
-        yaw rows of :func:`auvplant.vehicle.drift` (3), written out with the
+        yaw rows of :func:`auvmodel.vehicle.drift` (3), written out with the
         shared sines and cosines computed once.
         """
         try:

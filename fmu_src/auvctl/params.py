@@ -9,8 +9,7 @@ takes units, bounds, selector values and documentation from them.
 import math
 
 from fmislave.variables import Variable, params_class
-from auvplant.interface import VEHICLE_DOC
-from auvplant.vehicle import VehicleParams, VEHICLE_PARAMETER_NAMES, validate_vehicle
+from auvmodel.vehicle import VEHICLE_DOC, VEHICLE_PARAMETER_NAMES, VehicleParams, validate_vehicle
 
 from .observers import levant_condition
 
@@ -147,7 +146,7 @@ ControllerParams = params_class(
     "defaults are the paper's gains). See :data:`PARAMETERS` for units and meaning.",
     {"vehicle": property(lambda self: VehicleParams(
         **{n: getattr(self, n) for n in VEHICLE_PARAMETER_NAMES}),
-        doc="The controller's vehicle model as :class:`auvplant.vehicle.VehicleParams`.")})
+        doc="The controller's vehicle model as :class:`auvmodel.vehicle.VehicleParams`.")})
 
 _EXPONENTS = {"NTSMC_p", "NTSMC_q", "Proposed_p", "Proposed_q"}
 _NON_NEGATIVE = {"X_max", "M_max", "N_max", "delta_bar"}
@@ -158,7 +157,7 @@ def validate_params(params):
 
     Rules: selectors take one of their values; exponents ``p, q`` lie in
     (0, 1); ``delta_bar`` and actuator limits are >= 0; the vehicle model is
-    valid (:func:`auvplant.vehicle.validate_vehicle`); every other gain and
+    valid (:func:`auvmodel.vehicle.validate_vehicle`); every other gain and
     time constant is finite and > 0. Each message names the parameter and
     its value.
     """

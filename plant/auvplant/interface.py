@@ -6,32 +6,18 @@ takes units, bounds, selector values and documentation from them.
 """
 from fmislave.variables import Variable, params_class
 
-from .vehicle import VehicleParams
+from auvmodel.vehicle import (STATE_NAMES, STATE_DOC, STATE_UNITS, VEHICLE_DOC,  # noqa: F401
+                             VehicleParams)
 
 __all__ = ["Variable", "SCENARIO_CHOICES", "MAX_SUBSTEPS", "PLANT_PARAMETERS", "PLANT_INPUTS",
            "PLANT_OUTPUTS", "SHAPE_CHOICES", "TRAJECTORY_PARAMETERS",
            "TRAJECTORY_OUTPUTS", "STATE_NAMES", "VEHICLE_DOC", "CASE_INITIAL_STATES",
            "params_class", "PlantParams", "TrajectoryParams"]
 
-STATE_NAMES = ("x", "y", "z", "theta", "psi", "u", "v", "w", "q", "r")
-_STATE_UNITS = ("m", "m", "m", "rad", "rad", "m/s", "m/s", "m/s", "rad/s", "rad/s")
-_STATE_DOC = ("position x (earth frame)", "position y", "depth z (positive down)",
-              "pitch (positive nose-up)", "yaw", "surge velocity", "sway velocity",
-              "heave velocity", "pitch rate", "yaw rate")
-
 #: Initial states of SPEC section 5 (case -> state in STATE_NAMES order).
 CASE_INITIAL_STATES = {
     1: (-5.0, 45.0, 3.0, 0.0, 0.0, 0.15, 0.0, 0.0, 0.0, 0.0),
     2: (45.0, 5.0, 0.0, 0.0, 0.0, 0.5, 0.2, 0.2, 0.0, 0.0),
-}
-
-#: Units and meaning of the vehicle parameters (shared with the controller model).
-VEHICLE_DOC = {
-    **{n: ("kg", "mass incl. added mass") for n in ("m1", "m2", "m3")},
-    **{n: ("kg.m2", "inertia incl. added inertia") for n in ("m4", "m5")},
-    **{n: ("N.s/m", "linear damping") for n in ("d1", "d2", "d3")},
-    **{n: ("N.m.s", "linear damping") for n in ("d4", "d5")},
-    "W_GML": ("N.m", "weight x longitudinal metacentric height"),
 }
 
 #: Values of the plant's ``scenario`` selector (an FMI Integer, SPEC section 6).
@@ -45,7 +31,7 @@ PLANT_PARAMETERS = (
     *(Variable(n, float(getattr(VehicleParams(), n)), unit, what, "fixed")
       for n, (unit, what) in VEHICLE_DOC.items()),
     *(Variable(n + "0", float(x0), unit, "initial " + doc, "fixed")
-      for n, x0, unit, doc in zip(STATE_NAMES, CASE_INITIAL_STATES[1], _STATE_UNITS, _STATE_DOC)),
+      for n, x0, unit, doc in zip(STATE_NAMES, CASE_INITIAL_STATES[1], STATE_UNITS, STATE_DOC)),
     Variable("scenario", 0, "", "disturbance scenario (selects the disturbance only): "
              "0 = none, 1 = case 1 eq. (45), 2 = case 2 eq. (47)", "fixed", "integer", 0, 2,
              SCENARIO_CHOICES),
@@ -65,7 +51,7 @@ PLANT_INPUTS = (
 )
 
 PLANT_OUTPUTS = (
-    *(Variable(n, None, unit, doc) for n, unit, doc in zip(STATE_NAMES, _STATE_UNITS, _STATE_DOC)),
+    *(Variable(n, None, unit, doc) for n, unit, doc in zip(STATE_NAMES, STATE_UNITS, STATE_DOC)),
     Variable("tau_du", None, "N", "true lumped surge disturbance (scenario + external)"),
     Variable("tau_dv", None, "N", "true lumped sway disturbance"),
     Variable("tau_dw", None, "N", "true lumped heave disturbance"),

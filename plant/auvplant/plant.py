@@ -9,7 +9,7 @@ switch never falls inside a Runge-Kutta step.
 """
 import math
 
-from .vehicle import VehicleParams
+from auvmodel.vehicle import VehicleParams
 from .disturbances import SCENARIOS
 
 __all__ = ["Plant", "rk4"]
@@ -100,16 +100,16 @@ class Plant:
 # Fast path of Plant.step: rk4() over vehicle.derivatives, written out for the
 # 10-element state, operation for operation (tests/test_fastpath.py asserts
 # bit-identity with rk4(derivatives) over many random states). The vehicle
-# equations themselves are defined in auvplant.vehicle.
+# equations themselves are defined in auvmodel.vehicle.
 
 def _coefficients(p):
-    """Constants of :func:`auvplant.vehicle.derivatives` for :func:`_rk4_vehicle`."""
+    """Constants of :func:`auvmodel.vehicle.derivatives` for :func:`_rk4_vehicle`."""
     return (p.m1, p.m2, p.m3, p.m4, p.m5, p.d1, p.d2, p.d3, p.d4, p.d5, p.W_GML,
             -p.m1, -(p.m1 - p.m3), p.m1 - p.m2)
 
 
 def _rk4_vehicle(c, value, seg, X, M, N, e0, e1, e2, e3, e4, t, y, h):
-    """:func:`rk4` of :func:`auvplant.vehicle.derivatives` (eqs. (2)-(3)) with
+    """:func:`rk4` of :func:`auvmodel.vehicle.derivatives` (eqs. (2)-(3)) with
     ``(X, M, N)`` and ``tau_ext = (e0, ..., e4)`` held and the scenario
     disturbance ``value(t, seg)``, written out for the 10-element state."""
     m1, m2, m3, m4, m5, D1, D2, D3, D4, D5, W_GML, m1_neg, m13_neg, m12 = c

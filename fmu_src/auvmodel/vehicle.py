@@ -18,7 +18,8 @@ functions here.
 from dataclasses import dataclass, fields
 import math
 
-__all__ = ["VehicleParams", "PRESETS", "VEHICLE_PARAMETER_NAMES", "drift",
+__all__ = ["VehicleParams", "PRESETS", "VEHICLE_PARAMETER_NAMES", "VEHICLE_DOC", "STATE_NAMES",
+           "STATE_UNITS", "STATE_DOC", "drift",
            "derivatives", "kinematics", "validate_vehicle"]
 
 
@@ -55,6 +56,23 @@ class VehicleParams:
 
 
 VEHICLE_PARAMETER_NAMES = tuple(f.name for f in fields(VehicleParams))
+
+#: The 10-element state of (1)-(3): names, units and meaning.
+STATE_NAMES = ("x", "y", "z", "theta", "psi", "u", "v", "w", "q", "r")
+STATE_UNITS = ("m", "m", "m", "rad", "rad", "m/s", "m/s", "m/s", "rad/s", "rad/s")
+STATE_DOC = ("position x (earth frame)", "position y", "depth z (positive down)",
+              "pitch (positive nose-up)", "yaw", "surge velocity", "sway velocity",
+              "heave velocity", "pitch rate", "yaw rate")
+
+#: Units and meaning of the vehicle parameters (shared with the controller model).
+VEHICLE_DOC = {
+    **{n: ("kg", "mass incl. added mass") for n in ("m1", "m2", "m3")},
+    **{n: ("kg.m2", "inertia incl. added inertia") for n in ("m4", "m5")},
+    **{n: ("N.s/m", "linear damping") for n in ("d1", "d2", "d3")},
+    **{n: ("N.m.s", "linear damping") for n in ("d4", "d5")},
+    "W_GML": ("N.m", "weight x longitudinal metacentric height"),
+}
+
 
 #: Vehicle presets (SPEC section 1). ``benchmark`` is the 5-DOF set of the
 #: underactuated-AUV literature (W = 1813 N, GM_L = 0.02 m assumed);
