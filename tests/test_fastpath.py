@@ -292,7 +292,7 @@ def random_vehicle(rng):
 @pytest.mark.parametrize("n_substeps", [1, 2, 3])
 def test_plant_fast_path_is_bit_identical(scenario, n_substeps):
     rng = random.Random(100 * scenario + n_substeps)
-    steps = errors = 0
+    steps = errors = cached = 0
     for case in range(30):
         x0 = [rng.gauss(0, s) for s in (30, 30, 10, 0.5, 3, 1, 0.3, 0.3, 0.3, 0.3)]
         args = dict(vehicle=random_vehicle(rng), x0=x0, scenario=scenario,
@@ -314,10 +314,12 @@ def test_plant_fast_path_is_bit_identical(scenario, n_substeps):
                     map(math.isfinite, fast.state)):
                 errors += 1
                 break  # the random state diverged (both alike): next case
+            # disturbance() reuses the last RK4 stage's value when it is the same instant
+            cached += fast._last_value[0] == fast.t
             assert exact((fast.t, fast.state, fast.disturbance())) == \
                 exact((slow.t, slow.state, slow.disturbance()))
             steps += 1
-    assert steps > 300
+    assert steps > 300 and cached > 100
 
 
 def plant_outcome(fn, *args):

@@ -59,11 +59,17 @@ class Plant:
         self.t = float(t0)
         self.state = tuple(float(a) for a in x0)
         self._coeff_of = self._coeff = None
+        self._last_value = None   # (t, segment, tau_d, scenario) of the last RK4 stage
 
     def disturbance(self, t=None):
         """Scenario ``tau_d`` at ``t`` (default: the current time)."""
         t = self.t if t is None else t
-        return self.scenario.value(t, self.scenario.segment(t))
+        sc = self.scenario
+        seg = sc.segment(t)
+        last = self._last_value
+        if last is not None and last[0] == t and t != 0.0 and last[1] == seg and last[3] is sc:
+            return last[2]  # this formula at this instant: evaluated by the last RK4 stage
+        return sc.value(t, seg)
 
     def step(self, X, M, N, h, tau_ext=(0.0, 0.0, 0.0, 0.0, 0.0)):
         """Advance by ``h`` [s] with ``X`` [N], ``M``, ``N`` [N.m] and the
@@ -90,7 +96,9 @@ class Plant:
             seg = segment(0.5 * (a + b))
             hs = (b - a) / n
             for j in range(n):
-                y = _rk4_vehicle(c, value, seg, X, M, N, e0, e1, e2, e3, e4, a + j * hs, y, hs)
+                y, t_end, d_end = _rk4_vehicle(c, value, seg, X, M, N, e0, e1, e2, e3, e4,
+                                               a + j * hs, y, hs)
+        self._last_value = (t_end, seg, d_end, sc)
         self.state = y
         self.t = t1
         return y
@@ -111,7 +119,8 @@ def _coefficients(p):
 def _rk4_vehicle(c, value, seg, X, M, N, e0, e1, e2, e3, e4, t, y, h):
     """:func:`rk4` of :func:`auvplant.vehicle.derivatives` (eqs. (2)-(3)) with
     ``(X, M, N)`` and ``tau_ext = (e0, ..., e4)`` held and the scenario
-    disturbance ``value(t, seg)``, written out for the 10-element state."""
+    disturbance ``value(t, seg)``, written out for the 10-element state.
+    Returns the new state, ``t + h`` and the disturbance evaluated there."""
     m1, m2, m3, m4, m5, D1, D2, D3, D4, D5, W_GML, m1_neg, m13_neg, m12 = c
     h2 = 0.5 * h
     x0, y0, z0, th0, ps0, u0, v0, w0, q0, r0 = y
@@ -158,7 +167,9 @@ def _rk4_vehicle(c, value, seg, X, M, N, e0, e1, e2, e3, e4, t, y, h):
     c8 = (m13_neg * u * w - D4 * q - W_GML * st) / m4 + gq
     c9 = (m12 * u * v - D5 * r) / m5 + gr
     c3 = q
-    td0, td1, td2, td3, td4 = value(t + h, seg)
+    t_end = t + h
+    d_end = value(t_end, seg)
+    td0, td1, td2, td3, td4 = d_end
     gu, gv, gw = (X + (td0 + e0)) / m1, (td1 + e1) / m2, (td2 + e2) / m3
     gq, gr = (M + (td3 + e3)) / m4, (N + (td4 + e4)) / m5
     th, ps, u, v, w = th0 + h * c3, ps0 + h * c4, u0 + h * c5, v0 + h * c6, w0 + h * c7
@@ -184,4 +195,4 @@ def _rk4_vehicle(c, value, seg, X, M, N, e0, e1, e2, e3, e4, t, y, h):
             v0 + h6 * (a6 + 2.0 * (b6 + c6) + k6),
             w0 + h6 * (a7 + 2.0 * (b7 + c7) + k7),
             q0 + h6 * (a8 + 2.0 * (b8 + c8) + k8),
-            r0 + h6 * (a9 + 2.0 * (b9 + c9) + k9))
+            r0 + h6 * (a9 + 2.0 * (b9 + c9) + k9)), t_end, d_end
