@@ -1,6 +1,6 @@
 """In-process cost of the FMU run-time code (issue 6, item 5): median over repeats.
 
-    .venv/bin/python notes/perf_bench.py [--repeats 9] [--n 3000]
+    .venv/bin/python benchmarks/perf_bench.py [--repeats 9] [--n 3000]
 
 Inputs are those of a recorded closed loop (paper case 1/2, h = 0.05 s), passed
 as lists of floats, as the FMU slaves pass them. Times are process CPU time per

@@ -1,6 +1,6 @@
 """Instructions per call (valgrind/cachegrind), independent of the machine's load.
 
-    .venv/bin/python notes/perf_icount.py
+    .venv/bin/python benchmarks/perf_icount.py
 
 Runs each workload with N and 2N calls under ``valgrind --tool=cachegrind
 --cache-sim=no`` and reports (I refs(2N) - I refs(N)) / N.
