@@ -13,7 +13,6 @@ Statuses (set by the FMI layer from what happens here):
   ``fmi2Warning`` with a message.
 """
 from dataclasses import asdict
-import math
 
 from fmislave import Model, StepRejected, TableSlave
 from auvctl.controller import Controller, ControllerState
@@ -32,11 +31,6 @@ def initial_outputs(inputs, params, t0=0.0):
     return tuple(Controller(params).evaluate(inputs[:N_MEAS], inputs[N_MEAS:]))
 
 
-def _finite_state(st):
-    return math.isfinite(st.h_prev + sum(st.v_d_prev) + sum(st.v_df) + sum(st.z1) + sum(st.z2)
-                         + sum(st.nu_hat) + sum(st.D) + sum(st.pred))
-
-
 class _Stepper:
     def __init__(self, ctl):
         self.ctl = ctl
@@ -44,15 +38,9 @@ class _Stepper:
     def step(self, u, t, h):
         if not h <= H_MAX:
             raise StepRejected(f"communication step h = {h!r} s is above H_MAX = {H_MAX} s")
-        ctl = self.ctl
-        st = ctl.state
-        saved = ControllerState(st.k, st.h_prev, st.v_d_prev[:], st.v_df[:], st.z1[:], st.z2[:],
-                                st.nu_hat[:], st.D[:], st.pred[:])
-        out = ctl.step(u[:N_MEAS], u[N_MEAS:], h)
-        if not _finite_state(ctl.state):
-            ctl.state = saved
-            raise StepRejected("the observer or filter state would become non-finite")
-        return out
+        # Controller.step raises ValueError (and keeps its state) for a non-finite
+        # input, output or advanced state: the FMI layer turns it into fmi2Discard
+        return self.ctl.step(u[:N_MEAS], u[N_MEAS:], h)
 
     def reconfigure(self, params):
         self.ctl.params = params

@@ -12,7 +12,9 @@ Four figures, each the median and the spread (min-max) over repeats:
 4. one whole 150 s case (case 1, Proposed, h = 0.01 s) through the harness's
    master and the three FMUs.
 
-The machine's load changes every figure; compare figures of one run.
+Per-call figures are process CPU time (``time.process_time``), which a busy
+machine disturbs less than wall time; the whole case is given as both. The
+load average at the start and the end is printed with the figures.
 """
 import ctypes
 import statistics
@@ -36,10 +38,10 @@ def _stats(samples):
 def _per_call(fn, n, repeats):
     out = []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         for _ in range(n):
             fn()
-        out.append(1e6 * (time.perf_counter() - t0) / n)
+        out.append(1e6 * (time.process_time() - t0) / n)
     return _stats(out)
 
 
@@ -100,12 +102,14 @@ def fmu_costs(fmu_dir, names=tuple(SHAPES), prefix="", n=2000, repeats=7):
 def whole_case(fmu_dir, repeats=3):
     """Wall time [s] of case 1, Proposed, 150 s at h = 0.01 s through the master."""
     from .master import CoSimulation, RunSpec
-    times = []
+    wall, cpu = [], []
     with CoSimulation(fmu_dir) as sim:
         for _ in range(repeats):
+            c0 = time.process_time()
             res = sim.run(RunSpec(case=1, method="Proposed"))
-            times.append(res.wall_time)
-    return _stats(times), len(res.data)
+            cpu.append(time.process_time() - c0)
+            wall.append(res.wall_time)
+    return _stats(wall), _stats(cpu), len(res.data)
 
 
 def _floor_fmus(folder):
@@ -116,21 +120,31 @@ def _floor_fmus(folder):
         raise RuntimeError(f"building the floor FMUs failed:\n{r.stderr}")
 
 
+def _load():
+    try:
+        return open("/proc/loadavg").read().split()[0]
+    except OSError:
+        return "?"
+
+
 def bench(fmu_dir="build", n=2000, repeats=7, out=print):
     """Run and print all four figures; returns them as a dict."""
+    load0 = _load()
     res = {"law": law_costs(n, repeats), "fmu": fmu_costs(fmu_dir, n=n, repeats=repeats)}
     with tempfile.TemporaryDirectory() as tmp:
         _floor_fmus(tmp)
         res["floor"] = fmu_costs(tmp, prefix="Floor", n=n, repeats=repeats)
-    res["case"], steps = whole_case(fmu_dir)
-    out(f"per communication step [us], median (min-max) over {repeats} repeats of {n}:")
+    res["case"], res["case_cpu"], steps = whole_case(fmu_dir)
+    out(f"per communication step [us of CPU time], median (min-max) over {repeats} repeats of "
+        f"{n}; load average {load0} at the start, {_load()} at the end:")
     for group, title in (("law", "law in-process"), ("fmu", "through the FMI boundary "
                                                              "(set inputs + doStep + get outputs)"),
                          ("floor", "floor: same interface, trivial model")):
         out(f"  {title}:")
         for name, (med, lo, hi) in res[group].items():
             out(f"    {name:34s} {med:7.1f}  ({lo:.1f}-{hi:.1f})")
-    (med, lo, hi) = res["case"]
+    (med, lo, hi), (cmed, clo, chi) = res["case"], res["case_cpu"]
     out(f"  whole case 1 (Proposed, 150 s, h = 0.01 s, {steps} steps, 3 FMUs + master): "
-        f"{med:.3f} s ({lo:.3f}-{hi:.3f}) = {1e6 * med / steps:.1f} us per step")
+        f"wall {med:.3f} s ({lo:.3f}-{hi:.3f}), CPU {cmed:.3f} s ({clo:.3f}-{chi:.3f}) = "
+        f"{1e6 * cmed / steps:.1f} us CPU per step")
     return res

@@ -126,3 +126,19 @@ def test_state_round_trip_continues_identically():
     b = Controller()
     b.state = saved
     assert [b.step(m, r, 0.01) for m, r in seq[30:]] == first
+
+
+@pytest.mark.parametrize("method,sto", [(2, 2), (4, 1), (4, 2)])   # NTSMC: only filters, exact ZOH stays finite
+def test_a_step_whose_state_would_not_be_finite_is_refused_and_changes_nothing(method, sto):
+    """h = 1e308 keeps the outputs finite (they are computed before the advance)
+    but overflows the observers/filters: ValueError, state as before."""
+    ctl = Controller(ControllerParams(method=method, sto_discretization=sto))
+    meas = [-5.0, 45.0, 3.0, 0.1, 0.2, 0.15, 0.01, 0.0, 0.02, 0.01]
+    ref = [0.0, 40.0, 0.0, 2.0, 0.0, 1.0, 0.0, -0.1, 0.0]
+    for _ in range(3):
+        ctl.step(meas, ref, 0.01)
+    before = ctl.state.to_dict()
+    with pytest.raises(ValueError, match="not be finite"):
+        ctl.step(meas, ref, 1e308)
+    assert ctl.state.to_dict() == before
+    ctl.step(meas, ref, 0.01)          # and it goes on

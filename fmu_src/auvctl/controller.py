@@ -30,6 +30,14 @@ _isfinite, _sqrt, _exp, _cos, _sin, _atan2, _remainder, _sum = (
 _PI, _TWO_PI = math.pi, 2.0 * math.pi
 _new_output = tuple.__new__
 
+def _check_state(*parts):
+    """Refuse a step whose advanced filter/observer state is not finite (the
+    state is then left as it was): ``ValueError``."""
+    if not _isfinite(_sum(parts[0]) + _sum(_sum(x) for x in parts[1:])):
+        raise ValueError("the advanced filter or observer state would not be finite "
+                         "(step size or inputs too large); state kept")
+
+
 #: Controller outputs in the order of :data:`auvctl.params.OUTPUTS`.
 ControllerOutput = namedtuple("ControllerOutput", OUTPUT_NAMES)
 
@@ -343,13 +351,16 @@ class Controller:
         if h is not None:
             decay, l1, l2 = self._decay(h), self._lambda1, self._lambda2
             obs1 = nu if first else (z1[0], z1[1], z1[2])
+            new = [0.0] * 9
             for i in _CH:
                 vd = v_d[i]
-                v_df[i] = vd + (v_ref[i] - vd) * decay[i]               # dsc.filter_advance
+                new[i] = vd + (v_ref[i] - vd) * decay[i]                # dsc.filter_advance
                 b = tau[i] / mass[i]
                 e = obs1[i] - nu[i]                                     # observers.eso_advance
-                z1[i] = obs1[i] + h * (f[i] + est[i] + b - l1[i] * e)
-                z2[i] = est[i] - h * l2[i] * e
+                new[3 + i] = obs1[i] + h * (f[i] + est[i] + b - l1[i] * e)
+                new[6 + i] = est[i] - h * l2[i] * e
+            _check_state(new)
+            v_df[:], z1[:], z2[:] = new[0:3], new[3:6], new[6:9]
             st.h_prev = h
             st.k += 1
         return out
@@ -419,18 +430,20 @@ class Controller:
                             *v_d, *v_ref, *errors, s[0], s[1], s[2]), measurement, reference)
         if h is not None:
             decay = self._decay(h)
-            for i in _CH:
-                vd = v_d[i]
-                v_df[i] = vd + (v_ref[i] - vd) * decay[i]               # dsc.filter_advance
+            new_vdf = [v_d[i] + (v_ref[i] - v_d[i]) * decay[i] for i in _CH]   # dsc.filter_advance
+            if not sto:
+                _check_state(new_vdf)
             if sto:
                 b0, b1, b2 = tau[0] / mass[0], tau[1] / mass[1], tau[2] / mass[2]
                 f0, f1, f2 = f
                 if self._implicit:                                      # observers.sto_predict
+                    pred = (nu_hat[0] + h * (f0 + b0 + est[0]),
+                            nu_hat[1] + h * (f1 + b1 + est[1]),
+                            nu_hat[2] + h * (f2 + b2 + est[2]))
+                    _check_state(new_vdf, nu_hat, est, pred)
                     st.nu_hat[:] = nu_hat
                     st.D[:] = est
-                    st.pred[:] = (nu_hat[0] + h * (f0 + b0 + est[0]),
-                                  nu_hat[1] + h * (f1 + b1 + est[1]),
-                                  nu_hat[2] + h * (f2 + b2 + est[2]))
+                    st.pred[:] = pred
                 else:                                           # observers.sto_advance_explicit
                     l1, l2 = self._lambda1, self._lambda2
                     e0, e1, e2 = nu_hat[0] - nu[0], nu_hat[1] - nu[1], nu_hat[2] - nu[2]
@@ -438,11 +451,15 @@ class Controller:
                     s1 = 1.0 if e1 > 0.0 else (-1.0 if e1 < 0.0 else 0.0)
                     s2 = 1.0 if e2 > 0.0 else (-1.0 if e2 < 0.0 else 0.0)
                     D0, D1, D2 = est
-                    st.nu_hat[:] = (
+                    new_nu_hat = (
                         nu_hat[0] + h * (f0 + b0 + D0 - l1[0] * _sqrt(abs(e0)) * s0),
                         nu_hat[1] + h * (f1 + b1 + D1 - l1[1] * _sqrt(abs(e1)) * s1),
                         nu_hat[2] + h * (f2 + b2 + D2 - l1[2] * _sqrt(abs(e2)) * s2))
-                    st.D[:] = (D0 - h * l2[0] * s0, D1 - h * l2[1] * s1, D2 - h * l2[2] * s2)
+                    new_D = (D0 - h * l2[0] * s0, D1 - h * l2[1] * s1, D2 - h * l2[2] * s2)
+                    _check_state(new_vdf, new_nu_hat, new_D)
+                    st.nu_hat[:] = new_nu_hat
+                    st.D[:] = new_D
+            v_df[:] = new_vdf
             st.h_prev = h
             st.k += 1
         return out
