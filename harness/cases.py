@@ -2,8 +2,8 @@
 as plain data the master turns into FMU parameters."""
 from dataclasses import dataclass, field
 
-__all__ = ["Case", "CASES", "METHODS", "METHOD_LABELS", "PRESETS", "SWITCH_TIMES",
-           "STATE_NAMES", "run_name"]
+__all__ = ["Case", "CASES", "METHODS", "METHOD_LABELS", "PRESETS", "SELECTORS", "SWITCH_TIMES",
+           "STATE_NAMES", "method_name", "run_name", "selector_value"]
 
 STATE_NAMES = ("x", "y", "z", "theta", "psi", "u", "v", "w", "q", "r")
 
@@ -11,6 +11,56 @@ STATE_NAMES = ("x", "y", "z", "theta", "psi", "u", "v", "w", "q", "r")
 METHODS = {"BSMC": 1, "BDSC_ESO": 2, "NTSMC": 3, "Proposed": 4}
 METHOD_LABELS = {"BSMC": "Method 1 (BSMC)", "BDSC_ESO": "Method 2 (BDSC-ESO)",
                  "NTSMC": "Method 3 (NTSMC)", "Proposed": "Method 4 (Proposed)"}
+
+#: Value names of every selector parameter, per FMU (SPEC sections 3 and 6). The FMUs
+#: type a selector as an FMI Integer (or, in older builds, an Enumeration); the names
+#: are a convenience of the harness, so they live here and work with both.
+SELECTORS = {
+    "controller": {
+        "method": METHODS,
+        "sto_discretization": {"explicit": 1, "implicit": 2},
+        "yaw_reference_term": {"derivative": 1, "paper_literal": 2},
+    },
+    "plant": {"scenario": {"none": 0, "case1": 1, "case2": 2}},
+    "trajectory": {"shape": {"spiral_44": 1, "helix_46": 2}},
+}
+
+
+def selector_value(fmu, name, value):
+    """The integer of selector ``name`` of ``fmu`` (``controller``, ``plant`` or
+    ``trajectory``) given by its name (``"BSMC"``) or its number (``1``, ``"1"``).
+
+    Raises
+    ------
+    ValueError
+        naming the variable, the value and the valid choices.
+    """
+    table = SELECTORS[fmu][name]
+    if isinstance(value, str):
+        text = value.strip()
+        if text in table:
+            return table[text]
+        try:
+            number = int(text)
+        except ValueError:
+            number = None
+    elif isinstance(value, bool):
+        number = None
+    elif isinstance(value, int) or (isinstance(value, float) and value.is_integer()):
+        number = int(value)
+    else:
+        number = None
+    if number not in table.values():
+        raise ValueError(f"bad value {value!r} for {name}: choose one of "
+                         + ", ".join(f"{n} ({v})" for n, v in table.items()))
+    return number
+
+
+def method_name(value):
+    """``"BSMC"`` for ``1``, ``"1"`` or ``"BSMC"`` (the controller's ``method``)."""
+    number = selector_value("controller", "method", value)
+    return next(n for n, v in METHODS.items() if v == number)
+
 
 #: Vehicle presets (SPEC section 1); the same names go to the plant and to the
 #: controller model. ``remus100``: Prestero (2001), see plant/REMUS100.md.

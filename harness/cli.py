@@ -130,8 +130,7 @@ def cmd_paper(args):
 
 
 def cmd_bench(args):
-    from .cases import STATE_NAMES
-    from .master import REF_NAMES, CoSimulation, RunSpec
+    from .master import CoSimulation, RunSpec
     with CoSimulation(args.fmus) as sim:
         spec = RunSpec(case=1, method="Proposed", T=args.steps * 0.01)
         sim.run(spec)                       # warm-up
@@ -140,22 +139,10 @@ def cmd_bench(args):
         print(f"closed loop (3 FMUs, Gauss-Seidel): {n} steps in {res.wall_time:.3f} s = "
               f"{1e6 * res.wall_time / n:.1f} us per communication step, "
               f"{res.wall_time / (n * 0.01):.4f} s per simulated second")
-        u = [0.0] * 19
-        for name, slave, nin, nout in (("AUVController", sim.ctl, 19, 20),
-                                       ("AUVPlant", sim.plant, 8, 15),
-                                       ("ReferenceTrajectory", sim.traj, 0, 9)):
-            f = slave.fmu
-            vin = list(range(nin))
-            vout = list(range(nin, nin + nout))
-            values = res.columns(STATE_NAMES + REF_NAMES)[-1].tolist() if nin == 19 else u[:nin]
-            t0 = time.perf_counter()
-            for k in range(args.steps):
-                if nin:
-                    f.setReal(vin, values)
-                f.doStep(res.time[-1] + 0.01 * k, 0.01)
-                f.getReal(vout)
-            dt = time.perf_counter() - t0
-            print(f"{name}: set {nin} + doStep + get {nout}: {1e6 * dt / args.steps:.1f} us per step")
+        loop, own, n = sim.overhead(spec)
+        print(f"stepping loop {1e6 * loop / n:.1f} us per step, of which the master's own work "
+              f"(the loop with null FMI functions, ctypes calls included) {1e6 * own / n:.2f} us "
+              f"and the three FMUs {1e6 * (loop - own) / n:.1f} us")
     return 0
 
 

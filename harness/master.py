@@ -17,17 +17,21 @@ Each row of a result is one communication point ``t_k``: the plant outputs
 (state and true disturbance at ``t_k``), the reference at ``t_k``, and the
 controller outputs of ``doStep(t_k)`` (the command held over the step).
 """
+import ctypes
 import math
+import os
+import tempfile
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
-from .cases import CASES, METHODS, PRESETS, STATE_NAMES
+from .cases import CASES, METHODS, PRESETS, SELECTORS, STATE_NAMES, method_name, selector_value
 from .fmu import FMUError, Slave
 
-__all__ = ["RunSpec", "RunResult", "CoSimulation", "COLUMNS", "FMU_NAMES"]
+__all__ = ["RunSpec", "RunResult", "CoSimulation", "COLUMNS", "FMU_NAMES", "MAX_H",
+           "MAX_STEPS", "MEMORY_LIMIT_BYTES", "read_csv"]
 
 FMU_NAMES = ("AUVController", "AUVPlant", "ReferenceTrajectory")
 REF_NAMES = ("x_r", "y_r", "z_r", "xd_r", "yd_r", "zd_r", "xdd_r", "ydd_r", "zdd_r")
@@ -41,6 +45,16 @@ MAX_POSITION_ERROR = 1000.0
 #: ... or the pitch reaches the singularity of (2), |theta| = pi/2.
 MAX_PITCH = 0.5 * math.pi - 1e-3
 
+#: Largest communication step accepted [s]: the filter constants are 0.1 s and the
+#: plant's RK4 step is h; beyond 1 s a run is meaningless (and fails inside the FMUs).
+MAX_H = 1.0
+#: Largest number of communication steps of one run (T / h): 10 million rows are
+#: 3.6 GB of results and about an hour of wall time.
+MAX_STEPS = 10_000_000
+#: Series up to this size [bytes] are kept in a preallocated in-memory array; larger
+#: ones go to a preallocated disk-backed array (a deleted temporary file, mapped),
+#: so the resident memory of a run never grows with T / h beyond this bound.
+MEMORY_LIMIT_BYTES = 256 * 2 ** 20
 
 @dataclass(frozen=True)
 class RunSpec:
@@ -76,16 +90,47 @@ class RunSpec:
     def __post_init__(self):
         if self.case not in CASES:
             raise ValueError(f"unknown case {self.case!r}; choose 1 or 2")
+        # selectors by name or number (SPEC 6: FMI Integers; names are harness tables)
+        for fmu in ("controller", "plant", "trajectory"):
+            values = dict(getattr(self, fmu))
+            for name in SELECTORS[fmu]:
+                if name in values:
+                    values[name] = selector_value(fmu, name, values[name])
+            object.__setattr__(self, fmu, values)
+        if "method" in self.controller:
+            # the controller's method parameter decides what runs, and so the label
+            controller = dict(self.controller)
+            object.__setattr__(self, "method", method_name(controller.pop("method")))
+            object.__setattr__(self, "controller", controller)
         if self.method not in METHODS:
             raise ValueError(f"unknown method {self.method!r}; choose one of {', '.join(METHODS)}")
         if self.preset not in PRESETS:
             raise ValueError(f"unknown preset {self.preset!r}; choose one of {', '.join(PRESETS)}")
-        if not (self.h > 0 and math.isfinite(self.h)):
-            raise ValueError(f"communication step h = {self.h!r} must be finite and > 0")
-        if self.T is not None and not (self.T > 0 and math.isfinite(self.T)):
-            raise ValueError(f"end time T = {self.T!r} must be finite and > 0")
+        if not (isinstance(self.h, (int, float)) and 0 < self.h <= MAX_H):
+            raise ValueError(f"communication step h = {self.h!r} s must be > 0 and <= {MAX_H:g} s")
+        if self.T is not None and not (isinstance(self.T, (int, float)) and math.isfinite(self.T)
+                                       and self.T > 0):
+            raise ValueError(f"end time T = {self.T!r} s must be finite and > 0")
+        T = self.end_time
+        if T < self.h * (1 - 1e-9):
+            raise ValueError(f"end time T = {T!r} s is shorter than the communication step "
+                             f"h = {self.h!r} s")
+        n = round(T / self.h)
+        if abs(n * self.h - T) > 1e-9 * T:
+            lo, hi = max(1, math.floor(T / self.h)) * self.h, math.ceil(T / self.h) * self.h
+            raise ValueError(f"end time T = {T!r} s is not a multiple of the communication step "
+                             f"h = {self.h!r} s; use T = {lo:.12g} or {hi:.12g}")
+        if n > MAX_STEPS:
+            raise ValueError(f"T / h = {T!r} / {self.h!r} = {n:.3g} communication steps, more than "
+                             f"the limit {MAX_STEPS:.0e} (harness.master.MAX_STEPS); use a larger h "
+                             "or a shorter T")
         if self.scheme not in ("gauss-seidel", "jacobi"):
             raise ValueError(f"unknown scheme {self.scheme!r}; choose gauss-seidel or jacobi")
+
+    @property
+    def steps(self):
+        """Number of communication steps, ``T / h``."""
+        return round(self.end_time / self.h)
 
     @property
     def end_time(self):
@@ -139,6 +184,40 @@ class RunResult:
         return path
 
 
+def read_csv(path, spec=None):
+    """A :class:`RunResult` from a CSV written by :meth:`RunResult.write_csv`.
+
+    The spec (case, method, preset) comes from ``spec`` or, when the file name
+    follows :func:`harness.cases.run_name` (``case1_BSMC_benchmark...``), from the
+    name; otherwise the defaults. ``h`` and ``T`` come from the time column.
+    The status is ``ok``, or ``diverged`` when the last row ends before ``T``
+    is known (use ``spec`` to say it).
+    """
+    import re
+    path = Path(path)
+    with open(path, encoding="utf-8") as f:
+        header = [c.strip().strip('"') for c in f.readline().strip().split(",")]
+    missing = [c for c in COLUMNS if c not in header]
+    if missing:
+        raise ValueError(f"{path}: not a run CSV of this harness (columns {', '.join(missing[:5])}"
+                         f"{' ...' if len(missing) > 5 else ''} missing)")
+    raw = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    data = raw[:, [header.index(c) for c in COLUMNS]]
+    if spec is None:
+        kw = {}
+        found = re.match(r"case(\d)_(BSMC|BDSC_ESO|NTSMC|Proposed)_([A-Za-z0-9]+)", path.stem)
+        if found and int(found.group(1)) in CASES and found.group(3) in PRESETS:
+            kw = dict(case=int(found.group(1)), method=found.group(2), preset=found.group(3))
+        t = data[:, 0]
+        h = float(np.round(t[1] - t[0], 12)) if len(t) > 1 else 0.01
+        T = float(np.round(t[-1] + h, 9)) if len(t) else h
+        try:
+            spec = RunSpec(h=h, T=T, **kw)
+        except ValueError:
+            spec = RunSpec(**kw)
+    return RunResult(spec, data)
+
+
 class CoSimulation:
     """The three FMUs of ``fmu_dir``, loaded once and reused across runs."""
 
@@ -157,6 +236,13 @@ class CoSimulation:
         self._ctl_in_vr = self.ctl.refs(STATE_NAMES + REF_NAMES)
         self._ctl_out_vr = self.ctl.refs(CTL_NAMES)
         self._plant_in_vr = self.plant.refs(("X", "M", "N"))
+        # the fast path of :meth:`_loop`: raw FMI functions, value-reference arrays
+        self._raw = tuple(_Raw(s) for s in (self.ctl, self.plant, self.traj))
+        self._vr_c = [(ctypes.c_uint * len(v))(*v) for v in (
+            self._meas_vr, self._ref_vr, self._ctl_in_vr[:len(STATE_NAMES)],
+            self._ctl_in_vr[len(STATE_NAMES):], self._ctl_out_vr, self._plant_in_vr)]
+        self._vr_arrays = [(ctypes.addressof(a), len(a)) for a in self._vr_c]
+        self._tau0 = (ctypes.c_double * len(CTL_NAMES))()
 
     def close(self):
         for s in (self.ctl, self.plant, self.traj):
@@ -179,7 +265,20 @@ class CoSimulation:
     def run(self, spec, progress=None):
         """Simulate ``spec``; returns a :class:`RunResult` (a diverging run is a
         result with ``status='diverged'``, not an exception). Raises
-        :class:`harness.fmu.FMUError` if an FMU rejects its parameters."""
+        :class:`harness.fmu.FMUError` if an FMU rejects its parameters.
+
+        ``progress(k, n)`` is called every 500 steps when given. The series is
+        written into a preallocated array as the run goes (see :func:`_series`
+        for the memory bound)."""
+        t0 = time.perf_counter()
+        data, n, h = self._start(spec)
+        status, message, k = self._loop(data, n, h, spec.scheme == "jacobi", progress)
+        logged = [(s.name, *m) for s in (self.ctl, self.plant, self.traj) for m in s.messages
+                  if m[0] in ("warning", "error", "fatal")]
+        return RunResult(spec, data[:k], status, message, time.perf_counter() - t0, logged)
+
+    def _start(self, spec):
+        """Reset, set the parameters, initialise; returns ``(series array, n, h)``."""
         ctl, plant, traj = self.ctl, self.plant, self.traj
         if self._used:
             for s in (ctl, plant, traj):
@@ -188,7 +287,7 @@ class CoSimulation:
         for s in (ctl, plant, traj):
             s.messages.clear()
         p_ctl, p_plant, p_traj = self.parameters(spec)
-        t0 = time.perf_counter()
+        data = _series(spec.steps)
         ctl.setup(0.0, p_ctl)
         plant.setup(0.0, p_plant)
         traj.setup(0.0, p_traj)
@@ -198,44 +297,170 @@ class CoSimulation:
         pf.setReal(self._plant_in_vr, cf.getReal(self._ctl_out_vr)[:3])
         for s in (traj, plant, ctl):
             s.initialize()
+        return data, spec.steps, spec.h
 
-        h = spec.h
-        n = int(round(spec.end_time / h))
-        jacobi = spec.scheme == "jacobi"
-        rows, status, message = [], "ok", ""
-        tau_prev = None
+    def overhead(self, spec):
+        """Wall time [s] of the stepping loop of ``spec`` (Gauss-Seidel) with the real
+        FMUs, and of the same loop with every FMI function replaced by a C function that
+        does nothing (libc ``abs`` on a null instance, returning ``fmi2OK``): the latter
+        is the master's own overhead, ctypes calls included. Returns
+        ``(loop, overhead, n)``. For ``python -m harness bench``; never a test criterion."""
+        data, n, h = self._start(spec)
+        t0 = time.perf_counter()
+        status, _, k = self._loop(data, n, h, False, None)
+        loop = time.perf_counter() - t0
+        if status != "ok":
+            raise ValueError(f"the benchmark run diverged after {k} steps; use a shorter T")
+        real = self._raw
+        null = ctypes.cast(ctypes.CDLL(None).abs, ctypes.c_void_p).value
+        self._raw = tuple(_Null(_GET_SET(null), _DO_STEP(null)) for _ in real)
+        try:
+            data[:] = 0.0
+            t0 = time.perf_counter()
+            status, _, k = self._loop(data, n, h, False, None)
+            own = time.perf_counter() - t0
+        finally:
+            self._raw = real
+        assert status == "ok" and k == n
+        return loop, own, n
+
+    def _loop(self, data, n, h, jacobi, progress):
+        """The stepping loop: raw fmpy function pointers on preallocated value-reference
+        arrays; every FMI call reads from or writes into the row of ``data`` in place,
+        so a step allocates nothing but the floats of the divergence checks.
+        Returns ``(status, message, rows done)``."""
+        ncol = len(COLUMNS)
+        i_ref = 1 + len(STATE_NAMES + TRUE_NAMES)
+        f8 = data.itemsize
+        base, row_bytes = data.ctypes.data, ncol * f8
+        flat = memoryview(data.reshape(-1))
+        c, p, r = self._raw
+        (vr_meas, n_meas), (vr_ref, n_ref), (vr_cx, n_cx), (vr_cr, n_cr), (vr_out, n_out), \
+            (vr_tau, n_tau) = self._vr_arrays
+        prev = ctypes.addressof(self._tau0)         # Jacobi: tau_0 of initialization mode
+        if jacobi:
+            st = c.get(c.comp, vr_out, n_out, prev)
+            if st > 1:
+                c.fail("fmi2GetReal", st)
+        c_get, c_set, c_step, cc = c.get, c.set, c.step, c.comp
+        p_get, p_set, p_step, pc = p.get, p.set, p.step, p.comp
+        r_get, r_step, rc = r.get, r.step, r.comp
+        o_meas, o_ref, o_out = f8, i_ref * f8, (ncol - len(CTL_NAMES)) * f8
+        dist, pitch, emax = math.dist, MAX_PITCH, MAX_POSITION_ERROR
+        k, t = 0, 0.0
         try:
             for k in range(n):
                 t = k * h
-                meas, ref = pf.getReal(self._meas_vr), tf.getReal(self._ref_vr)
-                err = math.dist(meas[:3], ref[:3])
-                if not abs(meas[3]) < MAX_PITCH:
-                    status = "diverged"
-                    message = (f"pitch reached the singularity abs(theta) = pi/2 of (2) at "
-                               f"t = {t:.2f} s (position error {err:.3g} m)")
-                    break
-                if not err < MAX_POSITION_ERROR:
-                    status = "diverged"
-                    message = f"position error {err:.3g} m above {MAX_POSITION_ERROR:g} m at t = {t:.2f} s"
-                    break
+                a = base + k * row_bytes
+                j = k * ncol
+                st = p_get(pc, vr_meas, n_meas, a + o_meas)
+                if st > 1:
+                    p.fail("fmi2GetReal", st)
+                st = r_get(rc, vr_ref, n_ref, a + o_ref)
+                if st > 1:
+                    r.fail("fmi2GetReal", st)
+                flat[j] = t
+                err = dist((flat[j + 1], flat[j + 2], flat[j + 3]),
+                           (flat[j + i_ref], flat[j + i_ref + 1], flat[j + i_ref + 2]))
+                if not abs(flat[j + 4]) < pitch:
+                    return ("diverged", f"pitch reached the singularity abs(theta) = pi/2 of (2) at "
+                            f"t = {t:.2f} s (position error {err:.3g} m)", k)
+                if not err < emax:
+                    return "diverged", f"position error {err:.3g} m above {emax:g} m at t = {t:.2f} s", k
                 if jacobi:
-                    tau_prev = tau_prev or cf.getReal(self._ctl_out_vr)[:3]
-                    pf.setReal(self._plant_in_vr, tau_prev)
-                cf.setReal(self._ctl_in_vr, meas[:10] + ref)
-                ctl.do_step(t, h)
-                out = cf.getReal(self._ctl_out_vr)
+                    st = p_set(pc, vr_tau, n_tau, prev)
+                    if st > 1:
+                        p.fail("fmi2SetReal", st)
+                st = c_set(cc, vr_cx, n_cx, a + o_meas) or c_set(cc, vr_cr, n_cr, a + o_ref)
+                if st > 1:
+                    c.fail("fmi2SetReal", st)
+                st = c_step(cc, t, h, 1)
+                if st > 1:
+                    c.fail(f"fmi2DoStep(t={t!r}, h={h!r})", st)
+                st = c_get(cc, vr_out, n_out, a + o_out)
+                if st > 1:
+                    c.fail("fmi2GetReal", st)
                 if jacobi:
-                    tau_prev = out[:3]
+                    prev = a + o_out
                 else:
-                    pf.setReal(self._plant_in_vr, out[:3])
-                plant.do_step(t, h)
-                traj.do_step(t, h)
-                rows.append([t] + meas + ref + out)
+                    st = p_set(pc, vr_tau, n_tau, a + o_out)
+                    if st > 1:
+                        p.fail("fmi2SetReal", st)
+                st = p_step(pc, t, h, 1)
+                if st > 1:
+                    p.fail(f"fmi2DoStep(t={t!r}, h={h!r})", st)
+                st = r_step(rc, t, h, 1)
+                if st > 1:
+                    r.fail(f"fmi2DoStep(t={t!r}, h={h!r})", st)
                 if progress is not None and k % 500 == 0:
                     progress(k, n)
         except FMUError as e:
-            status, message = "diverged", f"at t = {t:.2f} s: {e}"
-        data = np.array(rows, dtype=float).reshape(-1, len(COLUMNS))
-        logged = [(s.name, *m) for s in (ctl, plant, traj) for m in s.messages
-                  if m[0] in ("warning", "error", "fatal")]
-        return RunResult(spec, data, status, message, time.perf_counter() - t0, logged)
+            return "diverged", f"at t = {t:.2f} s: {e}", k
+        return "ok", "", n
+
+
+# PYFUNCTYPE: the call keeps the GIL (cheaper than releasing it for a call of tens of
+# microseconds; an FMU's own callbacks re-enter Python as they would anyway).
+_GET_SET = ctypes.PYFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t,
+                            ctypes.c_void_p)
+_DO_STEP = ctypes.PYFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_double,
+                            ctypes.c_int)
+_STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
+
+
+class _Raw:
+    """fmi2GetReal / fmi2SetReal / fmi2DoStep of one :class:`harness.fmu.Slave` as raw
+    C function pointers taking plain addresses (no per-call allocation), failing with
+    the messages of :meth:`harness.fmu.Slave._call`."""
+
+    def __init__(self, slave):
+        self.slave = slave
+        dll = slave.fmu.dll
+
+        def fn(name, proto):
+            return proto(ctypes.cast(getattr(dll, name), ctypes.c_void_p).value)
+        self.get = fn("fmi2GetReal", _GET_SET)
+        self.set = fn("fmi2SetReal", _GET_SET)
+        self.step = fn("fmi2DoStep", _DO_STEP)
+        comp = slave.fmu.component
+        self.comp = comp.value if isinstance(comp, ctypes.c_void_p) else comp
+
+    def fail(self, what, status):
+        label = _STATUS[status] if 0 <= status < len(_STATUS) else "illegal return code"
+        s = self.slave
+        raise FMUError(f"{s.name}: {what} failed ({what.split('(')[0]} failed with status {status} "
+                       f"({label}).); FMU log: " + " | ".join(m for _, _, m in s.messages[-3:]),
+                       s.messages)
+
+
+@dataclass
+class _Null:
+    """FMI functions that do nothing, for :meth:`CoSimulation.overhead`."""
+    get: object
+    step: object
+    comp: int = 0
+
+    def __post_init__(self):
+        self.set = self.get
+
+    def fail(self, what, status):
+        raise AssertionError(f"null FMU failed in {what} with status {status}")
+
+
+def _series(n):
+    """A preallocated ``(n, len(COLUMNS))`` float array for a run of ``n`` steps:
+    in memory up to :data:`MEMORY_LIMIT_BYTES`, else disk-backed (a mapped,
+    already-deleted temporary file in ``$TMPDIR`` whose space is reserved up front,
+    so a full disk is an ``OSError`` here, not a crash later)."""
+    shape = (n, len(COLUMNS))
+    nbytes = n * len(COLUMNS) * 8
+    if nbytes <= MEMORY_LIMIT_BYTES:
+        return np.empty(shape)
+    f = tempfile.TemporaryFile(prefix="auv_run_")
+    try:
+        os.posix_fallocate(f.fileno(), 0, nbytes)
+    except OSError as e:
+        f.close()
+        raise OSError(f"no room for the {nbytes / 2 ** 30:.1f} GB series of a {n}-step run in "
+                      f"{tempfile.gettempdir()} ({e.strerror}); set TMPDIR or use a larger h") from None
+    return np.memmap(f, dtype=float, mode="r+", shape=shape)
