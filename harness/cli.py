@@ -1,27 +1,45 @@
-"""Command line: ``python -m harness {run,paper,bench}``.
+"""Command line: ``auv-harness {run,paper,plot,bench}`` (or ``python -m harness ...``).
 
-    python -m harness run --case 1 --method Proposed [--set NAME=VALUE ...] [--h 0.01] [--T 150]
-    python -m harness paper [--jobs N] [--quick]
-    python -m harness bench
+    auv-harness run --case 1 --method Proposed [--set NAME=VALUE ...] [--h 0.01] [--T 150]
+    auv-harness paper [--jobs N] [--quick]
+    auv-harness plot RUN.csv [--out DIR]
+    auv-harness bench
 
 ``--set`` takes FMU parameter names: controller parameters as they are
 (``Proposed_k1_u=4``, ``method=NTSMC``, ``sto_discretization=explicit``), the
 plant's and the trajectory's with a prefix (``plant.m1=230``,
-``plant.tau_du_ext``-style inputs are not parameters). Bad input ends with
-one line on stderr and exit status 2.
+``trajectory.shape=2``). Selectors take a name or its number.
+
+``run`` writes into ``results/cli/`` by default (never into ``results/runs/``,
+which belongs to ``paper``), under a name that encodes the case, method,
+preset, the ``--set`` values and a non-default ``h``/``T``; when that file
+exists it adds ``_2``, ``_3``, ... and never replaces a file. Next to the CSV it
+writes the run's metrics as ``<name>.json`` (``plot`` reads it).
+
+Bad input ends with one line on stderr and exit status 2, checked before the
+run starts (output folders included); a run that diverges exits with status 1.
+
+Subcommands are registered by the ``add_*`` functions listed in
+:data:`SUBCOMMANDS`; each adds its parser and sets ``func``.
 """
 import argparse
 import json
+import os
 import re
 import sys
+import tempfile
 import time
 from pathlib import Path
 
-from .cases import CASES, METHODS, PRESETS, run_name
+from .cases import CASES, METHODS, PRESETS, SELECTORS, method_name, run_name, selector_value
 
-__all__ = ["main", "parse_set"]
+__all__ = ["main", "parse_set", "build_parser", "SUBCOMMANDS", "CLIError"]
 
 PREFIXES = {"controller": "AUVController", "plant": "AUVPlant", "trajectory": "ReferenceTrajectory"}
+#: Default folder of ``run``'s CSVs (``paper`` writes ``results/runs``).
+RUN_OUT = "results/cli"
+#: Runs with more steps than this show a progress bar (on a terminal).
+PROGRESS_STEPS = 20_000
 
 
 class CLIError(Exception):
@@ -33,9 +51,12 @@ class _Parser(argparse.ArgumentParser):
         raise CLIError(message)
 
 
+# -- --set -------------------------------------------------------------------
 def parse_set(items, fmu_dir):
     """``["NAME=VALUE", ...]`` -> ``{"controller": {...}, "plant": {...}, "trajectory": {...}}``,
-    checked against the FMUs' model descriptions."""
+    checked against the FMUs' model descriptions. Selectors (``method``, ``shape``, ...)
+    take a name from :data:`harness.cases.SELECTORS` or its number, whether the model
+    description types them as Integer or Enumeration."""
     from fmpy import read_model_description
     out = {k: {} for k in PREFIXES}
     mds = {}
@@ -53,17 +74,23 @@ def parse_set(items, fmu_dir):
         md = mds.get(fmu) or mds.setdefault(fmu, read_model_description(str(path)))
         var = next((v for v in md.modelVariables if v.name == short), None)
         if var is None or var.causality != "parameter":
-            kind = "no variable" if var is None else f"a {var.causality}, not a parameter,"
+            kind = ("no variable" if var is None else
+                    f"{'an' if var.causality[0] in 'aeiou' else 'a'} {var.causality}, not a parameter,")
             raise CLIError(f"unknown parameter {short!r}: {PREFIXES[fmu]} has {kind} named {short!r}"
                            + (" (plant and trajectory parameters take the prefix plant. or trajectory.)"
                               if fmu == "controller" else ""))
-        out[fmu][short] = _parse_value(var, text)
+        out[fmu][short] = _parse_value(fmu, var, text)
     return out
 
 
-def _parse_value(var, text):
+def _parse_value(fmu, var, text):
+    if var.name in SELECTORS[fmu]:
+        try:
+            return selector_value(fmu, var.name, text)
+        except ValueError as e:
+            raise CLIError(str(e)) from None
     if var.type == "Enumeration":
-        items = {i.name: i.value for i in var.declaredType.items}
+        items = {i.name: int(i.value) for i in var.declaredType.items}
         if text in items:
             return items[text]
         try:
@@ -75,10 +102,15 @@ def _parse_value(var, text):
                            + ", ".join(f"{n} ({v})" for n, v in items.items()))
         return value
     try:
-        return int(text) if var.type == "Integer" else float(text)
+        value = int(text) if var.type == "Integer" else float(text)
     except ValueError:
         raise CLIError(f"bad value {text!r} for {var.name}: "
                        f"{'an integer' if var.type == 'Integer' else 'a number'} expected") from None
+    lo, hi = (None if x is None else float(x) for x in (var.min, var.max))
+    if (lo is not None and value < lo) or (hi is not None and value > hi):
+        raise CLIError(f"bad value {text!r} for {var.name}: must lie in "
+                       f"[{'-inf' if lo is None else f'{lo:g}'}, {'inf' if hi is None else f'{hi:g}'}]")
+    return value
 
 
 def _fmu_rejection(err):
@@ -88,25 +120,120 @@ def _fmu_rejection(err):
     return (found.group(1) if found else text).replace("\n", " ")
 
 
+# -- output paths ------------------------------------------------------------
+def writable_dir(folder, option="--out"):
+    """Create ``folder`` (with parents) and check that a file can be written there;
+    a :class:`CLIError` naming the option and the path otherwise."""
+    folder = Path(folder)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=folder):
+            pass
+    except OSError as e:
+        raise CLIError(f"{option} {str(folder)!r}: cannot write there ({e.strerror or e})") from None
+    return folder
+
+
+def writable_file(path, option="--json"):
+    """Check, before a run, that ``path`` can be written (its folder is created)."""
+    path = Path(path)
+    if path.is_dir():
+        raise CLIError(f"{option} {str(path)!r} is a folder, not a file name")
+    writable_dir(path.parent, option=f"{option} {str(path)!r}: folder")
+    if path.exists() and not os.access(path, os.W_OK):
+        raise CLIError(f"{option} {str(path)!r}: file is not writable")
+    return path
+
+
+def _slug(value):
+    text = f"{value:g}" if isinstance(value, float) else str(value)
+    return re.sub(r"[^A-Za-z0-9.+-]", "-", text)
+
+
+def run_stem(spec, tag=""):
+    """The file stem of a CLI run: ``run_name`` plus every ``--set`` value and a
+    non-default ``h`` or ``T``, e.g. ``case2_NTSMC_remus100_o=2_plant.m1=230_T30``."""
+    parts = [run_name(spec.case, spec.method, spec.preset)]
+    for fmu, prefix in (("controller", ""), ("plant", "plant."), ("trajectory", "trajectory.")):
+        for k, v in sorted(getattr(spec, fmu).items()):
+            if k in SELECTORS[fmu]:
+                names = {number: name for name, number in SELECTORS[fmu][k].items()}
+                v = names.get(v, v)
+            parts.append(f"{prefix}{k}={_slug(v)}")
+    if spec.h != 0.01:
+        parts.append(f"h{_slug(spec.h)}")
+    if spec.T is not None and spec.T != CASES[spec.case].T:
+        parts.append(f"T{_slug(spec.T)}")
+    if spec.scheme != "gauss-seidel":
+        parts.append(spec.scheme)
+    if tag:
+        parts.append(_slug(tag))
+    stem = "_".join(parts)
+    if len(stem) > 180:                       # many --set values: keep the name short
+        import hashlib
+        stem = stem[:150] + "_" + hashlib.sha1(stem.encode()).hexdigest()[:10]
+    return stem
+
+
+def claim_path(folder, stem, suffix=".csv"):
+    """A new file ``folder/stem[_N]suffix``, created empty (exclusive), so that no
+    existing file is ever replaced; returns its path."""
+    for i in range(1, 10_000):
+        path = Path(folder) / (f"{stem}{suffix}" if i == 1 else f"{stem}_{i}{suffix}")
+        try:
+            with open(path, "x"):
+                pass
+            if not path.with_suffix(".json").exists():
+                return path
+            path.unlink()
+        except FileExistsError:
+            continue
+    raise CLIError(f"--out {str(folder)!r}: no free file name for {stem}")
+
+
+# -- run ---------------------------------------------------------------------
 def cmd_run(args):
     from .fmu import FMUError
     from .master import CoSimulation, RunSpec
-    from .metrics import run_metrics
+    from .metrics import outcome, run_metrics
     sets = parse_set(args.set, args.fmus)
-    spec = RunSpec(case=args.case, method=args.method, preset=args.preset, h=args.h, T=args.T,
-                   controller=sets["controller"], plant=sets["plant"],
-                   trajectory=sets["trajectory"], scheme=args.scheme)
+    method = args.method
+    if "method" in sets["controller"]:
+        by_set = method_name(sets["controller"]["method"])
+        if method is not None and method != by_set:
+            raise CLIError(f"--method {method} and --set method={by_set} disagree; give one of them")
+        method = by_set
+    try:
+        spec = RunSpec(case=args.case, method=method or "Proposed", preset=args.preset, h=args.h,
+                       T=args.T, controller=sets["controller"], plant=sets["plant"],
+                       trajectory=sets["trajectory"], scheme=args.scheme)
+    except ValueError as e:
+        raise CLIError(str(e).replace("communication step h", "--h").replace("end time T", "--T")) from None
+    out = writable_dir(args.out)
+    if args.json:
+        writable_file(args.json)
+    bar = None
+    if spec.steps > PROGRESS_STEPS:
+        from tqdm import tqdm
+        bar = tqdm(total=spec.steps, unit="step", unit_scale=True, desc="run", disable=None,
+                   dynamic_ncols=True, file=sys.stderr)
     with CoSimulation(args.fmus) as sim:
         try:
-            res = sim.run(spec)
+            res = sim.run(spec, progress=None if bar is None else (lambda k, n: bar.update(k - bar.n)))
         except FMUError as e:
             raise CLIError(_fmu_rejection(e)) from None
+        finally:
+            if bar is not None:
+                bar.close()
     m = run_metrics(res)
-    out = Path(args.out)
-    csv = res.write_csv(out / f"{run_name(spec.case, spec.method, spec.preset, args.tag)}.csv")
+    csv = claim_path(out, run_stem(spec, args.tag))
+    res.write_csv(csv)
+    m["csv"] = str(csv)
+    doc = json.dumps(m, indent=1, default=str)
+    csv.with_suffix(".json").write_text(doc, encoding="utf-8")
     tr = m.get("tracking", {})
-    print(f"case {spec.case}, {spec.method}, {spec.preset}, h = {spec.h} s, T = {spec.end_time} s: "
-          f"{res.status}{' ' + res.message if res.message else ''}")
+    print(f"case {spec.case}, {spec.method}, {spec.preset}, h = {spec.h:g} s, T = {spec.end_time:g} s: "
+          f"{outcome(m)}{': ' + res.message if res.message else ''}")
     if tr:
         print(f"  RMSE |e| = {tr['rmse']:.4f} m, MAE |e| = {tr['mae']:.4f} m, "
               f"final 20 s MAE = {tr['final_mae_20s']:.4f} m")
@@ -115,20 +242,82 @@ def cmd_run(args):
         print(f"  estimate {c['channel']} after t = {c['t_switch']:g} s: {t}")
     for who, status, _, msg in res.messages[:5]:
         print(f"  {who} {status}: {msg[:200]}")
-    print(f"  wrote {csv} ({res.wall_time:.1f} s)")
+    print(f"  wrote {csv} and {csv.with_suffix('.json').name} ({res.wall_time:.1f} s)")
     if args.json:
-        Path(args.json).write_text(json.dumps(m, indent=1, default=str))
+        Path(args.json).write_text(doc, encoding="utf-8")
     return 0 if res.status == "ok" else 1
 
 
+def add_run(sub):
+    r = sub.add_parser("run", help="one co-simulation")
+    r.add_argument("--case", type=int, default=1, choices=sorted(CASES))
+    r.add_argument("--method", default=None, choices=list(METHODS),
+                   help="control method (default Proposed, or what --set method= says)")
+    r.add_argument("--preset", default="benchmark", choices=list(PRESETS))
+    r.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                   help="FMU parameter (controller by default; plant.NAME, trajectory.NAME); "
+                        "selectors by name or number")
+    r.add_argument("--h", type=float, default=0.01, help="communication step [s], 0 < h <= 1")
+    r.add_argument("--T", type=float, default=None,
+                   help="end time [s], a multiple of h (default 150)")
+    r.add_argument("--scheme", default="gauss-seidel", choices=["gauss-seidel", "jacobi"])
+    r.add_argument("--out", default=RUN_OUT,
+                   help=f"folder of the CSV (default {RUN_OUT}; an existing file is never replaced)")
+    r.add_argument("--tag", default="", help="suffix of the CSV name")
+    r.add_argument("--json", default=None, help="also write the metrics to this JSON file")
+    r.set_defaults(func=cmd_run)
+
+
+# -- paper -------------------------------------------------------------------
 def cmd_paper(args):
     from .paper import paper
+    writable_dir(args.out)
     t0 = time.perf_counter()
     path = paper(out=args.out, fmu_dir=args.fmus, jobs=args.jobs, T=args.T, quick=args.quick)
     print(f"wrote {path} and {Path(args.out) / 'figures'} in {time.perf_counter() - t0:.0f} s")
     return 0
 
 
+def add_paper(sub):
+    pp = sub.add_parser("paper", help="reproduce the paper: both cases x 4 methods, studies, report")
+    pp.add_argument("--out", default="results")
+    pp.add_argument("--jobs", type=int, default=None, help="worker processes (default: all CPUs)")
+    pp.add_argument("--T", type=float, default=None, help="end time [s] (default 150)")
+    pp.add_argument("--quick", action="store_true", help="fewer study values (for smoke tests)")
+    pp.set_defaults(func=cmd_paper)
+
+
+# -- plot --------------------------------------------------------------------
+def cmd_plot(args):
+    from . import figures
+    from .master import read_csv
+    for csv in args.csv:
+        if not Path(csv).is_file():
+            raise CLIError(f"RUN.csv {csv!r}: no such file")
+    folders = []
+    for csv in args.csv:
+        out = writable_dir(args.out if args.out else Path(csv).with_name(Path(csv).stem + "_figures"))
+        folders.append(out)
+    for csv, out in zip(args.csv, folders):
+        try:
+            res = read_csv(csv)
+        except ValueError as e:
+            raise CLIError(str(e)) from None
+        paths = figures.run_figures(res, out, prefix=Path(csv).stem + "_" if args.out else "")
+        print(f"{csv}: {res.spec.method}, case {res.spec.case}, {res.status}; wrote "
+              + ", ".join(str(p) for p in paths))
+    return 0
+
+
+def add_plot(sub):
+    pl = sub.add_parser("plot", help="the standard figures of run CSVs (from run or paper)")
+    pl.add_argument("csv", nargs="+", metavar="RUN.csv")
+    pl.add_argument("--out", default=None,
+                    help="folder of the PNGs (default: RUN_figures/ next to each CSV)")
+    pl.set_defaults(func=cmd_plot)
+
+
+# -- bench -------------------------------------------------------------------
 def cmd_bench(args):
     from .master import CoSimulation, RunSpec
     with CoSimulation(args.fmus) as sim:
@@ -146,32 +335,22 @@ def cmd_bench(args):
     return 0
 
 
-def build_parser():
-    p = _Parser(prog="python -m harness", description="fmpy harness for the AUV controller FMUs")
-    p.add_argument("--fmus", default="build", help="folder with the built FMUs (default: build)")
-    sub = p.add_subparsers(dest="cmd", required=True)
-    r = sub.add_parser("run", help="one co-simulation")
-    r.add_argument("--case", type=int, default=1, choices=sorted(CASES))
-    r.add_argument("--method", default="Proposed", choices=list(METHODS))
-    r.add_argument("--preset", default="benchmark", choices=list(PRESETS))
-    r.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
-                   help="FMU parameter (controller by default; plant.NAME, trajectory.NAME)")
-    r.add_argument("--h", type=float, default=0.01, help="communication step [s]")
-    r.add_argument("--T", type=float, default=None, help="end time [s] (default 150)")
-    r.add_argument("--scheme", default="gauss-seidel", choices=["gauss-seidel", "jacobi"])
-    r.add_argument("--out", default="results/runs", help="folder of the CSV")
-    r.add_argument("--tag", default="", help="suffix of the CSV name")
-    r.add_argument("--json", default=None, help="also write the metrics to this JSON file")
-    r.set_defaults(func=cmd_run)
-    pp = sub.add_parser("paper", help="reproduce the paper: both cases x 4 methods, studies, report")
-    pp.add_argument("--out", default="results")
-    pp.add_argument("--jobs", type=int, default=None, help="worker processes (default: all CPUs)")
-    pp.add_argument("--T", type=float, default=None, help="end time [s] (default 150)")
-    pp.add_argument("--quick", action="store_true", help="fewer study values (for smoke tests)")
-    pp.set_defaults(func=cmd_paper)
-    b = sub.add_parser("bench", help="time the FMUs (prints figures; not a test)")
+def add_bench(sub):
+    b = sub.add_parser("bench", help="time the FMUs and the master (prints figures; not a test)")
     b.add_argument("--steps", type=int, default=2000)
     b.set_defaults(func=cmd_bench)
+
+
+#: One registration function per subcommand; append to add one.
+SUBCOMMANDS = [add_run, add_paper, add_plot, add_bench]
+
+
+def build_parser():
+    p = _Parser(prog="auv-harness", description="fmpy harness for the AUV controller FMUs")
+    p.add_argument("--fmus", default="build", help="folder with the built FMUs (default: build)")
+    sub = p.add_subparsers(dest="cmd", required=True)
+    for add in SUBCOMMANDS:
+        add(sub)
     return p
 
 
@@ -179,16 +358,14 @@ def main(argv=None):
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
-        if getattr(args, "h", 1.0) is not None and not getattr(args, "h", 1.0) > 0:
-            raise CLIError(f"--h must be > 0, got {args.h!r}")
-        if getattr(args, "T", None) is not None and not args.T > 0:
-            raise CLIError(f"--T must be > 0, got {args.T!r}")
         if getattr(args, "jobs", None) is not None and args.jobs < 1:
             raise CLIError(f"--jobs must be >= 1, got {args.jobs!r}")
+        if getattr(args, "steps", None) is not None and args.steps < 1:
+            raise CLIError(f"--steps must be >= 1, got {args.steps!r}")
         return args.func(args)
     except CLIError as e:
         print(f"harness: error: {e}", file=sys.stderr)
         return 2
-    except (ValueError, FileNotFoundError) as e:
+    except (ValueError, OSError) as e:
         print(f"harness: error: {e}", file=sys.stderr)
         return 2

@@ -187,12 +187,13 @@ class RunResult:
 def read_csv(path, spec=None):
     """A :class:`RunResult` from a CSV written by :meth:`RunResult.write_csv`.
 
-    The spec (case, method, preset) comes from ``spec`` or, when the file name
-    follows :func:`harness.cases.run_name` (``case1_BSMC_benchmark...``), from the
-    name; otherwise the defaults. ``h`` and ``T`` come from the time column.
-    The status is ``ok``, or ``diverged`` when the last row ends before ``T``
-    is known (use ``spec`` to say it).
+    Case, method, preset, ``h``, ``T``, the controller parameters, status and
+    message come from ``spec`` or from the metrics JSON next to the CSV
+    (``<name>.json``, written by ``run`` and ``paper``); without it, from a file
+    name of the form of :func:`harness.cases.run_name` (``case1_BSMC_benchmark...``)
+    and the time column, and the status is ``ok`` (then say ``spec`` if it was not).
     """
+    import json
     import re
     path = Path(path)
     with open(path, encoding="utf-8") as f:
@@ -203,6 +204,13 @@ def read_csv(path, spec=None):
                          f"{' ...' if len(missing) > 5 else ''} missing)")
     raw = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
     data = raw[:, [header.index(c) for c in COLUMNS]]
+    status, message = "ok", ""
+    side = path.with_suffix(".json")
+    if spec is None and side.is_file():
+        m = json.loads(side.read_text(encoding="utf-8"))
+        spec = RunSpec(case=m["case"], method=m["method"], preset=m["preset"], h=m["h"], T=m["T"],
+                       controller=m.get("controller", {}))
+        status, message = m.get("status", "ok"), m.get("message", "")
     if spec is None:
         kw = {}
         found = re.match(r"case(\d)_(BSMC|BDSC_ESO|NTSMC|Proposed)_([A-Za-z0-9]+)", path.stem)
@@ -210,12 +218,11 @@ def read_csv(path, spec=None):
             kw = dict(case=int(found.group(1)), method=found.group(2), preset=found.group(3))
         t = data[:, 0]
         h = float(np.round(t[1] - t[0], 12)) if len(t) > 1 else 0.01
-        T = float(np.round(t[-1] + h, 9)) if len(t) else h
         try:
-            spec = RunSpec(h=h, T=T, **kw)
+            spec = RunSpec(h=h, T=float(np.round(t[-1] + h, 9)), **kw)
         except ValueError:
             spec = RunSpec(**kw)
-    return RunResult(spec, data)
+    return RunResult(spec, data, status, message)
 
 
 class CoSimulation:

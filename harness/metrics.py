@@ -10,9 +10,13 @@ import numpy as np
 from .cases import CASES
 
 __all__ = ["tracking", "estimation", "control", "convergence_time", "run_metrics",
-           "reduction"]
+           "reduction", "outcome", "LOST_MAE", "LOST_WINDOW"]
 
 AXES = ("x", "y", "z")
+#: A finished run is ``lost`` when its mean position error over the last
+#: ``LOST_WINDOW`` seconds exceeds ``LOST_MAE`` [m].
+LOST_MAE = 1.0
+LOST_WINDOW = 20.0
 CHANNELS = ("u", "q", "r")
 
 
@@ -145,6 +149,14 @@ def reduction(proposed, baseline):
     return 100.0 * (baseline - proposed) / baseline
 
 
+def outcome(m):
+    """``ok``, ``lost`` (finished, final 20 s mean error above 1 m) or ``diverged``
+    (stopped early) for the metrics ``m`` of :func:`run_metrics`."""
+    if m["status"] != "ok":
+        return "diverged"
+    return "ok" if m.get("tracking", {}).get("final_mae_20s", math.inf) < LOST_MAE else "lost"
+
+
 def run_metrics(result):
     """All metrics of one :class:`harness.master.RunResult` as a JSON-ready dict."""
     spec, t = result.spec, result.time
@@ -159,7 +171,7 @@ def run_metrics(result):
         return m
     m["tracking"] = tracking(P, P_r)
     e_norm = np.linalg.norm(P - P_r, axis=1)
-    last = t >= t[-1] - 20.0
+    last = t >= t[-1] - LOST_WINDOW
     m["tracking"]["final_mae_20s"] = float(np.mean(e_norm[last]))
     m["tracking"]["max_error"] = float(np.max(e_norm))
     below = np.nonzero(e_norm < 1.0)[0]

@@ -1,6 +1,8 @@
 """``python -m harness paper``: both cases x four methods x both vehicle presets,
 the sensitivity to ``o`` and ``h``, both STO discretisations; writes
-``results/`` (CSV per default run, metrics.json, metrics.md, figures/, REPORT.md).
+``results/``: ``runs/`` (a CSV and its metrics JSON for each of the 18 runs whose
+series are kept: both presets x both cases x 4 methods, and the explicit-STO runs;
+the study runs keep only their metrics), metrics.json, metrics.md, figures/, REPORT.md.
 """
 import datetime
 import json
@@ -12,6 +14,7 @@ from pathlib import Path
 from . import figures
 from .cases import CASES, METHODS, PRESETS, run_name
 from .master import RunSpec
+from .metrics import outcome
 from .report import metrics_table, report
 from .studies import run_many
 
@@ -63,6 +66,10 @@ def paper(out="results", fmu_dir="build", jobs=None, T=None, quick=False, progre
                     csv_paths=[out / "runs" / f"{r[4]}.csv" if r[4] else None for r in todo],
                     keep_series=[r[3] for r in todo], desc="paper")
     wall = time.perf_counter() - t0
+    for (_, _, _, _, name), (m, _) in zip(todo, done):
+        if name:      # the metrics next to each CSV, for ``auv-harness plot``
+            (out / "runs" / f"{name}.json").write_text(json.dumps(m, indent=1, default=str),
+                                                       encoding="utf-8")
     main = {p: {} for p in PRESETS}
     series = {p: {} for p in PRESETS}
     studies = {"o": {}, "h": {}, "sto": {}}
@@ -102,7 +109,7 @@ def paper(out="results", fmu_dir="build", jobs=None, T=None, quick=False, progre
             figures.paper_figures(case, res, mets, fig, "" if preset == "benchmark" else f"{preset}_")
     for key, label in (("o", "o of (7)"), ("h", "communication step h [s]")):
         for case in CASES:
-            table = {m: [(v, d["tracking"]["rmse"], d["status"] == "ok" and d["tracking"]["final_mae_20s"] < 1)
+            table = {m: [(v, d["tracking"]["rmse"], outcome(d))
                          for v, d in sorted(studies[key][(case, m)].items())] for m in METHODS}
             figures.sensitivity(table, label, fig / f"sensitivity_{key}_case{case}.png",
                                 f"Case {case}: sensitivity to {label}")

@@ -7,7 +7,7 @@ import math
 import statistics
 
 from .cases import METHOD_LABELS
-from .metrics import reduction
+from .metrics import outcome, reduction
 
 __all__ = ["metrics_table", "claims", "report"]
 
@@ -23,8 +23,13 @@ def _f(x, nd=4):
     return f"{x:.{nd}g}"
 
 
+def _s(x, nd=3):
+    """A time in seconds with its unit, or ``n/c`` (not converged / not reached)."""
+    return "n/c" if x is None else f"{_f(x, nd)} s"
+
+
 def _ok(m):
-    return m["status"] == "ok" and m.get("tracking", {}).get("final_mae_20s", math.inf) < 1.0
+    return outcome(m) == "ok"
 
 
 def _status(m):
@@ -95,10 +100,11 @@ def claims(runs):
         rows.append((f"Case {case}: disturbance estimate converges near-instantly with the STO, "
                      f"~3 s with the ESO (Fig. {3 if case == 1 else 9}; abstract)",
                      "STO ~0 s, ESO ~3 s",
-                     f"STO max {_f(max(sto_fin) if sto_fin else None, 3)} s over {len(sto)} switch/"
+                     f"STO max {_s(max(sto_fin) if sto_fin else None)} over {len(sto)} switch/"
                      f"channel pairs ({len(sto) - len(sto_fin)} not converged); ESO median "
-                     f"{_f(eso_med, 3)} s, range {_f(min(eso_fin) if eso_fin else None, 3)}-"
-                     f"{_f(max(eso_fin) if eso_fin else None, 3)} s ({len(eso) - len(eso_fin)} n/c)",
+                     f"{_s(eso_med)}, range "
+                     + (f"{_f(min(eso_fin), 3)}-{_f(max(eso_fin), 3)} s" if eso_fin else "n/c")
+                     + f" ({len(eso) - len(eso_fin)} n/c)",
                      "reproduced" if sto_ok and eso_ok else ("partly" if sto_ok or eso_ok else "not reproduced"),
                      "criterion: every STO time <= 0.1 s and ESO median in 1.5-4.5 s over the switches "
                      "at 50 s and 100 s, tolerance max(0.5, 5 % of the jump)"
@@ -157,10 +163,14 @@ def claims(runs):
         for b in ("NTSMC", "BDSC_ESO", "BSMC"):
             for k in ("rmse", "mae"):
                 red.append((reduction(runs[(c, "Proposed")]["tracking"][k], runs[(c, b)]["tracking"][k]), c, b, k))
-    best = max(red)
+    best, worst = max(red), min(red)
+    tail = (f"smallest {worst[0]:.1f} % (case {worst[1]}, {worst[3].upper()} vs {worst[2]})"
+            if worst[0] >= 0 else
+            f"where Proposed is worse, its error is up to {-worst[0]:.1f} % larger (case {worst[1]}, "
+            f"{worst[3].upper()} vs {worst[2]})")
     rows.append(("Errors reduced by up to 30.6 % compared to the baselines (abstract)",
                  f"{PAPER_REDUCTION} %", f"largest reduction {best[0]:.1f} % (case {best[1]}, "
-                 f"{best[3].upper()} vs {best[2]}); smallest {min(red)[0]:.1f} %",
+                 f"{best[3].upper()} vs {best[2]}); {tail}",
                  "reproduced" if abs(best[0] - PAPER_REDUCTION) <= 5.0 else "not reproduced",
                  "criterion: within 5 percentage points; reductions against diverged baselines "
                  "count as measured"))
@@ -173,7 +183,7 @@ def claims(runs):
         ok = None not in fast and all(s is None or max(fast) < s for s in slow)
         rows.append((f"Case {case}: Methods 3 and 4 converge faster initially than 1 and 2 (section 4)",
                      "faster (qualitative)",
-                     "first time abs(e) < 1 m: " + ", ".join(f"{m} {_f(t1[m], 3)} s" for m in ORDER),
+                     "first time abs(e) < 1 m: " + ", ".join(f"{m} {_s(t1[m])}" for m in ORDER),
                      "reproduced" if ok else "not reproduced",
                      "criterion: both terminal-sliding-mode methods reach abs(e) < 1 m before both "
                      "classical ones"))
@@ -250,9 +260,12 @@ def report(main, studies, meta):
         out.append("")
     out += ["## Findings", ""] + findings(main, studies) + [""]
     out += ["## Figures", "", "`figures/` holds the counterparts of the paper's Figures 3-13 "
-            "(`figNN_caseC_*.png`; fig14 is the control input of case 2, which the paper does not "
-            "show), the same set for the remus100 vehicle (`remus100_*.png`), the sensitivity "
-            "plots and the STO comparison.", ""]
+            "(`figNN_caseC_*.png`), the control inputs of case 2, which the paper does not show "
+            "(`case2_control_inputs.png`), the same set for the remus100 vehicle "
+            "(`remus100_*.png`), the sensitivity plots and the STO comparison. In every figure "
+            "a diverged run ends in an X where it stopped and a lost run in a hollow circle, "
+            "and its legend entry says so; Figs. 4 and 10 show the Proposed run, or a converged "
+            "DSC run when Proposed did not converge (the title says which).", ""]
     return "\n".join(out)
 
 
