@@ -208,7 +208,8 @@ def cmd_run(args):
                        T=args.T, controller=sets["controller"], plant=sets["plant"],
                        trajectory=sets["trajectory"], scheme=args.scheme)
     except ValueError as e:
-        raise CLIError(str(e).replace("communication step h", "--h").replace("end time T", "--T")) from None
+        msg = re.sub(r"^communication step h", "--h", str(e))
+        raise CLIError(re.sub(r"^end time T", "--T", msg)) from None
     out = writable_dir(args.out)
     if args.json:
         writable_file(args.json)

@@ -112,13 +112,16 @@ def _end_legend(results):
     return handles
 
 
-def _legend_below(fig, axes, extra=(), ncol=2):
+def _legend_below(fig, axes, extra=(), ncol=2, sort=False):
     handles, labels = [], []
     for ax in np.ravel(axes):
         for h, lab in zip(*ax.get_legend_handles_labels()):
             if lab not in labels and not lab.startswith("_"):
                 handles.append(h)
                 labels.append(lab)
+    if sort:
+        pairs = sorted(zip(labels, handles), key=lambda p: p[0])
+        labels, handles = [p[0] for p in pairs], [p[1] for p in pairs]
     handles += list(extra)
     labels += [h.get_label() for h in extra]
     fig.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, 0.0), ncol=ncol,
@@ -163,7 +166,8 @@ def _note_peak(ax, peak, unit):
 
 
 def _zoom_windows(res, switches):
-    t_end = CASES[res.spec.case].T if res.spec.T is None else res.spec.T
+    """Windows after the switching instants that the longest run ``res`` reached."""
+    t_end = res.time[-1] if len(res.data) else 0.0
     return [(ts - 1.0, ts + 5.0) for ts in switches if ts < t_end]
 
 
@@ -178,10 +182,15 @@ def _estimate_panels(curves, path, what, switches):
     for row, (c, true, unit) in enumerate(CH):
         for col in range(1 + len(windows)):
             ax = axes[row, col]
-            ax.plot(ref.time, ref.column(true), "k-", lw=2.2, label="true disturbance")
+            lo, hi = (-np.inf, np.inf) if col == 0 else windows[col - 1]
+
+            def part(r, name):     # the samples of the panel (zooms draw only their window)
+                sel = (r.time >= lo - 0.5) & (r.time <= hi + 0.5)
+                return r.time[sel], r.column(name)[sel]
+            ax.plot(*part(ref, true), "k-", lw=2.2, label="true disturbance")
             for i, (key, r, prefix, style) in enumerate(curves):
-                ax.plot(r.time, r.column(true + "_hat"), label=_label(key, r, prefix), **style)
-                _mark_end(ax, r.time, r.column(true + "_hat"), r, style.get("color", f"C{i}"))
+                ax.plot(*part(r, true + "_hat"), label=_label(key, r, prefix), **style)
+                _mark_end(ax, *part(r, true + "_hat"), r, style.get("color", f"C{i}"))
             ax.grid(alpha=0.3)
             if col == 0:
                 peak = _robust_ylim(ax, [(ref.time, ref.column(true))]
@@ -197,7 +206,7 @@ def _estimate_panels(curves, path, what, switches):
                                   for t, y in inside], t_from=-np.inf)
                 if row == 0:
                     ax.set_title(f"zoom: switch at {t0 + 1:g} s", fontsize=9)
-        axes[row, 0].set_xlim(ref.time[0], ref.time[-1] + ref.spec.h)
+        axes[row, 0].set_xlim(0.0, 1.01 * ref.spec.end_time)
     for ax in axes[-1]:
         ax.set_xlabel("t [s]")
     axes[0, 0].set_title(_title(ref, what))
@@ -327,7 +336,7 @@ def metric_bars(metrics, path, title=""):
 
 def _smooth(t, y, h):
     w = max(1, int(round(SMOOTH_WINDOW / h)))
-    return (uniform_filter1d(y, w, mode="nearest"), minimum_filter1d(y, w, mode="nearest"),
+    return (uniform_filter1d(y, w, mode="reflect"), minimum_filter1d(y, w, mode="nearest"),
             maximum_filter1d(y, w, mode="nearest"))
 
 
@@ -353,18 +362,22 @@ def control_inputs(results, path, title="control inputs", zoom=None):
                 continue
             y = r.column(n)
             avg, lo, hi = _smooth(r.time, y, r.spec.h)
+            # the envelope and average vary over the 1 s window: 20 points a window suffice
+            step = max(1, int(SMOOTH_WINDOW / r.spec.h / 20))
+            keep = np.r_[np.arange(0, len(y), step), len(y) - 1]
+            tk, avg, lo, hi = r.time[keep], avg[keep], lo[keep], hi[keep]
             color = _color(m, i)
-            full.fill_between(r.time, lo, hi, color=color, alpha=0.18, lw=0)
-            full.plot(r.time, avg, color=color, ls=STYLES.get(m, "-"), lw=1.3, label=_label(m, r))
-            _mark_end(full, r.time, avg, r, color)
-            series += [(r.time, lo), (r.time, hi)]
+            full.fill_between(tk, lo, hi, color=color, alpha=0.18, lw=0)
+            full.plot(tk, avg, color=color, ls=STYLES.get(m, "-"), lw=1.3, label=_label(m, r))
+            _mark_end(full, tk, avg, r, color)
+            series += [(tk, lo), (tk, hi)]
             sel = (r.time >= zoom[0]) & (r.time <= zoom[1])
             zax.plot(r.time[sel], y[sel], color=color, ls=STYLES.get(m, "-"), lw=0.9,
                      marker=MARKERS.get(m, "."), ms=5, mfc="none" if m != "Proposed" else color)
         peak = _robust_ylim(full, series)
         _note_peak(full, peak, unit)
         full.set_ylabel(f"{n} [{unit}]")
-        full.set_xlim(0, t_end)
+        full.set_xlim(0, 1.01 * ref.spec.end_time)
         zax.set_xlim(*zoom)
         full.axvspan(*zoom, color="0.85", zorder=0)
         for ax in (full, zax):
@@ -375,7 +388,7 @@ def control_inputs(results, path, title="control inputs", zoom=None):
             zax.set_title(f"commands at each step, {zoom[0]:g}-{zoom[1]:g} s (grey band)", fontsize=10)
     axes[-1, 0].set_xlabel("t [s]")
     axes[-1, 1].set_xlabel("t [s]")
-    _legend_below(fig, axes[:, 0], _end_legend(results.values()))
+    _legend_below(fig, axes[:, 0], _end_legend(results.values()), sort=True)
     fig.tight_layout()
     return _save(fig, path)
 

@@ -16,8 +16,11 @@ from harness.report import claims
 ROOT = Path(__file__).resolve().parents[1]
 
 
+AUV_HARNESS = Path(sys.executable).parent / "auv-harness"     # the installed console script
+
+
 def cli(*args, cwd=ROOT, timeout=300):
-    return subprocess.run([sys.executable, "-m", "harness", *args], cwd=cwd, text=True,
+    return subprocess.run([str(AUV_HARNESS), *args], cwd=cwd, text=True,
                           capture_output=True, timeout=timeout)
 
 
@@ -103,7 +106,7 @@ def test_short_closed_loop(fmus, tmp_path, case, method):
     assert m["status"] == "ok" and m["t_reached"] == pytest.approx(3.0)
     # the error shrinks from its initial value (about 7 m) within 3 s
     assert m["tracking"]["final_mae_20s"] < m["tracking"]["max_error"]
-    with open(tmp_path / f"case{case}_{method}_benchmark.csv") as f:
+    with open(tmp_path / f"case{case}_{method}_benchmark_T3.csv") as f:
         header = f.readline().strip()
         rows = list(csv.reader(f))
     assert header.startswith('"time","x","y","z"') and len(rows) == 300
@@ -139,21 +142,21 @@ def test_diverging_run_is_reported_not_raised(fmus, tmp_path):
     assert p.returncode == 1
     m = json.loads(out.read_text())
     assert m["status"] == "diverged" and "pitch reached the singularity" in m["message"]
-    assert m["t_reached"] < 15 and "diverged" in p.stdout
+    assert m["t_reached"] < 15 and "diverged: pitch reached" in p.stdout
 
 
 @pytest.mark.parametrize("args,fragment", [
     (["run", "--set", "nosuch=1"], "unknown parameter 'nosuch': AUVController has no variable"),
     (["run", "--set", "k_x=fast"], "bad value 'fast' for k_x: a number expected"),
     (["run", "--set", "method=LQR"], "bad value 'LQR' for method: choose one of BSMC (1)"),
-    (["run", "--set", "x=1"], "unknown parameter 'x': AUVController has a input, not a parameter"),
+    (["run", "--set", "x=1"], "unknown parameter 'x': AUVController has an input, not a parameter"),
     (["run", "--set", "plant.scenario=9", "--T", "1"], "bad value '9' for scenario"),
     (["run", "--set", "Proposed_q=1.5", "--T", "1"],
      "AUVController: invalid parameter(s): Proposed_q = 1.5 must lie in the open interval (0, 1)"),
     (["run", "--set", "plant.m3=0", "--T", "1"], "AUVPlant: invalid parameter(s): m3 = 0.0 must be > 0"),
     (["run", "--case", "3"], "argument --case: invalid choice: 3"),
     (["run", "--method", "PID"], "argument --method: invalid choice: 'PID'"),
-    (["run", "--h", "0"], "--h must be > 0, got 0.0"),
+    (["run", "--h", "0"], "--h = 0.0 s must be > 0 and <= 1 s"),
     (["run", "--set", "k_x"], "--set expects NAME=VALUE, got 'k_x'"),
     (["paper", "--jobs", "0"], "--jobs must be >= 1, got 0"),
 ])

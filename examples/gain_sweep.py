@@ -1,0 +1,32 @@
+"""A gain sweep through FMI parameters: the Proposed law's k1 (surge) and the
+constant o of (7), in one process, the FMUs loaded once and reset between runs.
+
+Run from the repository root after `make fmus`:  python examples/gain_sweep.py
+Set AUV_EXAMPLE_T (seconds) for shorter runs. For many runs on several processes
+or a cluster, use harness.studies.run_many (see quickstart.py).
+"""
+import itertools
+import os
+
+from harness.master import CoSimulation, RunSpec
+from harness.metrics import outcome, run_metrics
+
+T = float(os.environ.get("AUV_EXAMPLE_T", "150"))      # end time [s]
+K1_U = (2.0, 5.0, 10.0)                                # Proposed_k1_u, paper value 5
+O = (0.5, 1.0, 2.0)                                    # o of (7), default 1
+
+
+def main():
+    print(f"case 1, Proposed, T = {T:g} s")
+    print(f"{'k1_u':>6} {'o':>5} {'outcome':>9} {'RMSE |e| [m]':>13} {'TV of X [N]':>12}")
+    with CoSimulation("build") as sim:
+        for k1, o in itertools.product(K1_U, O):
+            spec = RunSpec(case=1, method="Proposed", T=T,
+                           controller={"Proposed_k1_u": k1, "o": o})   # FMI parameter names
+            m = run_metrics(sim.run(spec))
+            print(f"{k1:6g} {o:5g} {outcome(m):>9} {m['tracking']['rmse']:13.4f} "
+                  f"{m['control']['tv_X']:12.4g}")
+
+
+if __name__ == "__main__":
+    main()

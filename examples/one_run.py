@@ -1,0 +1,32 @@
+"""One co-simulation of the three FMUs, its metrics, and its CSV.
+
+Run from the repository root after `make fmus`:  python examples/one_run.py
+Set AUV_EXAMPLE_T (seconds) for a shorter run.
+"""
+import os
+from pathlib import Path
+
+from harness.master import CoSimulation, RunSpec
+from harness.metrics import outcome, run_metrics
+
+T = float(os.environ.get("AUV_EXAMPLE_T", "150"))      # end time [s]
+OUT = Path("results/examples")
+
+
+def main():
+    # case 1 (spiral (44), disturbance (45)) with the NTSMC law; selectors take a name
+    # or its number, other FMU parameters go by their FMI names
+    spec = RunSpec(case=1, method="NTSMC", T=T, controller={"o": 2.0, "NTSMC_k1_u": 25.0})
+    with CoSimulation("build") as sim:                  # loads the three FMUs from build/
+        res = sim.run(spec)
+    m = run_metrics(res)
+    tr = m["tracking"]
+    print(f"{spec.method}, case {spec.case}: {outcome(m)} after {m['t_reached']:g} s; "
+          f"RMSE |e| = {tr['rmse']:.4f} m, MAE |e| = {tr['mae']:.4f} m")
+    print("largest |X|, |M|, |N|:", [round(m["control"][f"max_abs_{n}"], 1) for n in "XMN"])
+    csv = res.write_csv(OUT / "one_run.csv")          # quoted header, time first
+    print(f"wrote {csv} ({len(res.data)} rows; plot it with: auv-harness plot {csv})")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,477 @@
+"""The harness as a new user meets it (issue 8): the README snippet and the examples
+run as scripts, ``--set`` means what it says, CLI runs never replace files, grids and
+output paths are checked before a run, the master is lean and bit-identical to a
+straightforward loop, memory is bounded, figures mark what diverged or got lost.
+
+CLI tests run the installed console script ``auv-harness`` in a subprocess and check
+stdout, stderr and the exit status; FMUs run in fresh subprocesses only."""
+import json
+import os
+import re
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+AUV_HARNESS = Path(sys.executable).parent / "auv-harness"
+EXAMPLES = ROOT / "examples"
+
+
+def cli(*args, cwd=ROOT, timeout=300):
+    return subprocess.run([str(AUV_HARNESS), *args], cwd=cwd, text=True, capture_output=True,
+                          timeout=timeout)
+
+
+def one_error_line(p, *fragments):
+    assert p.returncode == 2, (p.returncode, p.stdout, p.stderr)
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("harness: error: "), p.stderr
+    for f in fragments:
+        assert f in lines[0], lines[0]
+    assert p.stdout == ""                     # nothing ran
+    return lines[0]
+
+
+@pytest.fixture
+def workdir(tmp_path, fmus):
+    """A fresh folder with ``build`` linked to the built FMUs (a user's cwd)."""
+    (tmp_path / "build").symlink_to(ROOT / "build")
+    return tmp_path
+
+
+# -- 1, 9: README snippet and examples as scripts ---------------------------------
+def _readme_python_blocks():
+    return re.findall(r"```python\n(.*?)```", (ROOT / "README.md").read_text(), re.S)
+
+
+def test_readme_snippet_is_the_quickstart_example_verbatim():
+    (block,) = _readme_python_blocks()
+    assert block == (EXAMPLES / "quickstart.py").read_text()
+    assert 'if __name__ == "__main__":' in block
+
+
+def test_readme_snippet_runs_as_a_saved_script(workdir):
+    (block,) = _readme_python_blocks()
+    script = workdir / "snippet.py"
+    script.write_text(block)
+    p = subprocess.run([sys.executable, str(script)], cwd=workdir, capture_output=True, text=True,
+                       timeout=300, env={**os.environ, "AUV_EXAMPLE_T": "2"})
+    assert p.returncode == 0, p.stderr[-3000:]
+    lines = p.stdout.strip().splitlines()
+    # the first print runs once (workers re-importing the script do not run it), then 4 runs
+    assert len(lines) == 5, p.stdout
+    assert [ln.split("}")[0] + "}" for ln in lines[1:]] == [
+        f"{{'Proposed_k1_u': {k}}}" for k in (2, 5, 10, 20)]
+
+
+@pytest.mark.parametrize("name", ["one_run", "gain_sweep", "plot_csv", "controller_alone"])
+def test_example_runs_as_a_script(workdir, name):
+    env = {**os.environ, "AUV_EXAMPLE_T": "1"}
+    p = subprocess.run([sys.executable, str(EXAMPLES / f"{name}.py")], cwd=workdir,
+                       capture_output=True, text=True, timeout=300, env=env)
+    assert p.returncode == 0, p.stderr[-3000:]
+    out = p.stdout
+    if name == "one_run":
+        assert "NTSMC, case 1: lost after 1 s" in out      # 1 s: still converging
+        assert (workdir / "results/examples/one_run.csv").read_text().count("\n") == 101
+    elif name == "gain_sweep":
+        rows = [ln for ln in out.splitlines() if re.match(r"\s+\d", ln)]
+        assert len(rows) == 9 and all(len(r.split()) == 5 for r in rows)
+    elif name == "plot_csv":          # made the run it plots, then read and plotted it
+        assert "read results/examples/one_run.csv (100 rows, 45 columns)" in out
+        assert (workdir / "results/examples/one_run.png").stat().st_size > 10_000
+    else:
+        assert "101 output rows, h = 0.01 s" in out
+        first = out.splitlines()[2].split()
+        assert float(first[0]) == 0.0 and float(first[4]) == pytest.approx(-5.0)
+
+
+# -- 2, 3: selector values by name and number; --set method decides -------------------
+@pytest.mark.parametrize("setting,check", [
+    ("trajectory.shape=2", ("trajectory", "shape", 2)),
+    ("trajectory.shape=helix_46", ("trajectory", "shape", 2)),
+    ("method=3", ("method", "NTSMC")),
+    ("sto_discretization=1", ("controller", "sto_discretization", 1)),
+    ("sto_discretization=explicit", ("controller", "sto_discretization", 1)),
+    ("plant.scenario=0", ("plant", "scenario", 0)),
+    ("yaw_reference_term=paper_literal", ("controller", "yaw_reference_term", 2)),
+])
+def test_selectors_take_names_and_numbers(workdir, setting, check):
+    p = cli("run", "--T", "0.05", "--set", setting, "--out", "o", cwd=workdir)
+    assert p.returncode == 0 and p.stderr == "", p.stderr
+    (js,) = (workdir / "o").glob("*.json")
+    m = json.loads(js.read_text())
+    if check[0] == "method":
+        assert m["method"] == check[1] and "method" not in m["controller"]
+    elif check[0] == "controller":
+        assert m["controller"][check[1]] == check[2]
+    else:
+        assert check[1] in js.name             # plant/trajectory values are in the name
+        assert f"{check[0]}.{check[1]}=" in js.name
+
+
+@pytest.mark.parametrize("setting,fragment", [
+    ("method=7", "bad value '7' for method: choose one of BSMC (1), BDSC_ESO (2), NTSMC (3), Proposed (4)"),
+    ("trajectory.shape=spiral", "bad value 'spiral' for shape: choose one of spiral_44 (1), helix_46 (2)"),
+    ("plant.scenario=3", "bad value '3' for scenario: choose one of none (0), case1 (1), case2 (2)"),
+    ("sto_discretization=2.5", "bad value '2.5' for sto_discretization"),
+])
+def test_bad_selector_value_names_variable_value_and_choices(fmus, setting, fragment):
+    one_error_line(cli("run", "--set", setting), fragment)
+
+
+def test_selectors_work_when_the_fmu_types_them_integer():
+    """SPEC 6: selectors become FMI Integers with min/max; names come from harness tables."""
+    from fmpy.model_description import ScalarVariable
+    from harness.cli import CLIError, _parse_value
+    var = ScalarVariable(name="method", valueReference=7, causality="parameter")
+    var.type, var.min, var.max = "Integer", "1", "4"
+    assert _parse_value("controller", var, "BSMC") == 1
+    assert _parse_value("controller", var, "4") == 4
+    with pytest.raises(CLIError, match=r"bad value 'LQR' for method: choose one of BSMC \(1\)"):
+        _parse_value("controller", var, "LQR")
+    n = ScalarVariable(name="n_substeps", valueReference=8, causality="parameter")
+    n.type, n.min, n.max = "Integer", "1", "100"
+    assert _parse_value("plant", n, "4") == 4
+    with pytest.raises(CLIError, match=r"bad value '0' for n_substeps: must lie in \[1, 100\]"):
+        _parse_value("plant", n, "0")
+
+
+def test_set_method_runs_labels_names_and_scores_that_method(workdir):
+    p = cli("run", "--case", "1", "--T", "0.5", "--set", "method=BSMC", "--json", "m.json",
+            cwd=workdir)
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.startswith("case 1, BSMC, benchmark")
+    assert "estimate" not in p.stdout                     # BSMC has no observer
+    (csv,) = (workdir / "results/cli").glob("*.csv")
+    assert csv.name.startswith("case1_BSMC_benchmark")
+    m = json.loads((workdir / "m.json").read_text())
+    assert m["method"] == "BSMC" and "estimation" not in m and m["controller"] == {}
+    # a number selects too, and a method with an observer reports its estimates
+    p = cli("run", "--T", "0.5", "--set", "method=2", "--json", "m2.json", cwd=workdir)
+    m2 = json.loads((workdir / "m2.json").read_text())
+    assert p.returncode == 0 and m2["method"] == "BDSC_ESO" and "estimation" in m2
+
+
+def test_conflicting_method_options_are_bad_input(fmus):
+    one_error_line(cli("run", "--method", "NTSMC", "--set", "method=BSMC"),
+                   "--method NTSMC and --set method=BSMC disagree")
+
+
+# -- 4: CLI runs never replace files -------------------------------------------------------
+def test_run_writes_to_results_cli_and_never_replaces(workdir):
+    args = ("run", "--case", "2", "--method", "NTSMC", "--T", "0.2", "--set", "o=2",
+            "--set", "plant.m1=230")
+    p1 = cli(*args, cwd=workdir)
+    assert p1.returncode == 0, p1.stderr
+    first = workdir / "results/cli/case2_NTSMC_benchmark_o=2_plant.m1=230_T0.2.csv"
+    content = first.read_bytes()
+    p2 = cli(*args, cwd=workdir)
+    second = first.with_name(first.stem + "_2.csv")
+    assert p2.returncode == 0 and f"wrote {second.relative_to(workdir)}" in p2.stdout
+    assert first.read_bytes() == content and second.exists()
+    assert not (workdir / "results/runs").exists()          # make paper's folder untouched
+
+
+# -- 5: grids and memory ------------------------------------------------------------------
+@pytest.mark.parametrize("args,fragment", [
+    (["--h", "200"], "--h = 200.0 s must be > 0 and <= 1 s"),
+    (["--h", "1e-9", "--T", "1"], "1e+09 communication steps, more than the limit 1e+07"),
+    (["--T", "0.001"], "--T = 0.001 s is shorter than the communication step h = 0.01 s"),
+    (["--h", "0.03", "--T", "1"], "--T = 1.0 s is not a multiple of the communication step "
+                                  "h = 0.03 s; use T = 0.99 or 1.02"),
+    (["--T", "nan"], "--T = nan s must be finite and > 0"),
+])
+def test_bad_grids_are_rejected_before_the_run(fmus, args, fragment):
+    t0 = time.perf_counter()
+    one_error_line(cli("run", *args), fragment)
+    assert time.perf_counter() - t0 < 60          # rejected, not run (it would take hours)
+
+
+def test_printed_T_is_the_simulated_one(workdir):
+    p = cli("run", "--h", "0.02", "--T", "1", "--json", "m.json", cwd=workdir)
+    assert p.returncode == 0 and "h = 0.02 s, T = 1 s: " in p.stdout
+    m = json.loads((workdir / "m.json").read_text())
+    assert m["t_reached"] == pytest.approx(1.0)
+    (csv,) = (workdir / "results/cli").glob("*.csv")
+    t = np.loadtxt(csv, delimiter=",", skiprows=1)[:, 0]
+    assert len(t) == 50 and t[-1] == pytest.approx(0.98)
+
+
+MASTER_CHECK = r"""
+import json, math
+import numpy as np
+import harness.master as hm
+from harness.master import CoSimulation, RunSpec, COLUMNS, STATE_NAMES, TRUE_NAMES, REF_NAMES, CTL_NAMES
+
+def reference(sim, spec):
+    # the straightforward loop: fmpy's FMU2Slave.getReal/setReal/doStep, lists of rows
+    ctl, plant, traj = sim.ctl, sim.plant, sim.traj
+    for s in (ctl, plant, traj):
+        s.reset()
+    p_ctl, p_plant, p_traj = sim.parameters(spec)
+    ctl.setup(0.0, p_ctl); plant.setup(0.0, p_plant); traj.setup(0.0, p_traj)
+    cf, pf, tf = ctl.fmu, plant.fmu, traj.fmu
+    mv, rv = plant.refs(STATE_NAMES + TRUE_NAMES), traj.refs(REF_NAMES)
+    civ, cov, piv = ctl.refs(STATE_NAMES + REF_NAMES), ctl.refs(CTL_NAMES), plant.refs(("X", "M", "N"))
+    meas, ref = pf.getReal(mv), tf.getReal(rv)
+    cf.setReal(civ, meas[:10] + ref)
+    pf.setReal(piv, cf.getReal(cov)[:3])
+    for s in (traj, plant, ctl):
+        s.initialize()
+    rows, jacobi, tau = [], spec.scheme == "jacobi", None
+    for k in range(spec.steps):
+        t = k * spec.h
+        meas, ref = pf.getReal(mv), tf.getReal(rv)
+        if not abs(meas[3]) < hm.MAX_PITCH or not math.dist(meas[:3], ref[:3]) < hm.MAX_POSITION_ERROR:
+            break
+        if jacobi:
+            tau = tau or cf.getReal(cov)[:3]
+            pf.setReal(piv, tau)
+        cf.setReal(civ, meas[:10] + ref)
+        cf.doStep(t, spec.h)
+        out = cf.getReal(cov)
+        if jacobi:
+            tau = out[:3]
+        else:
+            pf.setReal(piv, out[:3])
+        pf.doStep(t, spec.h)
+        tf.doStep(t, spec.h)
+        rows.append([t] + meas + ref + out)
+    return np.array(rows)
+
+specs = [RunSpec(case=1, method="Proposed", T=2.0), RunSpec(case=2, method="BDSC_ESO", T=2.0, scheme="jacobi"),
+         RunSpec(case=2, method="BSMC", T=12.0), RunSpec(case=1, method="NTSMC", T=1.0, h=0.02)]
+out = {}
+with CoSimulation("build") as sim:
+    same = []
+    for spec in specs:
+        res = sim.run(spec)
+        ref = reference(sim, spec)
+        same.append(res.data.shape == ref.shape and bool((res.data.view(np.int64) == ref.view(np.int64)).all()))
+    out["same"] = same
+    out["status"] = [sim.run(s).status for s in specs]
+    # above the memory bound the series is a disk-backed array, with the same numbers
+    inmem = sim.run(specs[0])
+    hm.MEMORY_LIMIT_BYTES = 1000
+    calls = []
+    disk = sim.run(specs[0], progress=lambda k, n: calls.append((k, n)))
+    out["disk_is_memmap"] = isinstance(disk.data, np.memmap) and not isinstance(inmem.data, np.memmap)
+    out["disk_same"] = bool((disk.data == inmem.data).all())
+    out["progress"] = calls
+print(json.dumps(out))
+"""
+
+
+def test_master_is_bit_identical_to_a_straightforward_loop_and_memory_is_bounded(fmus):
+    p = subprocess.run([sys.executable, "-c", MASTER_CHECK], cwd=ROOT, capture_output=True,
+                       text=True, timeout=300)
+    assert p.returncode == 0, p.stderr[-3000:]
+    r = json.loads(p.stdout)
+    assert r["same"] == [True] * 4, r
+    assert r["status"] == ["ok", "ok", "diverged", "ok"]
+    assert r["disk_is_memmap"] and r["disk_same"]
+    assert r["progress"] == [[0, 200]]
+
+
+def test_series_memory_bound_is_documented_and_preallocated():
+    from harness import master
+    assert master.MEMORY_LIMIT_BYTES <= 512 * 2 ** 20
+    small = master._series(10)
+    assert isinstance(small, np.ndarray) and not isinstance(small, np.memmap)
+    n = master.MEMORY_LIMIT_BYTES // (8 * len(master.COLUMNS)) + 1
+    big = master._series(n)          # reserved on disk, not in memory
+    assert isinstance(big, np.memmap) and big.shape == (n, len(master.COLUMNS))
+    del big
+
+
+def test_bench_reports_master_overhead(fmus):
+    p = cli("bench", "--steps", "200")
+    assert p.returncode == 0, p.stderr
+    found = re.search(r"master's own work .* ([\d.]+) us and the three FMUs ([\d.]+) us", p.stdout)
+    assert found and float(found.group(1)) > 0, p.stdout
+
+
+# -- 6: output paths checked before the run -----------------------------------------------
+@pytest.mark.parametrize("args,fragment", [
+    (["--out", "/dev/null/x"], "--out '/dev/null/x': cannot write there"),
+    (["--json", "/dev/null/x.json"], "--json '/dev/null/x.json': folder '/dev/null': cannot write there"),
+    (["--json", "/tmp"], "--json '/tmp' is a folder, not a file name"),
+])
+def test_bad_output_paths_one_line_before_the_run(fmus, args, fragment):
+    t0 = time.perf_counter()
+    one_error_line(cli("run", "--T", "150", *args), fragment)
+    assert time.perf_counter() - t0 < 5            # the 150 s run did not start
+
+
+def test_paper_bad_out_is_one_line(fmus):
+    one_error_line(cli("paper", "--out", "/dev/null/x"), "--out '/dev/null/x': cannot write there")
+
+
+# -- 10: plot any run's CSV ------------------------------------------------------------
+def test_plot_draws_the_standard_figures_of_a_run_csv(workdir):
+    assert cli("run", "--case", "2", "--method", "BSMC", "--T", "12", cwd=workdir).returncode == 1
+    assert cli("run", "--T", "0.5", cwd=workdir).returncode == 0
+    csvs = sorted((workdir / "results/cli").glob("*.csv"))
+    p = cli("plot", *map(str, csvs), "--out", str(workdir / "figs"), cwd=workdir)
+    assert p.returncode == 0, p.stderr
+    assert "BSMC, case 2, diverged" in p.stdout and "Proposed, case 1, ok" in p.stdout
+    names = {f.name for f in (workdir / "figs").glob("*.png")}
+    assert {"case2_BSMC_benchmark_T12_trajectory3d.png", "case2_BSMC_benchmark_T12_control.png",
+            "case1_Proposed_benchmark_T0.5_disturbance.png",
+            "case1_Proposed_benchmark_T0.5_filter.png"} <= names
+    assert "case2_BSMC_benchmark_T12_disturbance.png" not in names     # BSMC has no observer
+    p = cli("plot", csvs[0].with_suffix(".json").as_posix(), cwd=workdir)
+    one_error_line(p, "not a run CSV of this harness")
+    one_error_line(cli("plot", "nosuch.csv", cwd=workdir), "RUN.csv 'nosuch.csv': no such file")
+
+
+# -- 8: text ------------------------------------------------------------------------------
+def test_report_text_defects():
+    from harness.report import claims
+    def fake(rmse, mae, status="ok", conv=None):
+        m = {"status": status, "message": "x", "tracking": {"rmse": rmse, "mae": mae,
+             "final_mae_20s": 0.1, "t_first_1m": None}, "control": {f"tv_{n}": 1.0 for n in "XMN"}}
+        if conv is not None:
+            m["estimation"] = {"convergence": [{"t_switch": 50.0, "channel": "u", "time": conv}]}
+        return m
+    runs = {(2, "Proposed"): fake(5.0, 3.0, conv=None), (2, "NTSMC"): fake(0.5, 0.2),
+            (2, "BDSC_ESO"): fake(0.9, 0.4, conv=None), (2, "BSMC"): fake(9.0, 4.0, "diverged")}
+    text = " ".join(" ".join(map(str, r)) for r in claims(runs))
+    assert "n/c s" not in text and "STO max n/c over" in text and "NTSMC n/c" in text
+    assert "smallest -" not in text
+    assert "its error is up to 1400.0 % larger (case 2, MAE vs NTSMC)" in text
+
+
+def test_readme_states_what_paper_writes():
+    readme = (ROOT / "README.md").read_text()
+    assert "one CSV per run" not in readme and "three to four minutes" not in readme
+    assert "each of the 18 runs whose series are kept" in readme
+    assert re.search(r"It takes about \d+ min(utes)? \d+ s on two cores", readme)
+
+
+# -- 7: figures ---------------------------------------------------------------------------
+def _fake_run(method, case=1, T=150.0, h=0.1, stop=None, lost=False):
+    from harness.master import COLUMNS, RunResult, RunSpec
+    t = np.arange(0, T if stop is None else stop, h)
+    data = np.zeros((len(t), len(COLUMNS)))
+    col = {c: i for i, c in enumerate(COLUMNS)}
+    data[:, 0] = t
+    data[:, col["x_r"]] = np.cos(0.1 * t)
+    data[:, col["x"]] = data[:, col["x_r"]] + (2.0 if lost else 0.1) + np.exp(-t)
+    for ch in ("du", "dq", "dr"):
+        data[:, col["tau_" + ch]] = np.where((t >= 50) & (t <= 100), 10.0, 0.0)
+        data[:, col["tau_" + ch + "_hat"]] = data[:, col["tau_" + ch]] * (1 - np.exp(-(t % 50)))
+    for n in ("X", "M", "N"):
+        data[:, col[n]] = 100 * np.sin(t) + 50 * (-1) ** np.arange(len(t))   # chattering
+    for c in "uqr":
+        data[:, col[c + "_d"]] = np.sin(t)
+        data[:, col[c + "_df"]] = np.sin(t - 0.1)
+    return RunResult(RunSpec(case=case, method=method, T=T, h=h), data,
+                     "ok" if stop is None else "diverged")
+
+
+@pytest.fixture
+def capture(monkeypatch):
+    from harness import figures
+    monkeypatch.setattr(figures, "_save", lambda fig, path: fig)
+    yield figures
+    import matplotlib.pyplot as plt
+    plt.close("all")
+
+
+def _legend_texts(fig):
+    return [t.get_text() for lg in fig.legends + [a.get_legend() for a in fig.axes if a.get_legend()]
+            for t in lg.get_texts()]
+
+
+def _end_markers(fig, marker):
+    return [ln for a in fig.axes for ln in a.get_lines() if ln.get_marker() == marker]
+
+
+@pytest.fixture
+def four():
+    return {"BSMC": _fake_run("BSMC", stop=40.0), "BDSC_ESO": _fake_run("BDSC_ESO", lost=True),
+            "NTSMC": _fake_run("NTSMC"), "Proposed": _fake_run("Proposed", stop=70.0)}
+
+
+@pytest.mark.parametrize("draw", ["disturbance_estimates", "position_errors", "trajectories_3d",
+                                  "control_inputs"])
+def test_every_multi_run_figure_marks_diverged_and_lost_runs(capture, four, draw):
+    fig = getattr(capture, draw)(four, "unused.png")
+    texts = " | ".join(_legend_texts(fig))
+    assert "(diverged at t = 70.0 s)" in texts and "lost" in texts, texts
+    if draw != "disturbance_estimates":
+        assert "Method 1 (BSMC) (diverged at t = 40.0 s)" in texts
+    xs = _end_markers(fig, "X")
+    assert xs, "no end marker of a diverged run"
+    ends = {round(float(ln.get_xdata()[-1]), 2) for ln in xs}
+    if draw not in ("trajectories_3d",):
+        assert 69.9 in ends                      # at the last sample of the diverged run
+    assert not [a for a in fig.axes if a.get_legend()]     # legends outside the data
+
+
+def test_sto_comparison_marks_a_diverged_run(capture):
+    fig = capture.sto_comparison({"explicit": _fake_run("Proposed", stop=70.0),
+                                  "implicit": _fake_run("Proposed")}, "unused.png")
+    assert "STO explicit (diverged at t = 70.0 s)" in _legend_texts(fig)
+    assert _end_markers(fig, "X")
+
+
+def test_disturbance_figure_zooms_on_the_switches(capture, four):
+    fig = capture.disturbance_estimates(four, "unused.png")
+    xlims = {tuple(np.round(a.get_xlim(), 1)) for a in fig.axes}
+    assert (49.0, 55.0) in xlims and (99.0, 105.0) in xlims
+
+
+def test_filter_figure_units_and_a_converged_run(capture, four):
+    fm, note = capture.filter_run(four)
+    assert fm == "NTSMC" and "Proposed (diverged at t = 70.0 s); showing a converged run" in note
+    fig = capture.filter_performance(four[fm], "unused.png", note)
+    labels = [a.get_ylabel() for a in fig.axes]
+    assert "e_f,u [m/s]" in labels and "e_f,q, e_f,r [rad/s]" in labels
+    assert note in fig.axes[0].get_title()
+
+
+def test_control_figure_zoom_and_smoothing(capture, four):
+    fig = capture.control_inputs(four, "unused.png")
+    full, zoom = fig.axes[0], fig.axes[1]
+    assert full.get_yscale() == "linear" and zoom.get_xlim()[1] - zoom.get_xlim()[0] <= 1.0
+    # the full-run curve is the moving average: the +-50 alternation is gone
+    ntsmc = [ln for ln in full.get_lines() if ln.get_label().startswith("Method 3")][0]
+    assert np.ptp(ntsmc.get_ydata()[200:]) < 2 * 100 + 5
+    assert len([ln for ln in zoom.get_lines() if len(ln.get_xdata())]) == 3   # BSMC stopped before
+
+
+def test_case2_control_figure_is_named_for_what_it_shows(tmp_path):
+    from harness import figures
+    from harness.metrics import run_metrics
+    runs = {m: _fake_run(m, case=2, stop=40.0 if m == "BSMC" else None)
+            for m in ("BSMC", "BDSC_ESO", "NTSMC", "Proposed")}
+    paths = figures.paper_figures(2, runs, {m: run_metrics(r) for m, r in runs.items()}, tmp_path)
+    names = [p.name for p in paths]
+    assert "case2_control_inputs.png" in names and not any(n.startswith("fig14") for n in names)
+    assert "fig10_case2_filter.png" in names
+
+
+def test_sensitivity_truncated_runs_not_comparable_and_linear_narrow_axis(capture):
+    table = {"Proposed": [(0.5, 0.70, "ok"), (1.0, 0.68, "ok"), (2.0, 0.72, "lost"),
+                          (5.0, 0.01, "diverged")]}
+    fig = capture.sensitivity(table, "o", "unused.png", "t")
+    ax = fig.axes[0]
+    assert ax.get_yscale() == "linear"
+    fig.canvas.draw()
+    ticks = [t.get_text() for t in ax.get_yticklabels()]
+    assert ticks and not any("10^" in t or "times" in t or "e-" in t for t in ticks), ticks
+    data_points = [(x, y) for ln in ax.get_lines() if ln.get_transform() == ax.transData
+                   for x, y in zip(ln.get_xdata(), ln.get_ydata())]
+    assert (5.0, 0.01) not in data_points            # the truncated RMSE is not drawn
+    hollow = [ln for ln in ax.get_lines() if ln.get_marker() == "s" and ln.get_markerfacecolor() == "none"]
+    assert hollow and hollow[0].get_xdata()[0] == 2.0
+    xs = [ln for ln in ax.get_lines() if ln.get_marker() == "X" and len(ln.get_xdata())]
+    assert xs and list(xs[0].get_xdata()) == [5.0]
+    assert any("diverged (stopped early; RMSE not comparable" in t for t in _legend_texts(fig))
