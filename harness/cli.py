@@ -271,8 +271,8 @@ def add_run(sub):
 
 # -- paper -------------------------------------------------------------------
 def cmd_paper(args):
-    from .paper import paper
     writable_dir(args.out)
+    from .paper import paper
     t0 = time.perf_counter()
     path = paper(out=args.out, fmu_dir=args.fmus, jobs=args.jobs, T=args.T, quick=args.quick)
     print(f"wrote {path} and {Path(args.out) / 'figures'} in {time.perf_counter() - t0:.0f} s")

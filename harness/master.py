@@ -69,11 +69,15 @@ class RunSpec:
     preset : str
         Vehicle preset for plant and controller model.
     h : float
-        Communication step [s].
+        Communication step [s], ``0 < h <=`` :data:`MAX_H`.
     T : float or None
-        End time [s]; None = the case's (150 s).
+        End time [s], a multiple of ``h`` and at least ``h``; None = the case's (150 s).
+        ``T / h`` is at most :data:`MAX_STEPS`.
     controller, plant, trajectory : dict
-        Extra parameter values by FMU variable name (override the above).
+        Extra parameter values by FMU variable name (override the above). Selectors
+        (:data:`harness.cases.SELECTORS`) take a name or its number and are stored as
+        numbers; a ``method`` here replaces ``method`` above (and is removed from
+        ``controller``), so the run is labelled and scored as what it runs.
     scheme : str
         ``gauss-seidel`` or ``jacobi``.
     """

@@ -314,20 +314,24 @@ def test_paper_bad_out_is_one_line(fmus):
 
 # -- 10: plot any run's CSV ------------------------------------------------------------
 def test_plot_draws_the_standard_figures_of_a_run_csv(workdir):
-    assert cli("run", "--case", "2", "--method", "BSMC", "--T", "12", cwd=workdir).returncode == 1
-    assert cli("run", "--T", "0.5", cwd=workdir).returncode == 0
-    csvs = sorted((workdir / "results/cli").glob("*.csv"))
-    p = cli("plot", *map(str, csvs), "--out", str(workdir / "figs"), cwd=workdir)
+    assert cli("run", "--case", "2", "--method", "BSMC", "--T", "10", cwd=workdir).returncode == 1
+    (csv,) = (workdir / "results/cli").glob("*.csv")
+    p = cli("plot", str(csv), "--out", str(workdir / "figs"), cwd=workdir)
     assert p.returncode == 0, p.stderr
-    assert "BSMC, case 2, diverged" in p.stdout and "Proposed, case 1, ok" in p.stdout
+    assert "BSMC, case 2, diverged" in p.stdout           # status from the metrics next to it
     names = {f.name for f in (workdir / "figs").glob("*.png")}
-    assert {"case2_BSMC_benchmark_T12_trajectory3d.png", "case2_BSMC_benchmark_T12_control.png",
-            "case1_Proposed_benchmark_T0.5_disturbance.png",
-            "case1_Proposed_benchmark_T0.5_filter.png"} <= names
-    assert "case2_BSMC_benchmark_T12_disturbance.png" not in names     # BSMC has no observer
-    p = cli("plot", csvs[0].with_suffix(".json").as_posix(), cwd=workdir)
-    one_error_line(p, "not a run CSV of this harness")
+    assert names == {f"case2_BSMC_benchmark_T10_{k}.png" for k in
+                     ("trajectory3d", "position_errors", "control")}   # BSMC: no observer, no DSC
+    one_error_line(cli("plot", str(csv.with_suffix(".json")), cwd=workdir),
+                   "not a run CSV of this harness")
     one_error_line(cli("plot", "nosuch.csv", cwd=workdir), "RUN.csv 'nosuch.csv': no such file")
+
+
+def test_run_figures_of_a_method_with_observer_and_filters(tmp_path):
+    from harness import figures
+    paths = figures.run_figures(_fake_run("Proposed", T=20.0), tmp_path, prefix="r_")
+    assert [p.name for p in paths] == ["r_disturbance.png", "r_filter.png", "r_trajectory3d.png",
+                                       "r_position_errors.png", "r_control.png"]
 
 
 # -- 8: text ------------------------------------------------------------------------------
@@ -450,7 +454,7 @@ def test_control_figure_zoom_and_smoothing(capture, four):
 def test_case2_control_figure_is_named_for_what_it_shows(tmp_path):
     from harness import figures
     from harness.metrics import run_metrics
-    runs = {m: _fake_run(m, case=2, stop=40.0 if m == "BSMC" else None)
+    runs = {m: _fake_run(m, case=2, T=20.0, stop=10.0 if m == "BSMC" else None)
             for m in ("BSMC", "BDSC_ESO", "NTSMC", "Proposed")}
     paths = figures.paper_figures(2, runs, {m: run_metrics(r) for m, r in runs.items()}, tmp_path)
     names = [p.name for p in paths]
