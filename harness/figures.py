@@ -41,8 +41,8 @@ ZOOM_WINDOW = 0.25
 CH = (("u", "tau_du", "N"), ("q", "tau_dq", "N.m"), ("r", "tau_dr", "N.m"))
 #: Window of the moving average and envelope of control inputs [s].
 SMOOTH_WINDOW = 1.0
-#: Start-up time excluded from the y-range of full-run panels [s] (its peaks are
-#: annotated, and visible in the zoom panels).
+#: Start-up time excluded from the y-range of full-run panels [s] (clipped peaks
+#: are annotated with value and time).
 STARTUP = 2.0
 
 
@@ -94,7 +94,7 @@ def _mark_end(ax, x, y, res, color, z=None):
     kw = (dict(marker="X", ms=10, mfc=color, mec="k", mew=1.2) if out == "diverged"
           else dict(marker="o", ms=9, mfc="none", mec=color, mew=2))
     if z is None:
-        ax.plot([x[-1]], [y[-1]], ls="none", zorder=6, clip_on=True, **kw)
+        ax.plot([x[-1]], [y[-1]], ls="none", zorder=6, clip_on=False, **kw)
     else:
         ax.plot([x[-1]], [y[-1]], [z[-1]], ls="none", zorder=6, **kw)
 
@@ -138,31 +138,33 @@ def _title(res, what):
     return f"Case {s.case}, {s.preset}: {what}"
 
 
-def _robust_ylim(ax, series, t_from=STARTUP, pad=0.1):
-    """y-limits over the samples after ``t_from``; returns the clipped peak (or None)."""
-    lo, hi, peak = np.inf, -np.inf, None
-    for t, y in series:
-        if not len(t):
-            continue
-        late = t >= t_from
-        if late.any():
-            lo, hi = min(lo, np.min(y[late])), max(hi, np.max(y[late]))
-        early = y[~late]
-        if early.size:
-            p = early[np.argmax(np.abs(early))]
-            peak = p if peak is None or abs(p) > abs(peak) else peak
-    if not np.isfinite(lo):
+def _robust_ylim(ax, series, t_from=STARTUP, pad=0.1, q=0.0):
+    """y-limits over the samples after ``t_from`` (between the quantiles ``q`` and
+    ``1 - q``); returns ``(value, time)`` of the largest sample left outside, or None."""
+    late = [y[t >= t_from] for t, y in series if len(t)]
+    late = np.concatenate(late) if late else np.empty(0)
+    late = late[np.isfinite(late)]
+    if not late.size:
         return None
+    lo, hi = (np.quantile(late, [q, 1 - q]) if q else (late.min(), late.max()))
     span = hi - lo or max(abs(hi), 1e-9)
     lo, hi = lo - pad * span, hi + pad * span
     ax.set_ylim(lo, hi)
-    return peak if peak is not None and not lo <= peak <= hi else None
+    worst = None
+    for t, y in series:
+        out = (y < lo) | (y > hi)
+        if out.any():
+            i = np.argmax(np.where(out, np.abs(y), -np.inf))
+            if worst is None or abs(y[i]) > abs(worst[0]):
+                worst = (float(y[i]), float(t[i]))
+    return worst
 
 
 def _note_peak(ax, peak, unit):
     if peak is not None:
-        ax.text(0.01, 0.97, f"start-up peak {peak:.3g} {unit} (t < {STARTUP:g} s) clipped",
-                transform=ax.transAxes, fontsize=7, va="top", color="0.3")
+        ax.text(0.01, 0.97, f"clipped: peak {peak[0]:.3g} {unit} at t = {peak[1]:.2f} s",
+                transform=ax.transAxes, fontsize=7, va="top", color="0.3",
+                bbox=dict(fc="white", ec="none", alpha=0.7, pad=1))
 
 
 def _zoom_windows(res, switches):
@@ -356,7 +358,7 @@ def control_inputs(results, path, title="control inputs", zoom=None):
     order = sorted(results.items(), key=lambda kv: -np.std(kv[1].column("X")) if len(kv[1].data) else 0)
     for row, (n, unit) in enumerate((("X", "N"), ("M", "N.m"), ("N", "N.m"))):
         full, zax = axes[row]
-        series = []
+        series, ends = [], []
         for i, (m, r) in enumerate(order):
             if not len(r.data):
                 continue
@@ -369,13 +371,22 @@ def control_inputs(results, path, title="control inputs", zoom=None):
             color = _color(m, i)
             full.fill_between(tk, lo, hi, color=color, alpha=0.18, lw=0)
             full.plot(tk, avg, color=color, ls=STYLES.get(m, "-"), lw=1.3, label=_label(m, r))
-            _mark_end(full, tk, avg, r, color)
-            series += [(tk, lo), (tk, hi)]
+            ends.append((tk, avg, r, color))
+            if run_outcome(r) != "diverged" or all(run_outcome(x) == "diverged" for x in results.values()):
+                series += [(tk, lo), (tk, hi)]      # a diverging run does not set the scale
             sel = (r.time >= zoom[0]) & (r.time <= zoom[1])
             zax.plot(r.time[sel], y[sel], color=color, ls=STYLES.get(m, "-"), lw=0.9,
                      marker=MARKERS.get(m, "."), ms=5, mfc="none" if m != "Proposed" else color)
-        peak = _robust_ylim(full, series)
+        peak = _robust_ylim(full, series, q=0.001)
         _note_peak(full, peak, unit)
+        y0, y1 = full.get_ylim()
+        for tk, avg, r, color in ends:           # off-scale ends sit on the edge, said so
+            y_end = min(max(avg[-1], y0), y1)
+            _mark_end(full, tk, np.r_[avg[:-1], y_end], r, color)
+            if y_end != avg[-1]:
+                full.annotate(f"{avg[-1]:.3g} (off scale)", (tk[-1], y_end), fontsize=7,
+                              xytext=(6, -10 if y_end == y1 else 4), textcoords="offset points",
+                              color=color)
         full.set_ylabel(f"{n} [{unit}]")
         full.set_xlim(0, 1.01 * ref.spec.end_time)
         zax.set_xlim(*zoom)
@@ -450,8 +461,12 @@ def sensitivity(table, xlabel, path, title):
             else:
                 ax.plot(x, y, "s", mfc="none", mec=color, mew=2, ms=8)
         div = [x for x, _, o in rows if o == "diverged"]
-        ax.plot(div, [0.97 - 0.035 * i] * len(div), "X", transform=top, color=color, mec="k",
+        # a strip above the plot area, one row per method: no y value is implied
+        ax.plot(div, [1.04 + 0.05 * i] * len(div), "X", transform=top, color=color, mec="k",
                 ms=9, clip_on=False, ls="none")
+    if any(o == "diverged" for rows in table.values() for _, _, o in rows):
+        ax.text(-0.01, 1.04 + 0.025 * (len(table) - 1), "diverged", transform=ax.transAxes,
+                ha="right", va="center", fontsize=8)
     ax.set_xscale("log")
     if ys_all and max(ys_all) / max(min(ys_all), 1e-12) > 20:
         ax.set_yscale("log")
@@ -462,7 +477,7 @@ def sensitivity(table, xlabel, path, title):
         if ys_all:
             lo, hi = min(ys_all), max(ys_all)
             span = hi - lo or 0.05 * hi
-            ax.set_ylim(lo - 0.15 * span, hi + 0.35 * span)   # room for the X row on top
+            ax.set_ylim(lo - 0.15 * span, hi + 0.15 * span)
     ax.set_xlabel(xlabel)
     ax.set_ylabel("RMSE |e| [m] (finished runs)")
     ax.grid(alpha=0.3, which="both")
@@ -471,7 +486,7 @@ def sensitivity(table, xlabel, path, title):
                     label=f"finished but lost (last {LOST_WINDOW:g} s error > {LOST_MAE:g} m)"),
              Line2D([], [], ls="none", marker="X", color="0.6", mec="k",
                     label="diverged (stopped early; RMSE not comparable, not drawn)")]
-    ax.set_title(title)
+    ax.set_title(title, pad=8 + 16 * len(table))
     _legend_below(fig, [ax], extra)
     return _save(fig, path)
 
