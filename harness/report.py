@@ -226,7 +226,9 @@ def report(main, studies, meta):
             continue
         values = sorted({v for d in st.values() for v in d})
         out += [f"## Sensitivity to {label}", "",
-                "RMSE of |e| [m] (benchmark vehicle; *italic*: lost, **bold**: diverged).", "",
+                "RMSE of |e| [m] (benchmark vehicle; *italic*: lost, i.e. finished with the last "
+                "20 s error above 1 m; a diverged run stopped early, so its RMSE is not comparable "
+                "and the cell gives where it stopped).", "",
                 "| case | method | " + " | ".join(f"{key} = {v:g}" for v in values) + " |",
                 "|---|---|" + "---|" * len(values)]
         for (case, method) in sorted(st, key=lambda k: (k[0], ORDER[::-1].index(k[1]))):
@@ -237,7 +239,8 @@ def report(main, studies, meta):
                     cells.append("-")
                     continue
                 x = _f(m["tracking"]["rmse"], 4)
-                cells.append(x if _ok(m) else (f"**{x}**" if m["status"] != "ok" else f"*{x}*"))
+                cells.append(x if _ok(m) else (f"**diverged** at {m.get('t_reached', 0):.1f} s"
+                                               if m["status"] != "ok" else f"*{x}*"))
             out.append(f"| {case} | {method} | " + " | ".join(cells) + " |")
         out.append("")
     sto = studies.get("sto")
