@@ -486,7 +486,14 @@ def sensitivity(table, xlabel, path, title):
                     label=f"finished but lost (last {LOST_WINDOW:g} s error > {LOST_MAE:g} m)"),
              Line2D([], [], ls="none", marker="X", color="0.6", mec="k",
                     label="diverged (stopped early; RMSE not comparable, not drawn)")]
-    ax.set_title(title, pad=8 + 16 * len(table))
+    any_div = any(o == "diverged" for rows in table.values() for _, _, o in rows)
+    ax.set_title(title, pad=8 + (16 * len(table) if any_div else 0))
+    from matplotlib.ticker import FixedLocator, NullFormatter, NullLocator
+    xs = sorted({x for rows in table.values() for x, _, _ in rows})
+    ax.xaxis.set_major_locator(FixedLocator(xs))      # ticks at the swept values, plain labels
+    ax.xaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(lambda v, _: f"{v:g}"))
+    ax.xaxis.set_minor_locator(NullLocator())
+    ax.xaxis.set_minor_formatter(NullFormatter())
     _legend_below(fig, [ax], extra)
     return _save(fig, path)
 
