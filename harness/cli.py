@@ -332,7 +332,8 @@ def cmd_bench(args):
         loop, own, n = sim.overhead(spec)
         print(f"stepping loop {1e6 * loop / n:.1f} us per step, of which the master's own work "
               f"(the loop with null FMI functions, ctypes calls included) {1e6 * own / n:.2f} us "
-              f"and the three FMUs {1e6 * (loop - own) / n:.1f} us")
+              f"(CPU time {1e6 * sim.overhead_cpu / n:.2f} us) and the three FMUs "
+              f"{1e6 * (loop - own) / n:.1f} us")
     return 0
 
 

@@ -315,7 +315,8 @@ class CoSimulation:
         FMUs, and of the same loop with every FMI function replaced by a C function that
         does nothing (libc ``abs`` on a null instance, returning ``fmi2OK``): the latter
         is the master's own overhead, ctypes calls included. Returns
-        ``(loop, overhead, n)``. For ``python -m harness bench``; never a test criterion."""
+        ``(loop, overhead, n)`` (wall times; the CPU time of the null loop is left in
+        ``self.overhead_cpu``). For ``python -m harness bench``; never a test criterion."""
         data, n, h = self._start(spec)
         t0 = time.perf_counter()
         status, _, k = self._loop(data, n, h, False, None)
@@ -327,12 +328,13 @@ class CoSimulation:
         self._raw = tuple(_Null(_GET_SET(null), _DO_STEP(null)) for _ in real)
         try:
             data[:] = 0.0
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             status, _, k = self._loop(data, n, h, False, None)
-            own = time.perf_counter() - t0
+            own, own_cpu = time.perf_counter() - t0, time.process_time() - c0
         finally:
             self._raw = real
         assert status == "ok" and k == n
+        self.overhead_cpu = own_cpu      # CPU time of the null loop (less sensitive to load)
         return loop, own, n
 
     def _loop(self, data, n, h, jacobi, progress):

@@ -292,7 +292,8 @@ def test_series_memory_bound_is_documented_and_preallocated():
 def test_bench_reports_master_overhead(fmus):
     p = cli("bench", "--steps", "200")
     assert p.returncode == 0, p.stderr
-    found = re.search(r"master's own work .* ([\d.]+) us and the three FMUs ([\d.]+) us", p.stdout)
+    found = re.search(r"master's own work .* ([\d.]+) us \(CPU time ([\d.]+) us\) and the three "
+                      r"FMUs ([\d.]+) us", p.stdout)
     assert found and float(found.group(1)) > 0, p.stdout
 
 
