@@ -566,6 +566,103 @@ def icon_png(spec):
 
 
 # ---------------------------------------------------------------------------
+# OSP (Open Simulation Platform) interface description
+# ---------------------------------------------------------------------------
+#: OSP-IS variable groups per FMU: (OSP type, group name, variables). Every
+#: input and output belongs to exactly one group; plant and controller share
+#: group names, so that OspSystemStructure.xml connects them group by group.
+OSP_GROUPS = {
+    "AUVController": (
+        ("LinearDisplacement", "position", ("x", "y", "z")),
+        ("AngularDisplacement", "attitude", ("theta", "psi")),
+        ("LinearVelocity", "linear_velocity", ("u", "v", "w")),
+        ("AngularVelocity", "angular_velocity", ("q", "r")),
+        ("LinearDisplacement", "reference_position", ("x_r", "y_r", "z_r")),
+        ("LinearVelocity", "reference_velocity", ("xd_r", "yd_r", "zd_r")),
+        ("LinearAcceleration", "reference_acceleration", ("xdd_r", "ydd_r", "zdd_r")),
+        ("Force", "force", ("X",)),
+        ("Torque", "torque", ("M", "N")),
+        ("Force", "disturbance_force_estimate", ("tau_du_hat",)),
+        ("Torque", "disturbance_torque_estimate", ("tau_dq_hat", "tau_dr_hat")),
+        ("LinearVelocity", "virtual_surge_velocity", ("u_d",)),
+        ("AngularVelocity", "virtual_angular_velocity", ("q_d", "r_d")),
+        ("LinearVelocity", "filtered_surge_velocity", ("u_df",)),
+        ("AngularVelocity", "filtered_angular_velocity", ("q_df", "r_df")),
+        ("LinearDisplacement", "position_error", ("x_e", "y_e", "z_e")),
+        ("AngularDisplacement", "attitude_error", ("theta_e", "psi_e")),
+        ("Generic", "sliding_surfaces", ("s_u", "s_q", "s_r")),
+    ),
+    "AUVPlant": (
+        ("Force", "force", ("X",)),
+        ("Torque", "torque", ("M", "N")),
+        ("Force", "external_disturbance_force", ("tau_du_ext", "tau_dv_ext", "tau_dw_ext")),
+        ("Torque", "external_disturbance_torque", ("tau_dq_ext", "tau_dr_ext")),
+        ("LinearDisplacement", "position", ("x", "y", "z")),
+        ("AngularDisplacement", "attitude", ("theta", "psi")),
+        ("LinearVelocity", "linear_velocity", ("u", "v", "w")),
+        ("AngularVelocity", "angular_velocity", ("q", "r")),
+        ("Force", "disturbance_force", ("tau_du", "tau_dv", "tau_dw")),
+        ("Torque", "disturbance_torque", ("tau_dq", "tau_dr")),
+    ),
+    "ReferenceTrajectory": (
+        ("LinearDisplacement", "reference_position", ("x_r", "y_r", "z_r")),
+        ("LinearVelocity", "reference_velocity", ("xd_r", "yd_r", "zd_r")),
+        ("LinearAcceleration", "reference_acceleration", ("xdd_r", "ydd_r", "zdd_r")),
+    ),
+}
+OSP_MD_NS = "https://open-simulation-platform.com/OspModelDescription/1.0.0"
+#: Where the OSP description goes inside the FMU (libcosim reads the copy next
+#: to the FMU, ``<ModelName>_OspModelDescription.xml``).
+OSP_EXTRA = "extra/com.opensimulationplatform"
+
+
+def osp_model_description(spec):
+    """``<ModelName>_OspModelDescription.xml`` (OSP-IS 1.0) of ``spec`` as bytes:
+    units and the variable groups of :data:`OSP_GROUPS`."""
+    groups = OSP_GROUPS.get(spec.name.removeprefix("Floor"))
+    if groups is None:
+        raise BuildError(f"{spec.name}: no OSP variable groups defined")
+    table = {v.name: v for v in (*spec.inputs, *spec.outputs)}
+    grouped = [n for _, _, names in groups for n in names]
+    stray = sorted(set(grouped) - set(table))
+    missing = [n for n in table if n not in grouped]
+    doubled = sorted({n for n in grouped if grouped.count(n) > 1})
+    if stray or missing or doubled:
+        raise BuildError(f"{spec.name}: OSP groups name unknown variables {stray}, miss "
+                         f"{missing} or repeat {doubled}")
+    ET.register_namespace("", OSP_MD_NS)
+    q = lambda tag: f"{{{OSP_MD_NS}}}{tag}"  # noqa: E731
+    root = ET.Element(q("OspModelDescription"), version="1.0")
+    units = ET.SubElement(root, q("UnitDefinitions"))
+    for u in sorted({table[n].unit for n in grouped if table[n].unit}):
+        base = {k: "0" for k in ("kg", "m", "s", "A", "K", "mol", "cd", "rad")}
+        base.update({k: str(e) for k, e in UNITS[u][0].items()})
+        ET.SubElement(ET.SubElement(units, q("Unit"), name=u), q("BaseUnit"),
+                      {**base, "factor": "1.0", "offset": "0.0"})
+    vg = ET.SubElement(root, q("VariableGroups"))
+    for kind, name, names in groups:
+        g = ET.SubElement(vg, q(kind), name=name)
+        for n in names:
+            attrs = {"ref": n}
+            if table[n].unit:
+                attrs["unit"] = table[n].unit
+            ET.SubElement(g, q("Variable"), attrs)
+    ET.indent(root)
+    return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
+
+
+def write_osp_model_description(spec, target):
+    """Ship the OSP description next to the FMU ``target`` (where libcosim looks)
+    and inside it under ``extra/``; returns the outside path."""
+    data = osp_model_description(spec)
+    outside = target.with_name(f"{spec.name}_OspModelDescription.xml")
+    outside.write_bytes(data)
+    with zipfile.ZipFile(target, "a", zipfile.ZIP_DEFLATED) as z:
+        z.writestr(f"{OSP_EXTRA}/{spec.name}_OspModelDescription.xml", data)
+    return outside
+
+
+# ---------------------------------------------------------------------------
 def _guid(spec, deps, files):
     h = hashlib.sha256()
     h.update(model_description(spec, deps, "{}"))
@@ -599,7 +696,16 @@ def build_one(spec, out_dir, bridge_so, tmp):
     problems = validate_fmu(str(target))
     if problems:
         raise BuildError(f"{target.name} failed fmpy validation:\n  " + "\n  ".join(problems))
+    write_osp_model_description(spec, target)
     return target
+
+
+def write_loop_packages(out):
+    """The closed loop of the three FMUs in ``out``: ``osp/case<N>_<method>/OspSystemStructure.xml``
+    and ``AUVClosedLoop.ssp`` (see harness/osp.py and harness/ssp.py)."""
+    from harness.osp import write_system_structures
+    from harness.ssp import write_ssp
+    return [*write_system_structures(out), write_ssp(out)]
 
 
 def main(argv=None):
@@ -629,6 +735,9 @@ def main(argv=None):
             shown = target.resolve().relative_to(Path.cwd()) if target.resolve().is_relative_to(Path.cwd()) else target
             print(f"built {shown}: {n} variables ({len(spec.inputs)} in, {len(spec.outputs)} out, "
                   f"{len(spec.parameters)} parameters), fmpy validation: no findings")
+        if not args.floor and not args.only:
+            paths = write_loop_packages(out)
+            print(f"wrote {len(paths) - 1} OspSystemStructure.xml under {out / 'osp'} and {paths[-1]}")
     return 0
 
 

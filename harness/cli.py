@@ -96,12 +96,17 @@ def cmd_run(args):
     sets = parse_set(args.set, args.fmus)
     spec = RunSpec(case=args.case, method=args.method, preset=args.preset, h=args.h, T=args.T,
                    controller=sets["controller"], plant=sets["plant"],
-                   trajectory=sets["trajectory"], scheme=args.scheme)
-    with CoSimulation(args.fmus) as sim:
-        try:
-            res = sim.run(spec)
-        except FMUError as e:
-            raise CLIError(_fmu_rejection(e)) from None
+                   trajectory=sets["trajectory"],
+                   scheme=args.scheme or ("jacobi" if args.master == "libcosim" else "gauss-seidel"))
+    if args.master == "libcosim":
+        from .osp import run_libcosim
+        res = run_libcosim(spec, args.fmus)
+    else:
+        with CoSimulation(args.fmus) as sim:
+            try:
+                res = sim.run(spec)
+            except FMUError as e:
+                raise CLIError(_fmu_rejection(e)) from None
     m = run_metrics(res)
     out = Path(args.out)
     csv = res.write_csv(out / f"{run_name(spec.case, spec.method, spec.preset, args.tag)}.csv")
@@ -153,7 +158,10 @@ def build_parser():
                    help="FMU parameter (controller by default; plant.NAME, trajectory.NAME)")
     r.add_argument("--h", type=float, default=0.01, help="communication step [s]")
     r.add_argument("--T", type=float, default=None, help="end time [s] (default 150)")
-    r.add_argument("--scheme", default="gauss-seidel", choices=["gauss-seidel", "jacobi"])
+    r.add_argument("--scheme", default=None, choices=["gauss-seidel", "jacobi"],
+                   help="default: gauss-seidel (fmpy master), jacobi (libcosim)")
+    r.add_argument("--master", default="fmpy", choices=["fmpy", "libcosim"],
+                   help="fmpy: the harness's own master; libcosim: OSP's (harness/osp.py)")
     r.add_argument("--out", default="results/runs", help="folder of the CSV")
     r.add_argument("--tag", default="", help="suffix of the CSV name")
     r.add_argument("--json", default=None, help="also write the metrics to this JSON file")

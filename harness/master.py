@@ -11,6 +11,8 @@ plant integrates ``[t_k, t_k + h]`` with the ``tau_k`` the controller computed
 from the state at ``t_k`` (SPEC section 4). ``jacobi`` steps all three from
 the outputs at ``t_k``, so the plant applies ``tau_{k-1}`` (``tau_0`` from
 initialization mode on the first step): one communication step of delay.
+``jacobi-zero-start`` is ``jacobi`` with every connected input 0 in the first
+step, as ``fmpy.ssp.simulation.simulate_ssp`` runs an SSP (harness/ssp.py).
 Instances are reset and reused across runs.
 
 Each row of a result is one communication point ``t_k``: the plant outputs
@@ -35,6 +37,9 @@ TRUE_NAMES = ("tau_du", "tau_dv", "tau_dw", "tau_dq", "tau_dr")
 CTL_NAMES = ("X", "M", "N", "tau_du_hat", "tau_dq_hat", "tau_dr_hat", "u_d", "q_d", "r_d",
              "u_df", "q_df", "r_df", "x_e", "y_e", "z_e", "theta_e", "psi_e", "s_u", "s_q", "s_r")
 COLUMNS = ("time",) + STATE_NAMES + TRUE_NAMES + REF_NAMES + CTL_NAMES
+
+#: Stepping schemes of :class:`RunSpec` (see the module docstring).
+SCHEMES = ("gauss-seidel", "jacobi", "jacobi-zero-start")
 
 #: A run stops as diverged when the position error exceeds this [m] ...
 MAX_POSITION_ERROR = 1000.0
@@ -61,7 +66,7 @@ class RunSpec:
     controller, plant, trajectory : dict
         Extra parameter values by FMU variable name (override the above).
     scheme : str
-        ``gauss-seidel`` or ``jacobi``.
+        ``gauss-seidel``, ``jacobi`` or ``jacobi-zero-start`` (:data:`SCHEMES`).
     """
     case: int = 1
     method: str = "Proposed"
@@ -84,8 +89,8 @@ class RunSpec:
             raise ValueError(f"communication step h = {self.h!r} must be finite and > 0")
         if self.T is not None and not (self.T > 0 and math.isfinite(self.T)):
             raise ValueError(f"end time T = {self.T!r} must be finite and > 0")
-        if self.scheme not in ("gauss-seidel", "jacobi"):
-            raise ValueError(f"unknown scheme {self.scheme!r}; choose gauss-seidel or jacobi")
+        if self.scheme not in SCHEMES:
+            raise ValueError(f"unknown scheme {self.scheme!r}; choose {', '.join(SCHEMES)}")
 
     @property
     def end_time(self):
@@ -201,7 +206,8 @@ class CoSimulation:
 
         h = spec.h
         n = int(round(spec.end_time / h))
-        jacobi = spec.scheme == "jacobi"
+        jacobi = spec.scheme != "gauss-seidel"
+        zero_start = spec.scheme == "jacobi-zero-start"
         rows, status, message = [], "ok", ""
         tau_prev = None
         try:
@@ -221,7 +227,11 @@ class CoSimulation:
                 if jacobi:
                     tau_prev = tau_prev or cf.getReal(self._ctl_out_vr)[:3]
                     pf.setReal(self._plant_in_vr, tau_prev)
-                cf.setReal(self._ctl_in_vr, meas[:10] + ref)
+                if zero_start and k == 0:     # fmpy.ssp: every connector starts at 0
+                    pf.setReal(self._plant_in_vr, [0.0] * 3)
+                    cf.setReal(self._ctl_in_vr, [0.0] * len(self._ctl_in_vr))
+                else:
+                    cf.setReal(self._ctl_in_vr, meas[:10] + ref)
                 ctl.do_step(t, h)
                 out = cf.getReal(self._ctl_out_vr)
                 if jacobi:

@@ -1,0 +1,216 @@
+"""The closed loop in OSP (libcosim) and SSP (fmpy, libcosim) form, against the
+harness's own master.
+
+Every comparison uses the step h = 2**-7 s (7 812 500 ns): then the
+communication points k*h of the harness, the integer nanoseconds of libcosim
+and fmpy's accumulated ``time += h`` are the same doubles, and the results
+must agree to 1e-9 (they agree bit for bit). With h = 0.01 s the
+points differ in the last bit; :func:`test_libcosim_at_h_001_differs_only_by_time_rounding`
+measures what that does.
+
+Each libcosim run is a fresh ``CosimExecution``; the harness runs reuse one
+:class:`harness.master.CoSimulation`.
+"""
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+from xml.etree import ElementTree as ET
+
+import numpy as np
+import pytest
+
+pytest.importorskip("libcosimpy", reason="libcosimpy is a test dependency (pip install -e '.[test]')")
+
+from harness.cases import CASES, METHODS, STATE_NAMES  # noqa: E402
+from harness.master import CTL_NAMES, REF_NAMES, TRUE_NAMES, CoSimulation, RunSpec  # noqa: E402
+from harness.osp import CONNECTIONS, GROUP_CONNECTIONS, LOOP, run_libcosim  # noqa: E402
+from harness.ssp import SSP_NAME, parameter_set_names, run_ssp_fmpy, run_ssp_libcosim  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+BUILD = ROOT / "build"
+H = 2.0 ** -7
+T = 5.0
+TOL = 1e-9
+OSP_MD = "{https://open-simulation-platform.com/OspModelDescription/1.0.0}"
+
+
+@pytest.fixture(scope="module")
+def sim(fmus):
+    with CoSimulation(BUILD) as s:
+        yield s
+
+
+def _diff(a, b):
+    assert a.shape == b.shape, (a.shape, b.shape)
+    return float(np.max(np.abs(a - b))) if a.size else 0.0
+
+
+# ---------------------------------------------------------------------------
+# OSP
+# ---------------------------------------------------------------------------
+def _osp_groups(model):
+    root = ET.parse(BUILD / f"{model}_OspModelDescription.xml").getroot()
+    groups = root.find(f"{OSP_MD}VariableGroups")
+    return {g.get("name"): (g.tag.removeprefix(OSP_MD), [v.get("ref") for v in g])
+            for g in groups}
+
+
+def test_osp_model_descriptions_cover_every_input_and_output(fmus):
+    from fmpy import read_model_description
+    for model in LOOP.values():
+        md = read_model_description(str(fmus[model]))
+        io = {v.name: v.unit for v in md.modelVariables if v.causality in ("input", "output")}
+        groups = _osp_groups(model)
+        grouped = [n for _, names in groups.values() for n in names]
+        assert sorted(grouped) == sorted(io), model
+        with zipfile.ZipFile(fmus[model]) as z:   # the same file ships inside the FMU
+            assert z.read(f"extra/com.opensimulationplatform/{model}_OspModelDescription.xml") \
+                == (BUILD / f"{model}_OspModelDescription.xml").read_bytes()
+        root = ET.parse(BUILD / f"{model}_OspModelDescription.xml").getroot()
+        for v in root.iter(f"{OSP_MD}Variable"):
+            assert v.get("unit", "") == (io[v.get("ref")] or ""), (model, v.get("ref"))
+    plant = _osp_groups("AUVPlant")
+    assert plant["force"] == ("Force", ["X"]) and plant["torque"] == ("Torque", ["M", "N"])
+    assert plant["linear_velocity"] == ("LinearVelocity", ["u", "v", "w"])
+    assert plant["angular_velocity"] == ("AngularVelocity", ["q", "r"])
+    assert plant["position"] == ("LinearDisplacement", ["x", "y", "z"])
+
+
+def test_osp_group_connections_are_the_loop(fmus):
+    """The variable-group connections, expanded, are exactly :data:`CONNECTIONS`."""
+    flat = set()
+    for a, group, b in GROUP_CONNECTIONS:
+        ta, va = _osp_groups(LOOP[a])[group]
+        tb, vb = _osp_groups(LOOP[b])[group]
+        assert ta == tb and len(va) == len(vb)
+        flat |= {(a, x, b, y) for x, y in zip(va, vb)}
+    assert flat == set(CONNECTIONS)
+
+
+def test_osp_system_structures_shipped(fmus):
+    ns = "{http://opensimulationplatform.com/MSMI/OSPSystemStructure}"
+    for case in CASES:
+        for method in METHODS:
+            path = BUILD / "osp" / f"case{case}_{method}" / "OspSystemStructure.xml"
+            root = ET.parse(path).getroot()
+            sims = {s.get("name"): s for s in root.iter(f"{ns}Simulator")}
+            assert set(sims) == set(LOOP)
+            for name, s in sims.items():
+                assert (path.parent / s.get("source")).resolve() == (BUILD / f"{LOOP[name]}.fmu").resolve()
+            init = {iv.get("variable"): iv[0] for iv in sims["controller"].iter(f"{ns}InitialValue")}
+            assert init["method"].tag == f"{ns}Integer" and init["method"].get("value") == str(METHODS[method])
+            plant = {iv.get("variable"): iv[0].get("value") for iv in sims["plant"].iter(f"{ns}InitialValue")}
+            assert float(plant["x0"]) == CASES[case].x0[0] and int(plant["scenario"]) == CASES[case].scenario
+
+
+def test_shipped_osp_system_structure_runs_in_libcosim(fmus):
+    """build/osp/case2_BDSC_ESO/OspSystemStructure.xml as a user would load it
+    (FMUs by relative path, OSP descriptions next to them)."""
+    from libcosimpy.CosimExecution import CosimExecution
+    from harness.osp import _quiet, record
+    _quiet()
+    ex = CosimExecution.from_osp_config_file(str(BUILD / "osp" / "case2_BDSC_ESO"))
+    data = record(ex, 20, 0.01)
+    assert data.shape == (20, 45)
+    x0 = CASES[2].x0
+    assert data[0, 1:11].tolist() == list(x0)           # plant started at case 2's x0
+    assert np.all(np.isfinite(data)) and np.any(data[:, 31] != 0.0)    # X was computed
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+@pytest.mark.parametrize("method", list(METHODS))
+def test_libcosim_equals_harness_jacobi(sim, case, method):
+    spec = RunSpec(case=case, method=method, T=T, h=H, scheme="jacobi")
+    lc = run_libcosim(spec, BUILD)
+    ref = sim.run(spec)
+    assert lc.status == ref.status
+    assert len(lc.data) == len(ref.data) > 0
+    assert _diff(lc.data, ref.data) <= TOL
+
+
+def test_methods_selectable_in_libcosim_differ(sim):
+    x = {m: run_libcosim(RunSpec(case=1, method=m, T=0.5, h=H, scheme="jacobi"), BUILD).column("X")
+         for m in METHODS}
+    values = [tuple(v[1:5]) for v in x.values()]
+    assert len(set(values)) == len(METHODS)
+
+
+def test_libcosim_at_h_001_differs_only_by_time_rounding(sim):
+    """At h = 0.01 s libcosim's t_k = k 10^7 ns / 10^9 and the harness's k*0.01 differ
+    in the last bit; the measured effect on case 1 BSMC over 5 s stays below 1e-8
+    (relative to each signal's peak: below 1e-12)."""
+    spec = RunSpec(case=1, method="BSMC", T=T, h=0.01, scheme="jacobi")
+    lc, ref = run_libcosim(spec, BUILD), sim.run(spec)
+    assert _diff(lc.time, ref.time) <= 2e-15
+    d = np.abs(lc.data - ref.data)
+    assert d.max() <= 1e-8
+    assert (d / np.maximum(1.0, np.abs(ref.data).max(axis=0))).max() <= 1e-12
+
+
+def test_cli_master_libcosim(fmus, tmp_path):
+    r = subprocess.run([sys.executable, "-m", "harness", "--fmus", str(BUILD), "run", "--master",
+                        "libcosim", "--case", "2", "--method", "NTSMC", "--T", "0.2",
+                        "--out", str(tmp_path)], capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 0, r.stderr
+    assert "case 2, NTSMC" in r.stdout
+    data = np.genfromtxt(tmp_path / "case2_NTSMC_benchmark.csv", delimiter=",", names=True)
+    assert len(data) == 20 and data["x"][0] == CASES[2].x0[0]
+    r = subprocess.run([sys.executable, "-m", "harness", "--fmus", str(BUILD), "run", "--master",
+                        "libcosim", "--scheme", "gauss-seidel", "--T", "0.1", "--out", str(tmp_path)],
+                       capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 2 and "Jacobi" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+# ---------------------------------------------------------------------------
+# SSP
+# ---------------------------------------------------------------------------
+def test_ssp_validates_against_ssp10_schemas(fmus):
+    import fmpy
+    from lxml import etree
+    schema_dir = Path(fmpy.__file__).parent / "ssp" / "schema"
+    ssd_schema = etree.XMLSchema(file=str(schema_dir / "SystemStructureDescription.xsd"))
+    ssv_schema = etree.XMLSchema(file=str(schema_dir / "SystemStructureParameterValues.xsd"))
+    with zipfile.ZipFile(BUILD / SSP_NAME) as z:
+        names = z.namelist()
+        ssd = etree.fromstring(z.read("SystemStructure.ssd"))
+        assert ssd_schema.validate(ssd), ssd_schema.error_log
+        assert ssd.get("version") == "1.0"
+        for name in parameter_set_names():
+            ssv = etree.fromstring(z.read(f"resources/{name}.ssv"))
+            assert ssv_schema.validate(ssv), (name, ssv_schema.error_log)
+        for model in LOOP.values():
+            assert z.read(f"resources/{model}.fmu") == fmus[model].read_bytes()
+    assert sorted(n for n in names if n.endswith(".ssv")) == sorted(
+        f"resources/{n}.ssv" for n in parameter_set_names())
+    ns = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription"}
+    conns = {(c.get("startElement"), c.get("startConnector"), c.get("endElement"), c.get("endConnector"))
+             for c in ssd.iterfind(".//ssd:Connection", ns)}
+    assert conns == set(CONNECTIONS)
+
+
+@pytest.mark.parametrize("case,method", [(1, "Proposed"), (2, "BSMC")])
+def test_ssp_in_fmpy_equals_harness_jacobi_zero_start(sim, case, method):
+    """fmpy's simulate_ssp is Jacobi with every connector 0 at the start."""
+    res = run_ssp_fmpy(BUILD / SSP_NAME, f"case{case}_{method}", T, H)
+    ref = sim.run(RunSpec(case=case, method=method, T=T, h=H, scheme="jacobi-zero-start"))
+    assert ref.status == "ok" and len(res) == len(ref.data)
+    assert _diff(res["time"], ref.time) <= TOL
+    ctl = np.column_stack([res[f"controller.{n}"] for n in CTL_NAMES])
+    assert _diff(ctl, ref.columns(CTL_NAMES)) <= TOL
+    # fmpy's row k holds the outputs after the step from t_k: the harness's row k + 1
+    plant = np.column_stack([res[f"plant.{n}"] for n in STATE_NAMES + TRUE_NAMES])
+    assert _diff(plant[:-1], ref.columns(STATE_NAMES + TRUE_NAMES)[1:]) <= TOL
+    traj = np.column_stack([res[f"trajectory.{n}"] for n in REF_NAMES])
+    assert _diff(traj[:-1], ref.columns(REF_NAMES)[1:]) <= TOL
+    # ... and it is not the plain Jacobi scheme
+    jac = sim.run(RunSpec(case=case, method=method, T=T, h=H, scheme="jacobi"))
+    assert _diff(ctl, jac.columns(CTL_NAMES)) > 1.0
+
+
+@pytest.mark.parametrize("case,method", [(1, "NTSMC"), (2, "Proposed")])
+def test_ssp_in_libcosim_equals_harness_jacobi(sim, case, method):
+    data = run_ssp_libcosim(BUILD / SSP_NAME, f"case{case}_{method}", T, H)
+    ref = sim.run(RunSpec(case=case, method=method, T=T, h=H, scheme="jacobi"))
+    assert ref.status == "ok"
+    assert _diff(data, ref.data) <= TOL
