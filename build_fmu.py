@@ -693,11 +693,59 @@ def build_one(spec, out_dir, bridge_so, tmp):
         z.writestr("documentation/licenses/LICENSE.txt",
                    (ROOT / "LICENSE").read_text(encoding="utf-8"))
         z.writestr("model.png", icon_png(spec))
+        z.writestr("documentation/externalDependencies.txt", external_dependencies(spec))
     problems = validate_fmu(str(target))
     if problems:
         raise BuildError(f"{target.name} failed fmpy validation:\n  " + "\n  ".join(problems))
     write_osp_model_description(spec, target)
     return target
+
+
+EXTERNAL_DEPENDENCIES = """{name}.fmu: external dependencies
+=================================
+
+The model's code is Python (resources/python/, standard library only, no
+numpy, nothing to install with pip). The FMI layer in
+binaries/linux64/{name}.so runs it in CPython {pyver}:
+
+* in a Python host (fmpy, PyFMI, libcosimpy), the host's interpreter, which
+  must be CPython {pyver}; another version is refused at fmi2Instantiate with a
+  message;
+* in any other host (C programs, libcosim, OMSimulator, ...), the FMU loads the
+  CPython {pyver} shared library itself (no LD_PRELOAD needed). At build time
+  that library was
+      {libpython}
+  with prefix
+      {home}
+  Another CPython {pyver} installation is selected with the environment
+  variables AUVFMU_LIBPYTHON=/path/to/libpython{pyver}.so.1.0 and
+  AUVFMU_PYTHONHOME=/its/prefix (the folder holding lib/python{pyver}).
+  Without a usable libpython, fmi2Instantiate returns NULL and logs why.
+
+Platform: linux64 only (x86_64 Linux with glibc, libdl, libpthread, libm).
+See documentation/index.html, "Running this FMU".
+"""
+
+
+def external_dependencies(spec):
+    """``documentation/externalDependencies.txt``: the interpreter / libpython
+    requirement (the facts of :data:`HOST_HTML`)."""
+    pyver = f"{sys.version_info[0]}.{sys.version_info[1]}"
+    return EXTERNAL_DEPENDENCIES.format(name=spec.name, pyver=pyver, libpython=_libpython(),
+                                        home=sys.base_prefix)
+
+
+def add_reference_results(out):
+    """Record each FMU's reference result (``org.fmi-standard.fmi-ls-ref``, see
+    harness/refresults.py) by running the freshly built FMUs of ``out`` in a
+    subprocess, and add it to the FMUs."""
+    out = Path(out).resolve()
+    cwd = ROOT if (ROOT / "harness").is_dir() else None
+    r = subprocess.run([sys.executable, "-m", "harness.refresults", str(out)], capture_output=True,
+                       text=True, cwd=cwd)
+    if r.returncode != 0:
+        raise BuildError(f"recording the reference results failed:\n{r.stderr[-3000:]}")
+    return r.stdout
 
 
 def write_loop_packages(out):
@@ -735,7 +783,13 @@ def main(argv=None):
             shown = target.resolve().relative_to(Path.cwd()) if target.resolve().is_relative_to(Path.cwd()) else target
             print(f"built {shown}: {n} variables ({len(spec.inputs)} in, {len(spec.outputs)} out, "
                   f"{len(spec.parameters)} parameters), fmpy validation: no findings")
-        if not args.floor and not args.only:
+        if not args.floor and all((out / f"{s.name}.fmu").exists() for s in FMUS):
+            try:
+                add_reference_results(out)
+            except BuildError as e:
+                print(f"build_fmu: {e}", file=sys.stderr)
+                return 1
+            print(f"recorded the reference results (extra/org.fmi-standard.fmi-ls-ref/)")
             paths = write_loop_packages(out)
             print(f"wrote {len(paths) - 1} OspSystemStructure.xml under {out / 'osp'} and {paths[-1]}")
     return 0
