@@ -789,7 +789,7 @@ def main(argv=None):
             except BuildError as e:
                 print(f"build_fmu: {e}", file=sys.stderr)
                 return 1
-            print(f"recorded the reference results (extra/org.fmi-standard.fmi-ls-ref/)")
+            print("recorded the reference results (extra/org.fmi-standard.fmi-ls-ref/)")
             paths = write_loop_packages(out)
             print(f"wrote {len(paths) - 1} OspSystemStructure.xml under {out / 'osp'} and {paths[-1]}")
     return 0

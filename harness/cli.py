@@ -98,15 +98,15 @@ def cmd_run(args):
                    controller=sets["controller"], plant=sets["plant"],
                    trajectory=sets["trajectory"],
                    scheme=args.scheme or ("jacobi" if args.master == "libcosim" else "gauss-seidel"))
-    if args.master == "libcosim":
-        from .osp import run_libcosim
-        res = run_libcosim(spec, args.fmus)
-    else:
-        with CoSimulation(args.fmus) as sim:
-            try:
+    try:
+        if args.master == "libcosim":
+            from .osp import run_libcosim
+            res = run_libcosim(spec, args.fmus)
+        else:
+            with CoSimulation(args.fmus) as sim:
                 res = sim.run(spec)
-            except FMUError as e:
-                raise CLIError(_fmu_rejection(e)) from None
+    except FMUError as e:
+        raise CLIError(_fmu_rejection(e)) from None
     m = run_metrics(res)
     out = Path(args.out)
     csv = res.write_csv(out / f"{run_name(spec.case, spec.method, spec.preset, args.tag)}.csv")

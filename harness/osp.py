@@ -228,9 +228,14 @@ def run_libcosim(spec, fmu_dir="build"):
     if missing:
         raise FileNotFoundError(f"FMU(s) {', '.join(missing)} not found in {fmu_dir}; "
                                 "build them with 'make fmus'")
-    ctl, plant, traj = CoSimulation.parameters(None, spec)
-    params = {"controller": ctl, "plant": plant, "trajectory": traj}
     _ns_step(spec.h)
+    # libcosim ends the process (std::terminate) when an FMU fails its
+    # initialization: let the harness's own master initialise the same system
+    # first, so that rejected parameters raise harness.fmu.FMUError instead.
+    with CoSimulation(fmu_dir) as sim:
+        sim.run(spec.with_(T=spec.h))
+        ctl, plant, traj = sim.parameters(spec)
+    params = {"controller": ctl, "plant": plant, "trajectory": traj}
     n = int(round(spec.end_time / spec.h))
     _quiet()
     t0 = time.perf_counter()
@@ -243,11 +248,16 @@ def run_libcosim(spec, fmu_dir="build"):
         data = record(execution, n, spec.h)
         del execution
     status, message = "ok", ""
-    for k, row in enumerate(data):
+    for k, row in enumerate(data):      # the harness master's stopping rules
         err = math.dist(row[1:4], row[1 + len(STATE_NAMES) + len(_TRUE):][:3])
-        if not abs(row[4]) < MAX_PITCH or not err < MAX_POSITION_ERROR:
-            status, message = "diverged", f"at t = {row[0]:.2f} s (position error {err:.3g} m)"
-            data = data[:k]
-            break
+        if not abs(row[4]) < MAX_PITCH:
+            message = (f"pitch reached the singularity abs(theta) = pi/2 of (2) at "
+                       f"t = {row[0]:.2f} s (position error {err:.3g} m)")
+        elif not err < MAX_POSITION_ERROR:
+            message = f"position error {err:.3g} m above {MAX_POSITION_ERROR:g} m at t = {row[0]:.2f} s"
+        else:
+            continue
+        status, data = "diverged", data[:k]
+        break
     assert data.shape[1] == len(COLUMNS)
     return RunResult(spec, data, status, message, time.perf_counter() - t0, [])

@@ -22,7 +22,6 @@ What each importer does (read from their sources, confirmed by the tests):
   parameter bindings, not a system-level one, so :func:`run_ssp_libcosim`
   sets the chosen ``.ssv``'s values as initial values.
 """
-import io
 import zipfile
 from pathlib import Path
 from xml.etree import ElementTree as ET

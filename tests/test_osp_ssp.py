@@ -160,6 +160,12 @@ def test_cli_master_libcosim(fmus, tmp_path):
                         "libcosim", "--scheme", "gauss-seidel", "--T", "0.1", "--out", str(tmp_path)],
                        capture_output=True, text=True, cwd=ROOT)
     assert r.returncode == 2 and "Jacobi" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    # a parameter the controller rejects: one readable line, not libcosim's abort
+    r = subprocess.run([sys.executable, "-m", "harness", "--fmus", str(BUILD), "run", "--master",
+                        "libcosim", "--set", "k_x=-1", "--T", "0.1", "--out", str(tmp_path)],
+                       capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 2 and "k_x = -1.0" in r.stderr, r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
 
 
 # ---------------------------------------------------------------------------
