@@ -8,7 +8,9 @@ connector),
 the three FMUs under ``resources/`` and one parameter set
 ``resources/case<N>_<method>.ssv`` per case and method (names relative to the
 system: ``controller.method``, ``plant.x0``, ...). The system binds
-``case1_Proposed.ssv``; the others are alternatives a tool selects.
+``case1_Proposed.ssv``, and each component carries the same values inline
+(libcosim reads component bindings only); the other sets are alternatives a
+tool selects.
 
 What each importer does (read from their sources, confirmed by the tests):
 
@@ -19,8 +21,9 @@ What each importer does (read from their sources, confirmed by the tests):
   the parameter set it is given (``parameter_set=``).
 * libcosim steps Jacobi-style and initialises by iterating in initialization
   mode (harness scheme ``jacobi``); it applies each component's own
-  parameter bindings, not a system-level one, so :func:`run_ssp_libcosim`
-  sets the chosen ``.ssv``'s values as initial values.
+  parameter bindings (here: case1_Proposed) and ignores the system-level one,
+  so :func:`run_ssp_libcosim` sets the chosen ``.ssv``'s values as initial
+  values (libcosimpy cannot select a parameter set by name).
 """
 import zipfile
 from pathlib import Path
@@ -47,25 +50,37 @@ def parameter_set_names():
     return [f"case{c}_{m}" for c in CASES for m in METHODS]
 
 
+def _parameter_set(parent, name, values, types, prefix=""):
+    root = ET.SubElement(parent, _q("ssv", "ParameterSet"), version="1.0", name=name) \
+        if parent is not None else ET.Element(_q("ssv", "ParameterSet"), version="1.0", name=name)
+    ps = ET.SubElement(root, _q("ssv", "Parameters"))
+    for var, value in values.items():
+        p = ET.SubElement(ps, _q("ssv", "Parameter"), name=prefix + var)
+        if types[var] == "Real":
+            ET.SubElement(p, _q("ssv", "Real"), value=repr(float(value)))
+        else:
+            ET.SubElement(p, _q("ssv", "Integer"), value=str(int(value)))
+    return root
+
+
 def ssv(name, params, types):
-    """One ``.ssv`` parameter set (bytes): ``params`` = ``{instance: {variable: value}}``."""
+    """One ``.ssv`` parameter set (bytes): ``params`` = ``{instance: {variable: value}}``,
+    written with names relative to the system (``controller.method``)."""
     for p, uri in NS.items():
         ET.register_namespace(p, uri)
-    root = ET.Element(_q("ssv", "ParameterSet"), version="1.0", name=name)
-    ps = ET.SubElement(root, _q("ssv", "Parameters"))
-    for inst, values in params.items():
-        for var, value in values.items():
-            p = ET.SubElement(ps, _q("ssv", "Parameter"), name=f"{inst}.{var}")
-            if types[inst][var] == "Real":
-                ET.SubElement(p, _q("ssv", "Real"), value=repr(float(value)))
-            else:
-                ET.SubElement(p, _q("ssv", "Integer"), value=str(int(value)))
+    flat = {f"{inst}.{var}": v for inst, values in params.items() for var, v in values.items()}
+    kinds = {f"{inst}.{var}": types[inst][var] for inst, values in params.items() for var in values}
+    root = _parameter_set(None, name, flat, kinds)
     ET.indent(root)
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
 
 
-def ssd(mds, default_set=DEFAULT_SET, stop_time=150.0):
-    """``SystemStructure.ssd`` (bytes); ``mds`` = ``{instance: fmpy ModelDescription}``."""
+def ssd(mds, default_params=None, types=None, default_set=DEFAULT_SET, stop_time=150.0):
+    """``SystemStructure.ssd`` (bytes); ``mds`` = ``{instance: fmpy ModelDescription}``.
+
+    The system binds ``resources/<default_set>.ssv``; with ``default_params``
+    (``{instance: {variable: value}}``, the same values) each component also
+    carries them inline, unprefixed: libcosim applies component bindings only."""
     for p, uri in NS.items():
         ET.register_namespace(p, uri)
     root = ET.Element(_q("ssd", "SystemStructureDescription"), version="1.0",
@@ -88,6 +103,11 @@ def ssd(mds, default_set=DEFAULT_SET, stop_time=150.0):
             if v.causality == "output" or (v.causality == "input" and v.name in connected):
                 c = ET.SubElement(conns, _q("ssd", "Connector"), name=v.name, kind=v.causality)
                 ET.SubElement(c, _q("ssc", "Real"))
+        if default_params:
+            b = ET.SubElement(ET.SubElement(comp, _q("ssd", "ParameterBindings")),
+                              _q("ssd", "ParameterBinding"))
+            _parameter_set(ET.SubElement(b, _q("ssd", "ParameterValues")), default_set,
+                           default_params[inst], types[inst])
     connections = ET.SubElement(system, _q("ssd", "Connections"))
     for a, out, b, inp in CONNECTIONS:
         ET.SubElement(connections, _q("ssd", "Connection"), startElement=a, startConnector=out,
@@ -105,7 +125,7 @@ def write_ssp(fmu_dir, target=None):
     mds = {i: read_model_description(str(fmu_dir / f"{m}.fmu")) for i, m in LOOP.items()}
     types = _types(fmu_dir)
     with zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as z:
-        z.writestr("SystemStructure.ssd", ssd(mds))
+        z.writestr("SystemStructure.ssd", ssd(mds, case_parameters(1, "Proposed"), types))
         for model in LOOP.values():
             z.write(fmu_dir / f"{model}.fmu", f"resources/{model}.fmu")
         for case in CASES:

@@ -220,3 +220,15 @@ def test_ssp_in_libcosim_equals_harness_jacobi(sim, case, method):
     ref = sim.run(RunSpec(case=case, method=method, T=T, h=H, scheme="jacobi"))
     assert ref.status == "ok"
     assert _diff(data, ref.data) <= TOL
+
+
+def test_ssp_default_parameter_set_in_libcosim_without_help(sim):
+    """Loaded as is (no initial values from the harness), libcosim applies the
+    components' bindings: case 1, Proposed."""
+    from libcosimpy.CosimExecution import CosimExecution
+    from harness.osp import _quiet, record
+    _quiet()
+    ex = CosimExecution.from_ssp_file(str(BUILD / SSP_NAME), step_size=round(H * 1e9))
+    data = record(ex, 128, H)
+    ref = sim.run(RunSpec(case=1, method="Proposed", T=1.0, h=H, scheme="jacobi"))
+    assert _diff(data, ref.data) <= TOL
