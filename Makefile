@@ -4,7 +4,7 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 FMUS   := build/AUVController.fmu build/AUVPlant.fmu build/ReferenceTrajectory.fmu
-FMU_SOURCES := build_fmu.py LICENSE harness/osp.py harness/ssp.py $(shell find fmu_src plant -name '*.py' -o -name '*.html' -o -name '*.c' -o -name '*.h')
+FMU_SOURCES := build_fmu.py LICENSE harness/osp.py harness/ssp.py harness/refresults.py harness/cases.py harness/master.py $(shell find fmu_src plant -name '*.py' -o -name '*.html' -o -name '*.c' -o -name '*.h')
 
 .PHONY: all setup fmus test paper bench clean
 

@@ -18,8 +18,17 @@ its model adapter script and the packages it bundles:
    compiler against the FMI 2.0 headers that fmpy ships and the headers of the
    Python running this script: ``binaries/linux64/<id>.so`` (the FMI API,
    which references no Python symbol) and ``fmi2_python_bridge.so``;
-5. documentation, license and icon are added, and ``fmpy.validation`` must
-   report no finding, otherwise the build fails.
+5. documentation (with ``documentation/externalDependencies.txt``, the
+   CPython / libpython requirement), license and icon are added, and
+   ``fmpy.validation`` must report no finding, otherwise the build fails;
+6. ``<Model>_OspModelDescription.xml`` (OSP-IS variable groups,
+   :data:`OSP_GROUPS`) is written next to the FMU and into its ``extra/``.
+
+After all three FMUs are built: each FMU's reference result
+(``extra/org.fmi-standard.fmi-ls-ref/``) is recorded by running the fresh
+FMUs in a subprocess (``harness/refresults.py``, a few seconds), and the
+closed loop is packaged as ``osp/case<N>_<method>/OspSystemStructure.xml``
+and ``AUVClosedLoop.ssp`` (``harness/osp.py``, ``harness/ssp.py``).
 
 Dependencies: outputs change only in ``doStep``, so ``ModelStructure/Outputs``
 lists ``dependencies=""``. The outputs of initialization mode do depend on

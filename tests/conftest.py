@@ -12,7 +12,8 @@ FMU_NAMES = ("AUVController", "AUVPlant", "ReferenceTrajectory")
 
 def _sources():
     yield ROOT / "build_fmu.py"
-    yield from (ROOT / "harness" / f for f in ("osp.py", "ssp.py", "refresults.py"))
+    yield from (ROOT / "harness" / f for f in ("osp.py", "ssp.py", "refresults.py", "cases.py",
+                                               "master.py"))
     for folder in (ROOT / "fmu_src", ROOT / "plant"):
         yield from (p for p in folder.rglob("*") if p.suffix in (".py", ".html", ".c", ".h"))
 
