@@ -217,7 +217,10 @@ def run_libcosim(spec, fmu_dir="build"):
     generated ``OspSystemStructure.xml`` (Jacobi stepping; ``spec.scheme`` must be
     ``jacobi``, the scheme libcosim implements). Returns a
     :class:`harness.master.RunResult`; a run is marked diverged at the first
-    point the harness's master would have stopped it."""
+    point the harness's master would have stopped it (libcosim itself runs to
+    the end). Parameters an FMU rejects raise :class:`harness.fmu.FMUError`:
+    the harness's master initialises the system first, because libcosim ends
+    the process when an FMU fails its initialization."""
     from libcosimpy.CosimExecution import CosimExecution
     from .master import COLUMNS, MAX_PITCH, MAX_POSITION_ERROR, CoSimulation, RunResult
     if spec.scheme != "jacobi":
