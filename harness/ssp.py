@@ -18,7 +18,8 @@ What each importer does (read from their sources, confirmed by the tests):
   the previous step (Jacobi), and starts every connector at 0: in the first
   step the controller sees a zero state and reference and the plant a zero
   command. This is the harness scheme ``jacobi-zero-start``. It applies only
-  the parameter set it is given (``parameter_set=``).
+  the parameter set it is given (``parameter_set=``), and advances time by
+  ``time += step_size`` (at h = 0.01 s: 501 steps for ``stop_time=5``).
 * libcosim steps Jacobi-style and initialises by iterating in initialization
   mode (harness scheme ``jacobi``); it applies each component's own
   parameter bindings (here: case1_Proposed) and ignores the system-level one,
