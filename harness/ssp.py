@@ -39,7 +39,8 @@ __all__ = ["SSP_NAME", "ssd", "ssv", "write_ssp", "run_ssp_fmpy", "run_ssp_libco
 SSP_NAME = "AUVClosedLoop.ssp"
 NS = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
       "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
-      "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues"}
+      "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
+      "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations"}
 DEFAULT_SET = "case1_Proposed"
 
 
@@ -76,7 +77,8 @@ def ssv(name, params, types):
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
 
 
-def ssd(mds, default_params=None, types=None, default_set=DEFAULT_SET, stop_time=150.0):
+def ssd(mds, default_params=None, types=None, default_set=DEFAULT_SET, stop_time=150.0,
+        step=0.01):
     """``SystemStructure.ssd`` (bytes); ``mds`` = ``{instance: fmpy ModelDescription}``.
 
     The system binds ``resources/<default_set>.ssv``; with ``default_params``
@@ -113,7 +115,14 @@ def ssd(mds, default_params=None, types=None, default_set=DEFAULT_SET, stop_time
     for a, out, b, inp in CONNECTIONS:
         ET.SubElement(connections, _q("ssd", "Connection"), startElement=a, startConnector=out,
                       endElement=b, endConnector=inp)
-    ET.SubElement(root, _q("ssd", "DefaultExperiment"), startTime="0.0", stopTime=repr(stop_time))
+    exp = ET.SubElement(root, _q("ssd", "DefaultExperiment"), startTime="0.0",
+                        stopTime=repr(stop_time))
+    # libcosim takes its algorithm from this annotation (and crashes without one
+    # when no step size is passed); libcosim reads the prefixes literally
+    note = ET.SubElement(ET.SubElement(exp, _q("ssd", "Annotations")), _q("ssc", "Annotation"),
+                         type="com.opensimulationplatform")
+    ET.SubElement(ET.SubElement(note, _q("osp", "Algorithm")), _q("osp", "FixedStepAlgorithm"),
+                  baseStepSize=repr(step))
     ET.indent(root)
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
 

@@ -232,3 +232,15 @@ def test_ssp_default_parameter_set_in_libcosim_without_help(sim):
     data = record(ex, 128, H)
     ref = sim.run(RunSpec(case=1, method="Proposed", T=1.0, h=H, scheme="jacobi"))
     assert _diff(data, ref.data) <= TOL
+
+
+def test_ssp_runs_in_libcosim_with_its_own_step(sim):
+    """Without a step size libcosim takes the OSP algorithm annotation of the
+    DefaultExperiment (fixed step 0.01 s)."""
+    from libcosimpy.CosimExecution import CosimExecution
+    from harness.osp import _quiet, record
+    _quiet()
+    ex = CosimExecution.from_ssp_file(str(BUILD / SSP_NAME))
+    data = record(ex, 20, 0.01)
+    ref = sim.run(RunSpec(case=1, method="Proposed", T=0.2, h=0.01, scheme="jacobi"))
+    assert _diff(data, ref.data) <= TOL
