@@ -1,6 +1,7 @@
 """Command line: ``python -m harness {run,paper,bench}``.
 
     python -m harness run --case 1 --method Proposed [--set NAME=VALUE ...] [--h 0.01] [--T 150]
+    python -m harness run --master libcosim ...    (OSP's libcosim, Jacobi; harness/osp.py)
     python -m harness paper [--jobs N] [--quick]
     python -m harness bench
 
@@ -158,7 +159,7 @@ def build_parser():
                    help="FMU parameter (controller by default; plant.NAME, trajectory.NAME)")
     r.add_argument("--h", type=float, default=0.01, help="communication step [s]")
     r.add_argument("--T", type=float, default=None, help="end time [s] (default 150)")
-    r.add_argument("--scheme", default=None, choices=["gauss-seidel", "jacobi"],
+    r.add_argument("--scheme", default=None, choices=["gauss-seidel", "jacobi", "jacobi-zero-start"],
                    help="default: gauss-seidel (fmpy master), jacobi (libcosim)")
     r.add_argument("--master", default="fmpy", choices=["fmpy", "libcosim"],
                    help="fmpy: the harness's own master; libcosim: OSP's (harness/osp.py)")
