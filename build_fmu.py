@@ -18,8 +18,17 @@ its model adapter script and the packages it bundles:
    compiler against the FMI 2.0 headers that fmpy ships and the headers of the
    Python running this script: ``binaries/linux64/<id>.so`` (the FMI API,
    which references no Python symbol) and ``fmi2_python_bridge.so``;
-5. documentation, license and icon are added, and ``fmpy.validation`` must
-   report no finding, otherwise the build fails.
+5. documentation (with ``documentation/externalDependencies.txt``, the
+   CPython / libpython requirement), license and icon are added, and
+   ``fmpy.validation`` must report no finding, otherwise the build fails;
+6. ``<Model>_OspModelDescription.xml`` (OSP-IS variable groups,
+   :data:`OSP_GROUPS`) is written next to the FMU and into its ``extra/``.
+
+After all three FMUs are built: each FMU's reference result
+(``extra/org.fmi-standard.fmi-ls-ref/``) is recorded by running the fresh
+FMUs in a subprocess (``harness/refresults.py``, a few seconds), and the
+closed loop is packaged as ``osp/case<N>_<method>/OspSystemStructure.xml``
+and ``AUVClosedLoop.ssp`` (``harness/osp.py``, ``harness/ssp.py``).
 
 Dependencies: outputs change only in ``doStep``, so ``ModelStructure/Outputs``
 lists ``dependencies=""``. The outputs of initialization mode do depend on
@@ -568,6 +577,103 @@ def icon_png(spec):
 
 
 # ---------------------------------------------------------------------------
+# OSP (Open Simulation Platform) interface description
+# ---------------------------------------------------------------------------
+#: OSP-IS variable groups per FMU: (OSP type, group name, variables). Every
+#: input and output belongs to exactly one group; plant and controller share
+#: group names, so that OspSystemStructure.xml connects them group by group.
+OSP_GROUPS = {
+    "AUVController": (
+        ("LinearDisplacement", "position", ("x", "y", "z")),
+        ("AngularDisplacement", "attitude", ("theta", "psi")),
+        ("LinearVelocity", "linear_velocity", ("u", "v", "w")),
+        ("AngularVelocity", "angular_velocity", ("q", "r")),
+        ("LinearDisplacement", "reference_position", ("x_r", "y_r", "z_r")),
+        ("LinearVelocity", "reference_velocity", ("xd_r", "yd_r", "zd_r")),
+        ("LinearAcceleration", "reference_acceleration", ("xdd_r", "ydd_r", "zdd_r")),
+        ("Force", "force", ("X",)),
+        ("Torque", "torque", ("M", "N")),
+        ("Force", "disturbance_force_estimate", ("tau_du_hat",)),
+        ("Torque", "disturbance_torque_estimate", ("tau_dq_hat", "tau_dr_hat")),
+        ("LinearVelocity", "virtual_surge_velocity", ("u_d",)),
+        ("AngularVelocity", "virtual_angular_velocity", ("q_d", "r_d")),
+        ("LinearVelocity", "filtered_surge_velocity", ("u_df",)),
+        ("AngularVelocity", "filtered_angular_velocity", ("q_df", "r_df")),
+        ("LinearDisplacement", "position_error", ("x_e", "y_e", "z_e")),
+        ("AngularDisplacement", "attitude_error", ("theta_e", "psi_e")),
+        ("Generic", "sliding_surfaces", ("s_u", "s_q", "s_r")),
+    ),
+    "AUVPlant": (
+        ("Force", "force", ("X",)),
+        ("Torque", "torque", ("M", "N")),
+        ("Force", "external_disturbance_force", ("tau_du_ext", "tau_dv_ext", "tau_dw_ext")),
+        ("Torque", "external_disturbance_torque", ("tau_dq_ext", "tau_dr_ext")),
+        ("LinearDisplacement", "position", ("x", "y", "z")),
+        ("AngularDisplacement", "attitude", ("theta", "psi")),
+        ("LinearVelocity", "linear_velocity", ("u", "v", "w")),
+        ("AngularVelocity", "angular_velocity", ("q", "r")),
+        ("Force", "disturbance_force", ("tau_du", "tau_dv", "tau_dw")),
+        ("Torque", "disturbance_torque", ("tau_dq", "tau_dr")),
+    ),
+    "ReferenceTrajectory": (
+        ("LinearDisplacement", "reference_position", ("x_r", "y_r", "z_r")),
+        ("LinearVelocity", "reference_velocity", ("xd_r", "yd_r", "zd_r")),
+        ("LinearAcceleration", "reference_acceleration", ("xdd_r", "ydd_r", "zdd_r")),
+    ),
+}
+OSP_MD_NS = "https://open-simulation-platform.com/OspModelDescription/1.0.0"
+#: Where the OSP description goes inside the FMU (libcosim reads the copy next
+#: to the FMU, ``<ModelName>_OspModelDescription.xml``).
+OSP_EXTRA = "extra/com.opensimulationplatform"
+
+
+def osp_model_description(spec):
+    """``<ModelName>_OspModelDescription.xml`` (OSP-IS 1.0) of ``spec`` as bytes:
+    units and the variable groups of :data:`OSP_GROUPS`."""
+    groups = OSP_GROUPS.get(spec.name.removeprefix("Floor"))
+    if groups is None:
+        raise BuildError(f"{spec.name}: no OSP variable groups defined")
+    table = {v.name: v for v in (*spec.inputs, *spec.outputs)}
+    grouped = [n for _, _, names in groups for n in names]
+    stray = sorted(set(grouped) - set(table))
+    missing = [n for n in table if n not in grouped]
+    doubled = sorted({n for n in grouped if grouped.count(n) > 1})
+    if stray or missing or doubled:
+        raise BuildError(f"{spec.name}: OSP groups name unknown variables {stray}, miss "
+                         f"{missing} or repeat {doubled}")
+    ET.register_namespace("", OSP_MD_NS)
+    q = lambda tag: f"{{{OSP_MD_NS}}}{tag}"  # noqa: E731
+    root = ET.Element(q("OspModelDescription"), version="1.0")
+    units = ET.SubElement(root, q("UnitDefinitions"))
+    for u in sorted({table[n].unit for n in grouped if table[n].unit}):
+        base = {k: "0" for k in ("kg", "m", "s", "A", "K", "mol", "cd", "rad")}
+        base.update({k: str(e) for k, e in UNITS[u][0].items()})
+        ET.SubElement(ET.SubElement(units, q("Unit"), name=u), q("BaseUnit"),
+                      {**base, "factor": "1.0", "offset": "0.0"})
+    vg = ET.SubElement(root, q("VariableGroups"))
+    for kind, name, names in groups:
+        g = ET.SubElement(vg, q(kind), name=name)
+        for n in names:
+            attrs = {"ref": n}
+            if table[n].unit:
+                attrs["unit"] = table[n].unit
+            ET.SubElement(g, q("Variable"), attrs)
+    ET.indent(root)
+    return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
+
+
+def write_osp_model_description(spec, target):
+    """Ship the OSP description next to the FMU ``target`` (where libcosim looks)
+    and inside it under ``extra/``; returns the outside path."""
+    data = osp_model_description(spec)
+    outside = target.with_name(f"{spec.name}_OspModelDescription.xml")
+    outside.write_bytes(data)
+    with zipfile.ZipFile(target, "a", zipfile.ZIP_DEFLATED) as z:
+        z.writestr(f"{OSP_EXTRA}/{spec.name}_OspModelDescription.xml", data)
+    return outside
+
+
+# ---------------------------------------------------------------------------
 def _guid(spec, deps, files):
     h = hashlib.sha256()
     h.update(model_description(spec, deps, "{}"))
@@ -598,10 +704,67 @@ def build_one(spec, out_dir, bridge_so, tmp):
         z.writestr("documentation/licenses/LICENSE.txt",
                    (ROOT / "LICENSE").read_text(encoding="utf-8"))
         z.writestr("model.png", icon_png(spec))
+        z.writestr("documentation/externalDependencies.txt", external_dependencies(spec))
     problems = validate_fmu(str(target))
     if problems:
         raise BuildError(f"{target.name} failed fmpy validation:\n  " + "\n  ".join(problems))
+    write_osp_model_description(spec, target)
     return target
+
+
+EXTERNAL_DEPENDENCIES = """{name}.fmu: external dependencies
+=================================
+
+The model's code is Python (resources/python/, standard library only, no
+numpy, nothing to install with pip). The FMI layer in
+binaries/linux64/{name}.so runs it in CPython {pyver}:
+
+* in a Python host (fmpy, PyFMI, libcosimpy), the host's interpreter, which
+  must be CPython {pyver}; another version is refused at fmi2Instantiate with a
+  message;
+* in any other host (C programs, libcosim, OMSimulator, ...), the FMU loads the
+  CPython {pyver} shared library itself (no LD_PRELOAD needed). At build time
+  that library was
+      {libpython}
+  with prefix
+      {home}
+  Another CPython {pyver} installation is selected with the environment
+  variables AUVFMU_LIBPYTHON=/path/to/libpython{pyver}.so.1.0 and
+  AUVFMU_PYTHONHOME=/its/prefix (the folder holding lib/python{pyver}).
+  Without a usable libpython, fmi2Instantiate returns NULL and logs why.
+
+Platform: linux64 only (x86_64 Linux with glibc, libdl, libpthread, libm).
+See documentation/index.html, "Running this FMU".
+"""
+
+
+def external_dependencies(spec):
+    """``documentation/externalDependencies.txt``: the interpreter / libpython
+    requirement (the facts of :data:`HOST_HTML`)."""
+    pyver = f"{sys.version_info[0]}.{sys.version_info[1]}"
+    return EXTERNAL_DEPENDENCIES.format(name=spec.name, pyver=pyver, libpython=_libpython(),
+                                        home=sys.base_prefix)
+
+
+def add_reference_results(out):
+    """Record each FMU's reference result (``org.fmi-standard.fmi-ls-ref``, see
+    harness/refresults.py) by running the freshly built FMUs of ``out`` in a
+    subprocess, and add it to the FMUs."""
+    out = Path(out).resolve()
+    cwd = ROOT if (ROOT / "harness").is_dir() else None
+    r = subprocess.run([sys.executable, "-m", "harness.refresults", str(out)], capture_output=True,
+                       text=True, cwd=cwd)
+    if r.returncode != 0:
+        raise BuildError(f"recording the reference results failed:\n{r.stderr[-3000:]}")
+    return r.stdout
+
+
+def write_loop_packages(out):
+    """The closed loop of the three FMUs in ``out``: ``osp/case<N>_<method>/OspSystemStructure.xml``
+    and ``AUVClosedLoop.ssp`` (see harness/osp.py and harness/ssp.py)."""
+    from harness.osp import write_system_structures
+    from harness.ssp import write_ssp
+    return [*write_system_structures(out), write_ssp(out)]
 
 
 def main(argv=None):
@@ -631,6 +794,15 @@ def main(argv=None):
             shown = target.resolve().relative_to(Path.cwd()) if target.resolve().is_relative_to(Path.cwd()) else target
             print(f"built {shown}: {n} variables ({len(spec.inputs)} in, {len(spec.outputs)} out, "
                   f"{len(spec.parameters)} parameters), fmpy validation: no findings")
+        if not args.floor and all((out / f"{s.name}.fmu").exists() for s in FMUS):
+            try:
+                add_reference_results(out)
+            except BuildError as e:
+                print(f"build_fmu: {e}", file=sys.stderr)
+                return 1
+            print("recorded the reference results (extra/org.fmi-standard.fmi-ls-ref/)")
+            paths = write_loop_packages(out)
+            print(f"wrote {len(paths) - 1} OspSystemStructure.xml under {out / 'osp'} and {paths[-1]}")
     return 0
 
 

@@ -1,6 +1,7 @@
 """Command line: ``auv-harness {run,paper,plot,bench}`` (or ``python -m harness ...``).
 
     auv-harness run --case 1 --method Proposed [--set NAME=VALUE ...] [--h 0.01] [--T 150]
+    auv-harness run --master libcosim ...      (OSP's libcosim, Jacobi; harness/osp.py)
     auv-harness paper [--jobs N] [--quick]
     auv-harness plot RUN.csv [--out DIR]
     auv-harness bench
@@ -206,7 +207,8 @@ def cmd_run(args):
     try:
         spec = RunSpec(case=args.case, method=method or "Proposed", preset=args.preset, h=args.h,
                        T=args.T, controller=sets["controller"], plant=sets["plant"],
-                       trajectory=sets["trajectory"], scheme=args.scheme)
+                       trajectory=sets["trajectory"],
+                       scheme=args.scheme or ("jacobi" if args.master == "libcosim" else "gauss-seidel"))
     except ValueError as e:
         msg = re.sub(r"^communication step h", "--h", str(e))
         raise CLIError(re.sub(r"^end time T", "--T", msg)) from None
@@ -218,14 +220,18 @@ def cmd_run(args):
         from tqdm import tqdm
         bar = tqdm(total=spec.steps, unit="step", unit_scale=True, desc="run", disable=None,
                    dynamic_ncols=True, file=sys.stderr)
-    with CoSimulation(args.fmus) as sim:
-        try:
-            res = sim.run(spec, progress=None if bar is None else (lambda k, n: bar.update(k - bar.n)))
-        except FMUError as e:
-            raise CLIError(_fmu_rejection(e)) from None
-        finally:
-            if bar is not None:
-                bar.close()
+    try:
+        if args.master == "libcosim":
+            from .osp import run_libcosim
+            res = run_libcosim(spec, args.fmus)
+        else:
+            with CoSimulation(args.fmus) as sim:
+                res = sim.run(spec, progress=None if bar is None else (lambda k, n: bar.update(k - bar.n)))
+    except FMUError as e:
+        raise CLIError(_fmu_rejection(e)) from None
+    finally:
+        if bar is not None:
+            bar.close()
     m = run_metrics(res)
     csv = claim_path(out, run_stem(spec, args.tag))
     res.write_csv(csv)
@@ -261,7 +267,10 @@ def add_run(sub):
     r.add_argument("--h", type=float, default=0.01, help="communication step [s], 0 < h <= 1")
     r.add_argument("--T", type=float, default=None,
                    help="end time [s], a multiple of h (default 150)")
-    r.add_argument("--scheme", default="gauss-seidel", choices=["gauss-seidel", "jacobi"])
+    r.add_argument("--scheme", default=None, choices=["gauss-seidel", "jacobi", "jacobi-zero-start"],
+                   help="default: gauss-seidel (fmpy master), jacobi (libcosim)")
+    r.add_argument("--master", default="fmpy", choices=["fmpy", "libcosim"],
+                   help="fmpy: the harness's own master; libcosim: OSP's (harness/osp.py)")
     r.add_argument("--out", default=RUN_OUT,
                    help=f"folder of the CSV (default {RUN_OUT}; an existing file is never replaced)")
     r.add_argument("--tag", default="", help="suffix of the CSV name")

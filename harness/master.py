@@ -11,6 +11,8 @@ plant integrates ``[t_k, t_k + h]`` with the ``tau_k`` the controller computed
 from the state at ``t_k`` (SPEC section 4). ``jacobi`` steps all three from
 the outputs at ``t_k``, so the plant applies ``tau_{k-1}`` (``tau_0`` from
 initialization mode on the first step): one communication step of delay.
+``jacobi-zero-start`` is ``jacobi`` with every connected input 0 in the first
+step, as ``fmpy.ssp.simulation.simulate_ssp`` runs an SSP (harness/ssp.py).
 Instances are reset and reused across runs.
 
 Each row of a result is one communication point ``t_k``: the plant outputs
@@ -39,6 +41,9 @@ TRUE_NAMES = ("tau_du", "tau_dv", "tau_dw", "tau_dq", "tau_dr")
 CTL_NAMES = ("X", "M", "N", "tau_du_hat", "tau_dq_hat", "tau_dr_hat", "u_d", "q_d", "r_d",
              "u_df", "q_df", "r_df", "x_e", "y_e", "z_e", "theta_e", "psi_e", "s_u", "s_q", "s_r")
 COLUMNS = ("time",) + STATE_NAMES + TRUE_NAMES + REF_NAMES + CTL_NAMES
+
+#: Stepping schemes of :class:`RunSpec` (see the module docstring).
+SCHEMES = ("gauss-seidel", "jacobi", "jacobi-zero-start")
 
 #: A run stops as diverged when the position error exceeds this [m] ...
 MAX_POSITION_ERROR = 1000.0
@@ -79,7 +84,7 @@ class RunSpec:
         numbers; a ``method`` here replaces ``method`` above (and is removed from
         ``controller``), so the run is labelled and scored as what it runs.
     scheme : str
-        ``gauss-seidel`` or ``jacobi``.
+        ``gauss-seidel``, ``jacobi`` or ``jacobi-zero-start`` (:data:`SCHEMES`).
     """
     case: int = 1
     method: str = "Proposed"
@@ -128,8 +133,8 @@ class RunSpec:
             raise ValueError(f"T / h = {T!r} / {self.h!r} = {n:.3g} communication steps, more than "
                              f"the limit {MAX_STEPS:.0e} (harness.master.MAX_STEPS); use a larger h "
                              "or a shorter T")
-        if self.scheme not in ("gauss-seidel", "jacobi"):
-            raise ValueError(f"unknown scheme {self.scheme!r}; choose gauss-seidel or jacobi")
+        if self.scheme not in SCHEMES:
+            raise ValueError(f"unknown scheme {self.scheme!r}; choose {', '.join(SCHEMES)}")
 
     @property
     def steps(self):
@@ -283,7 +288,8 @@ class CoSimulation:
         for the memory bound)."""
         t0 = time.perf_counter()
         data, n, h = self._start(spec)
-        status, message, k = self._loop(data, n, h, spec.scheme == "jacobi", progress)
+        status, message, k = self._loop(data, n, h, spec.scheme != "gauss-seidel", progress,
+                                        spec.scheme == "jacobi-zero-start")
         logged = [(s.name, *m) for s in (self.ctl, self.plant, self.traj) for m in s.messages
                   if m[0] in ("warning", "error", "fatal")]
         return RunResult(spec, data[:k], status, message, time.perf_counter() - t0, logged)
@@ -337,7 +343,7 @@ class CoSimulation:
         self.overhead_cpu = own_cpu      # CPU time of the null loop (less sensitive to load)
         return loop, own, n
 
-    def _loop(self, data, n, h, jacobi, progress):
+    def _loop(self, data, n, h, jacobi, progress, zero_start=False):
         """The stepping loop: raw fmpy function pointers on preallocated value-reference
         arrays; every FMI call reads from or writes into the row of ``data`` in place,
         so a step allocates nothing but the floats of the divergence checks.
@@ -351,6 +357,8 @@ class CoSimulation:
         (vr_meas, n_meas), (vr_ref, n_ref), (vr_cx, n_cx), (vr_cr, n_cr), (vr_out, n_out), \
             (vr_tau, n_tau) = self._vr_arrays
         prev = ctypes.addressof(self._tau0)         # Jacobi: tau_0 of initialization mode
+        zero_buf = (ctypes.c_double * max(n_cx, n_cr, n_tau))()
+        zeros = ctypes.addressof(zero_buf)          # jacobi-zero-start: inputs of the first step
         if jacobi:
             st = c.get(c.comp, vr_out, n_out, prev)
             if st > 1:
@@ -381,10 +389,13 @@ class CoSimulation:
                 if not err < emax:
                     return "diverged", f"position error {err:.3g} m above {emax:g} m at t = {t:.2f} s", k
                 if jacobi:
-                    st = p_set(pc, vr_tau, n_tau, prev)
+                    st = p_set(pc, vr_tau, n_tau, zeros if zero_start and k == 0 else prev)
                     if st > 1:
                         p.fail("fmi2SetReal", st)
-                st = c_set(cc, vr_cx, n_cx, a + o_meas) or c_set(cc, vr_cr, n_cr, a + o_ref)
+                if zero_start and k == 0:     # fmpy.ssp: every connector starts at 0
+                    st = c_set(cc, vr_cx, n_cx, zeros) or c_set(cc, vr_cr, n_cr, zeros)
+                else:
+                    st = c_set(cc, vr_cx, n_cx, a + o_meas) or c_set(cc, vr_cr, n_cr, a + o_ref)
                 if st > 1:
                     c.fail("fmi2SetReal", st)
                 st = c_step(cc, t, h, 1)
