@@ -154,7 +154,9 @@ def test_cli_master_libcosim(fmus, tmp_path):
                         "--out", str(tmp_path)], capture_output=True, text=True, cwd=ROOT)
     assert r.returncode == 0, r.stderr
     assert "case 2, NTSMC" in r.stdout
-    data = np.genfromtxt(tmp_path / "case2_NTSMC_benchmark.csv", delimiter=",", names=True)
+    csvs = sorted(tmp_path.glob("case2_NTSMC_benchmark*.csv"))   # the name also encodes T
+    assert len(csvs) == 1, csvs
+    data = np.genfromtxt(csvs[0], delimiter=",", names=True)
     assert len(data) == 20 and data["x"][0] == CASES[2].x0[0]
     r = subprocess.run([sys.executable, "-m", "harness", "--fmus", str(BUILD), "run", "--master",
                         "libcosim", "--scheme", "gauss-seidel", "--T", "0.1", "--out", str(tmp_path)],
