@@ -3,8 +3,9 @@ and 6) to the project's FMI layer (:mod:`fmislave`). No control law lives here.
 
 Statuses (set by the FMI layer from what happens here):
 
-* a NaN or infinite input, a non-finite result, a step ``h`` above
-  :data:`H_MAX` or an invalid tunable parameter set during the run:
+* a NaN or infinite input, a non-finite result, a step ``h`` outside
+  [:data:`H_MIN`, :data:`H_MAX`] or an invalid tunable parameter set during
+  the run:
   ``fmi2DoStep`` returns ``fmi2Discard`` with a log line naming the variable
   and value; state and outputs keep their last valid values;
 * invalid parameters: ``fmi2ExitInitializationMode`` returns ``fmi2Error``
@@ -23,6 +24,11 @@ N_MEAS = 10
 #: Largest communication step [s] the sampled-data law is run with (its filters
 #: have time constants of 0.1 s; a longer step is refused, not extrapolated).
 H_MAX = 1.0
+#: Smallest communication step [s]: the law divides by the previous step (the
+#: BSMC reference derivative, the implicit STO correction), so an accepted
+#: step of, e.g., 1e-300 s would make the next step's forces absurd (1e302 N)
+#: or every later step fail; such a step is refused instead.
+H_MIN = 1e-6
 
 
 def initial_outputs(inputs, params, t0=0.0):
@@ -36,8 +42,9 @@ class _Stepper:
         self.ctl = ctl
 
     def step(self, u, t, h):
-        if not h <= H_MAX:
-            raise StepRejected(f"communication step h = {h!r} s is above H_MAX = {H_MAX} s")
+        if not H_MIN <= h <= H_MAX:
+            raise StepRejected(f"communication step h = {h!r} s is outside [H_MIN, H_MAX] = "
+                               f"[{H_MIN}, {H_MAX}] s")
         # Controller.step raises ValueError (and keeps its state) for a non-finite
         # input, output or advanced state: the FMI layer turns it into fmi2Discard
         return self.ctl.step(u[:N_MEAS], u[N_MEAS:], h)

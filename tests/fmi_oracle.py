@@ -14,7 +14,7 @@ warns: Levant's condition (24) for the controller's ``delta_bar``).
 What the oracle knows about each model is kept to a short table per FMU
 (:data:`MODELS`): the few parameters the fuzzer sets, their valid values
 (from SPEC section 6 and the models' documented bounds) and when a step is
-rejected (non-finite inputs; ``h`` above the controller's ``H_MAX = 1 s`` or
+rejected (non-finite inputs; ``h`` outside the controller's [1e-6, 1] s or
 above ``n_substeps * 1 s`` for the plant). Value references, types,
 causalities and variabilities come from ``modelDescription.xml``.
 
@@ -92,7 +92,8 @@ def _ctl_warns(p):
 
 
 def _ctl_rejects(u, p, h):
-    return not h <= 1.0 or not all(math.isfinite(x) for x in u)
+    """AUVController.py: h outside [H_MIN, H_MAX] = [1e-6, 1] s, or a non-finite input."""
+    return not 1e-6 <= h <= 1.0 or not all(math.isfinite(x) for x in u)
 
 
 def _plant_valid(p):
