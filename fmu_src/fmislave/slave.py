@@ -208,6 +208,9 @@ class TableSlave:
         return self._status()
 
     def do_step(self, t, h, params_changed):
+        # warnings belong to the call that logs them: a step rejected after a
+        # warning must not turn the next successful step into fmi2Warning
+        self._warned = False
         stepper = self._stepper
         if params_changed:
             p = self.params()
