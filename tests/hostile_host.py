@@ -136,6 +136,30 @@ def plan_op(spec, o, op, add):
         now = o.m.time
         t = {"now": now, "now+1": now + 1.0, "now-0.5": now - 0.5}.get(tc, tc)
         add(["doStep", t, h, int(op[3] % 2)], o.do_step(t, h))
+    elif name == "retryStep":
+        # a master's retry: save the state, step, restore it after a discard
+        slot = op[1]
+        plan_op(spec, o, ("getState", slot), add)
+        plan_op(spec, o, ("doStep", 0, op[2], op[3]), add)
+        if o.m.state == fo.STEP_FAILED:
+            plan_op(spec, o, ("setState", slot), add)
+    elif name == "tune":
+        # a parameter the oracle knows, set to one of its (valid or invalid) values
+        by_name = {v.name: v for v in spec.vars}
+        pname = list(spec.facts.domains)[op[1] % len(spec.facts.domains)]
+        dom = spec.facts.domains[pname]
+        v = by_name[pname]
+        ci = next(i for i, (vr, _) in enumerate(spec.real_set if v.type == "r" else spec.int_set)
+                  if vr == v.vr)
+        plan_op(spec, o, ("setReal" if v.type == "r" else "setInteger", [(ci, op[2] % len(dom))],
+                          0), add)
+    elif name == "roundtrip":
+        # save, serialise, deserialise into another slot, restore from it
+        s1, b, s2 = op[1], op[2], op[3]
+        plan_op(spec, o, ("getState", s1), add)
+        plan_op(spec, o, ("serialize", s1, b, 1), add)
+        plan_op(spec, o, ("deserialize", 0, b, s2, 0), add)
+        plan_op(spec, o, ("setState", s2), add)
     elif name == "getState":
         slot = op[1] % N_SLOTS
         add(["getState", slot], o.get_state(slot))
@@ -186,32 +210,33 @@ def case_strategy():
     slot, bslot = st.integers(0, N_SLOTS - 1), st.integers(0, N_BSLOTS - 1)
     pairs = st.lists(st.tuples(small, small), min_size=0, max_size=4)
     idx = st.lists(small, min_size=0, max_size=4)
+    # hypothesis favours the first branches of one_of: valid, deep-reaching
+    # operations first, argument and call-order errors after them
     op = st.one_of(
-        st.tuples(st.just("setup"), small, small, small),
-        st.sampled_from([("enter",), ("exit",), ("exit",), ("terminate",), ("reset",)]),
-        st.tuples(st.just("setReal"), pairs, st.integers(0, 8)),
+        st.tuples(st.just("doStep"), st.just(0), st.integers(0, 3), st.just(1)),
+        st.tuples(st.just("retryStep"), slot, st.integers(0, 15), small),
+        st.tuples(st.just("setReal"), st.lists(st.tuples(st.integers(0, 18), small),
+                                                max_size=3), st.just(0)),
+        st.tuples(st.just("roundtrip"), slot, bslot, slot),
+        st.tuples(st.just("tune"), small, small),
+        st.tuples(st.just("getState"), slot),
+        st.tuples(st.just("setState"), slot),
+        st.tuples(st.just("doStep"), small, small, small),
         st.tuples(st.just("setReal"), pairs, st.integers(0, 8)),
         st.tuples(st.just("setInteger"), pairs, st.integers(0, 8)),
         st.tuples(st.just("getReal"), idx, st.integers(0, 8)),
         st.tuples(st.just("getInteger"), idx, st.integers(0, 8)),
-        st.tuples(st.just("noType"), small, small),
-        st.tuples(st.just("doStep"), small, small, small),
-        st.tuples(st.just("doStep"), small, small, small),
-        # valid steps (h in 0.01 .. 0.1 at the current time) and valid inputs, often
-        *[st.tuples(st.just("doStep"), st.just(0), st.integers(0, 3), st.just(1))] * 6,
-        *[st.tuples(st.just("setReal"), st.lists(st.tuples(st.integers(0, 18), small),
-                                                  max_size=3), st.just(0))] * 2,
-        st.tuples(st.just("getState"), slot),
-        st.tuples(st.just("getState"), slot),
-        st.tuples(st.just("setState"), st.integers(0, N_SLOTS)),
-        st.tuples(st.just("setState"), slot),
-        st.tuples(st.just("freeState"), slot),
-        st.tuples(st.just("serialize"), slot, bslot, small),
         st.tuples(st.just("deserialize"), small, bslot, slot, st.integers(0, 2 ** 16)),
+        st.tuples(st.just("serialize"), slot, bslot, small),
+        st.tuples(st.just("setState"), st.integers(0, N_SLOTS)),
+        st.tuples(st.just("freeState"), slot),
         st.tuples(st.just("status"), small, small),
+        st.sampled_from([("exit",), ("terminate",), ("reset",), ("enter",)]),
+        st.tuples(st.just("noType"), small, small),
         st.tuples(st.just("debug"), small, st.one_of(st.none(), st.lists(small, max_size=3))),
         st.tuples(st.just("unsupported"), small),
         st.tuples(st.just("nullcomp"), small),
+        st.tuples(st.just("setup"), small, small, small),
     )
     # the lifecycle prefix is mostly the whole of it, so most cases reach StepComplete
     return st.tuples(st.sampled_from(INSTANTIATE_KINDS), st.sampled_from((4, 4, 4, 4, 0, 1, 2, 3)),
