@@ -153,6 +153,10 @@ def plan_op(spec, o, op, add):
                   if vr == v.vr)
         plan_op(spec, o, ("setReal" if v.type == "r" else "setInteger", [(ci, op[2] % len(dom))],
                           0), add)
+    elif name == "tuneStep":
+        # a parameter change during the run, then a valid step
+        plan_op(spec, o, ("tune", op[1], op[2]), add)
+        plan_op(spec, o, ("doStep", 0, op[3], 1), add)
     elif name == "roundtrip":
         # save, serialise, deserialise into another slot, restore from it
         s1, b, s2 = op[1], op[2], op[3]
@@ -218,7 +222,8 @@ def case_strategy():
         st.tuples(st.just("setReal"), st.lists(st.tuples(st.integers(0, 18), small),
                                                 max_size=3), st.just(0)),
         st.tuples(st.just("roundtrip"), slot, bslot, slot),
-        st.tuples(st.just("tune"), small, small),
+        st.tuples(st.just("tune"), st.integers(0, 7), st.integers(0, 7)),
+        st.tuples(st.just("tuneStep"), st.integers(0, 7), st.integers(0, 7), st.integers(0, 3)),
         st.tuples(st.just("getState"), slot),
         st.tuples(st.just("setState"), slot),
         st.tuples(st.just("doStep"), small, small, small),

@@ -71,3 +71,75 @@ def test_c_host_under_valgrind(fmus, tmp_path):
     assert r.returncode == 0, f"exit {r.returncode}\n{r.stderr[-6000:]}"
     init, ys = parse_c_output(r.stdout, len(outs))
     assert len(ys) == N_STEPS
+
+
+# ---------------------------------------------------------------------------
+# opt-in (HOSTILE_VALGRIND=1, ~3 min): a batch of hostile-host cases (error
+# paths, FMU states, corrupted blobs, ...) in a Python host under valgrind
+# ---------------------------------------------------------------------------
+OUR_LIBS = ("AUVController.so", "AUVPlant.so", "ReferenceTrajectory.so", "fmi2_python_bridge.so",
+            "fmi2_layer.c", "fmi2_bridge.c")
+
+
+def valgrind_errors(stderr):
+    """Error blocks of a valgrind log as (headline, text)."""
+    blocks = re.split(r"\n==\d+== \n", stderr)
+    heads = ("Invalid", "Conditional jump", "Use of uninitialised", "Syscall param", "Mismatched",
+             "Source and destination")
+    out = []
+    for b in blocks:
+        lines = [ln.split("== ", 1)[-1] for ln in b.splitlines()]
+        if lines and lines[0].startswith(heads):
+            out.append((lines[0], b))
+    return out
+
+
+@pytest.mark.skipif(os.environ.get("HOSTILE_VALGRIND") != "1",
+                    reason="long run (about 3 min): set HOSTILE_VALGRIND=1")
+def test_hostile_batch_under_valgrind(fmus, tmp_path):
+    """A Python host (the hostile worker: fmpy, lxml, numpy) reports CPython's
+    and lxml's own known valgrind findings (uninitialised values in
+    int.from_bytes at interpreter start-up, lxml) and ld.so's SSE2 strncmp
+    reading past a string (is_dst): none of them has a frame in the FMU's
+    libraries. The test requires: every call as the oracle predicts, and no
+    valgrind error with a frame in AUVController.so or the bridge; no invalid
+    read or write other than ld.so's is_dst."""
+    import json
+    import sys
+    from hypothesis import HealthCheck, Phase, given, seed, settings, strategies as st
+    import fmi_oracle as fo
+    import hostile_host as hh
+
+    spec = fo.read_spec(fmus["AUVController"])
+    drawn = []
+
+    @seed(5)
+    @settings(max_examples=1, database=None, phases=[Phase.generate], deadline=None,
+              suppress_health_check=list(HealthCheck))
+    @given(st.lists(hh.case_strategy(), min_size=30, max_size=30))
+    def draw(cases):
+        drawn.append(cases)
+
+    draw()
+    plans = [hh.plan_case(spec, c) for c in drawn[0]]
+    job = {"fmu": str(fmus["AUVController"]), "cases": [p[0] for p in plans],
+           "foreign": hh.foreign_blobs(fmus, "AUVController")}
+    env = dict(os.environ, PYTHONMALLOC="malloc")
+    env.pop("PYTHONPATH", None)
+    r = subprocess.run(["valgrind", "--num-callers=40", sys.executable, hh.__file__, "--worker"],
+                       input=json.dumps(job), capture_output=True, text=True, timeout=1800,
+                       env=env)
+    assert r.returncode == 0, r.stderr[-4000:]
+    lines = [json.loads(x) for x in r.stdout.splitlines() if x.startswith("[")]
+    assert lines[-1] == ["done"]
+    for i, (calls, expect) in enumerate(plans):
+        outcome, msg = hh.judge(calls, expect, [x for x in lines[:-1] if x[0] == i])
+        assert outcome == "pass", msg
+    errors = valgrind_errors(r.stderr)
+    ours = [b for _, b in errors if any(lib in b for lib in OUR_LIBS)]
+    invalid = [b for h, b in errors if h.startswith("Invalid") and "is_dst" not in b]
+    print(f"valgrind (Python host, {sum(len(p[0]) for p in plans)} calls): {len(errors)} error "
+          f"contexts, {len(ours)} with a frame in the FMU, {len(invalid)} invalid reads/writes "
+          "outside ld.so")
+    assert not ours, ours[0]
+    assert not invalid, invalid[0]
