@@ -218,12 +218,14 @@ def case_strategy():
     # operations first, argument and call-order errors after them
     op = st.one_of(
         st.tuples(st.just("doStep"), st.just(0), st.integers(0, 3), st.just(1)),
+        st.tuples(st.just("tuneStep"), st.integers(0, 7), st.integers(0, 7), st.integers(0, 3)),
+        # (5, 2) is delta_bar = 1 for the controller: Levant's condition fails, fmi2Warning
+        st.tuples(st.just("tuneStep"), st.just(5), st.just(2), st.integers(0, 3)),
         st.tuples(st.just("retryStep"), slot, st.integers(0, 15), small),
         st.tuples(st.just("setReal"), st.lists(st.tuples(st.integers(0, 18), small),
                                                 max_size=3), st.just(0)),
         st.tuples(st.just("roundtrip"), slot, bslot, slot),
         st.tuples(st.just("tune"), st.integers(0, 7), st.integers(0, 7)),
-        st.tuples(st.just("tuneStep"), st.integers(0, 7), st.integers(0, 7), st.integers(0, 3)),
         st.tuples(st.just("getState"), slot),
         st.tuples(st.just("setState"), slot),
         st.tuples(st.just("doStep"), small, small, small),

@@ -45,3 +45,5 @@ def test_hostile_host(name, fmus, specs):
     check()
     # the examples must reach past argument checking: every kind of status occurs
     assert {"ok", "null", fo.OK, fo.ERROR, fo.DISCARD} <= seen, seen
+    if name == "AUVController":         # Levant's condition (24) after a tunable change
+        assert fo.WARNING in seen, seen
