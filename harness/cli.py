@@ -185,6 +185,8 @@ def build_parser():
     b = sub.add_parser("bench", help="time the FMUs (prints figures; not a test)")
     b.add_argument("--steps", type=int, default=2000)
     b.set_defaults(func=cmd_bench)
+    from .study_cli import register
+    register(sub)                     # study, tune (harness/study_cli.py)
     return p
 
 

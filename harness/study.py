@@ -1,0 +1,517 @@
+"""Study files, run plans and run ids: parameter studies through FMI parameters.
+
+A study file (TOML) names the cases, methods and vehicle presets, fixed
+parameter values, a full-factorial grid and/or seeded Monte Carlo draws of
+parameters of any of the three FMUs, by their FMI names: controller names bare
+(``Proposed_k1_u``, ``o``, ``X_max``), plant and trajectory names with a prefix
+(``plant.d2``, ``trajectory.shape``), as ``python -m harness run --set`` takes
+them. The plant's additive disturbance inputs ``plant.tau_du_ext`` ...
+``plant.tau_dr_ext`` may be given too: the master never drives them, so the
+value set at initialisation is a constant extra disturbance [N, N.m].
+
+Example (``studies/case2_gain_map.toml``)::
+
+    name = "case2_gain_map"
+    cases = [2]
+    methods = ["Proposed"]
+    T = 150.0                       # s (default: the case's 150 s)
+    h = 0.01                        # s
+
+    [fixed]
+    o = 1.0
+
+    [grid]                          # full factorial: every combination
+    Proposed_k1_u = [2.0, 5.0, 10.0, 20.0]
+    o = [0.5, 1.0, 2.0]
+
+    [monte_carlo]                   # seeded draws, the same for every case/method/grid point
+    samples = 200
+    seed = 1
+    [monte_carlo.parameters]
+    "plant.m1" = { relative = 0.2 }                     # uniform in nominal * (1 +- 0.2)
+    "plant.d2" = { relative = 0.2, dist = "normal" }    # nominal * (1 + 0.2 N(0, 1))
+    "plant.tau_du_ext" = { dist = "uniform", low = -5.0, high = 5.0 }
+    "plant.W_GML" = { dist = "normal", mean = 36.26, std = 2.0 }
+
+The nominal value of a relative perturbation is the value the run would use
+without it: the vehicle preset for ``m1..W_GML``, the case for the initial
+state and selectors, otherwise the FMU's start value.
+
+Every run has a deterministic id, the SHA-256 (first 16 hex digits) of its
+canonical run specification (:func:`run_id`); the Parquet store is keyed by it.
+"""
+import hashlib
+import itertools
+import json
+import math
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .cases import CASES, METHODS, PRESETS
+from .master import RunSpec
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - exercised on Python < 3.11 only
+    import tomli as tomllib
+
+__all__ = ["StudyError", "Study", "Run", "load_study", "parse_study", "plan_runs", "run_id",
+           "canonical_spec", "resolve_name", "FMU_FILES", "SELECTOR_NAMES"]
+
+FMU_FILES = {"controller": "AUVController", "plant": "AUVPlant", "trajectory": "ReferenceTrajectory"}
+
+#: Names of selector values (the FMUs type selectors Integer or Enumeration; numbers work too).
+SELECTOR_NAMES = {
+    ("controller", "method"): dict(METHODS),
+    ("controller", "sto_discretization"): {"explicit": 1, "implicit": 2},
+    ("controller", "yaw_reference_term"): {"derivative": 1, "literal": 2},
+    ("plant", "scenario"): {"none": 0, "case1": 1, "case2": 2},
+    ("trajectory", "shape"): {"spiral": 1, "helix": 2},
+}
+
+#: Plant inputs a study may hold constant (additive disturbance [N, N.m]).
+PLANT_INPUTS = ("tau_du_ext", "tau_dv_ext", "tau_dw_ext", "tau_dq_ext", "tau_dr_ext")
+
+TOP_KEYS = {"name", "description", "cases", "methods", "presets", "h", "T", "scheme", "fixed",
+            "grid", "monte_carlo", "tags"}
+MC_KEYS = {"samples", "seed", "parameters"}
+DIST_KEYS = {"dist", "relative", "low", "high", "mean", "std", "nominal"}
+
+
+class StudyError(ValueError):
+    """A bad study file; the message names the key and the value."""
+
+
+@dataclass(frozen=True)
+class Study:
+    """A parsed study file (see the module docstring).
+
+    Attributes
+    ----------
+    name : str
+    cases, methods, presets : tuple
+    h : float
+        Communication step [s].
+    T : float or None
+        End time [s] (None: the case's).
+    scheme : str
+    fixed : dict
+        ``{qualified name: value}`` set in every run.
+    grid : dict
+        ``{qualified name: list of values}`` (full factorial).
+    samples, seed : int
+        Monte Carlo draws and the seed of their generator.
+    draws : dict
+        ``{qualified name: distribution dict}``.
+    """
+    name: str
+    cases: tuple = (1,)
+    methods: tuple = ("Proposed",)
+    presets: tuple = ("benchmark",)
+    h: float = 0.01
+    T: float = None
+    scheme: str = "gauss-seidel"
+    fixed: dict = field(default_factory=dict)
+    grid: dict = field(default_factory=dict)
+    samples: int = 0
+    seed: int = 0
+    draws: dict = field(default_factory=dict)
+    description: str = ""
+
+
+@dataclass(frozen=True)
+class Run:
+    """One planned run: its id, spec, and the study coordinates it came from."""
+    run_id: str
+    spec: RunSpec
+    point: dict          # grid values {qualified name: value}
+    sample: int          # Monte Carlo sample index, -1 without Monte Carlo
+    values: dict         # every varied value {qualified name: value} (grid + draws)
+
+
+# -- names ---------------------------------------------------------------------------------
+_MD_CACHE = {}
+
+
+def _model_variables(fmu_dir, which):
+    from fmpy import read_model_description
+    path = Path(fmu_dir) / f"{FMU_FILES[which]}.fmu"
+    key = str(path.resolve())
+    if key not in _MD_CACHE:
+        if not path.exists():
+            raise StudyError(f"{path} not found; build the FMUs with 'make fmus'")
+        md = read_model_description(str(path))
+        _MD_CACHE[key] = {v.name: v for v in md.modelVariables}
+    return _MD_CACHE[key]
+
+
+def resolve_name(name, fmu_dir, key="parameter"):
+    """``"plant.d2"`` -> ``("plant", "d2", variable)``; bare names are the controller's.
+
+    Raises
+    ------
+    StudyError
+        Unknown prefix, unknown variable, or a variable that is not a parameter
+        (the plant's ``tau_*_ext`` inputs are accepted).
+    """
+    if not isinstance(name, str) or not name:
+        raise StudyError(f"{key}: parameter name must be a non-empty string, got {name!r}")
+    which, _, short = name.rpartition(".")
+    which = which or "controller"
+    if which not in FMU_FILES:
+        raise StudyError(f"{key}: unknown prefix {which!r} in {name!r}; use plant. or trajectory. "
+                         f"(controller names go bare)")
+    var = _model_variables(fmu_dir, which).get(short)
+    ok = var is not None and (var.causality == "parameter"
+                              or (which == "plant" and short in PLANT_INPUTS))
+    if not ok:
+        kind = "no variable" if var is None else f"a {var.causality}, not a parameter,"
+        hint = " (plant and trajectory names take the prefix plant. or trajectory.)" \
+            if which == "controller" else ""
+        raise StudyError(f"{key}: {FMU_FILES[which]} has {kind} named {short!r}{hint}")
+    if which == "controller" and short == "method":
+        raise StudyError(f"{key}: choose methods with the top-level key 'methods', not a parameter")
+    return which, short, var
+
+
+def _value(which, short, var, value, key):
+    """Check and convert one value for ``var`` (numbers; selector names)."""
+    if var.type in ("Integer", "Enumeration"):
+        names = dict(SELECTOR_NAMES.get((which, short), {}))
+        if var.type == "Enumeration" and var.declaredType is not None:
+            names.update({i.name: int(i.value) for i in var.declaredType.items})
+        if isinstance(value, str):
+            if value not in names:
+                raise StudyError(f"{key}: bad value {value!r} for {short}; choose one of "
+                                 + ", ".join(f"{n} ({v})" for n, v in names.items()))
+            return names[value]
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or value != int(value):
+            raise StudyError(f"{key}: bad value {value!r} for {short}; an integer expected")
+        value = int(value)
+        if names and value not in names.values():
+            raise StudyError(f"{key}: bad value {value!r} for {short}; choose one of "
+                             + ", ".join(f"{n} ({v})" for n, v in names.items()))
+        return value
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise StudyError(f"{key}: bad value {value!r} for {short}; a finite number expected")
+    value = float(value)
+    for bound, test in (("min", lambda b: value < b), ("max", lambda b: value > b)):
+        b = getattr(var, bound, None)
+        if b not in (None, "") and test(float(b)):
+            raise StudyError(f"{key}: value {value!r} for {short} outside its {bound} {b}")
+    return value
+
+
+def _check_physical(which, short, value, where):
+    """Reject values an FMU would refuse at initialisation, before any run starts
+    (a failed initialisation can leave a PythonFMU instance unusable, issue 6).
+
+    The FMUs' rules: masses and inertias > 0, damping and ``W_GML`` >= 0; in the
+    controller the exponents ``<method>_p``, ``<method>_q`` lie in (0, 1), limits
+    ``X_max M_max N_max`` and ``delta_bar`` are >= 0, every other gain, ``o`` and
+    filter constant is > 0; the plant's ``n_substeps`` >= 1.
+    """
+    if not isinstance(value, float):
+        if which == "plant" and short == "n_substeps" and value < 1:
+            raise StudyError(f"{where}: n_substeps = {value!r} must be >= 1")
+        return
+    if short in ("m1", "m2", "m3", "m4", "m5"):
+        ok, rule = value > 0, "> 0 (mass or inertia)"
+    elif short in ("d1", "d2", "d3", "d4", "d5", "W_GML"):
+        ok, rule = value >= 0, ">= 0"
+    elif which != "controller":
+        return
+    elif short in ("NTSMC_p", "NTSMC_q", "Proposed_p", "Proposed_q"):
+        ok, rule = 0 < value < 1, "in the open interval (0, 1)"
+    elif short in ("X_max", "M_max", "N_max", "delta_bar"):
+        ok, rule = value >= 0, ">= 0"
+    else:
+        ok, rule = value > 0, "> 0"
+    if not ok:
+        raise StudyError(f"{where}: {short} = {value!r} must be {rule}")
+
+
+def qualified(which, short):
+    """The study-file spelling of a name: bare for the controller, prefixed otherwise."""
+    return short if which == "controller" else f"{which}.{short}"
+
+
+# -- parsing -------------------------------------------------------------------------------
+def _type(key, value, types, what):
+    if isinstance(value, bool) or not isinstance(value, types):
+        raise StudyError(f"{key}: {what} expected, got {value!r}")
+    return value
+
+
+def _list(doc, key, default, check):
+    if key not in doc:
+        return default
+    v = doc[key]
+    if not isinstance(v, list):
+        v = [v]
+    if not v:
+        raise StudyError(f"{key}: at least one value expected")
+    return tuple(check(f"{key}[{i}]", x) for i, x in enumerate(v))
+
+
+def parse_study(doc, fmu_dir="build", name=None):
+    """Check a study document (the dict of a TOML file) and return a :class:`Study`.
+
+    Raises
+    ------
+    StudyError
+        With one line naming the key at fault.
+    """
+    if not isinstance(doc, dict):
+        raise StudyError("study file: a table expected")
+    for k in doc:
+        if k not in TOP_KEYS:
+            raise StudyError(f"{k}: unknown key; expected one of {', '.join(sorted(TOP_KEYS))}")
+
+    def case(key, v):
+        if v not in CASES or isinstance(v, bool):
+            raise StudyError(f"{key}: unknown case {v!r}; choose 1 or 2")
+        return int(v)
+
+    def method(key, v):
+        if v not in METHODS:
+            raise StudyError(f"{key}: unknown method {v!r}; choose one of {', '.join(METHODS)}")
+        return v
+
+    def preset(key, v):
+        if v not in PRESETS:
+            raise StudyError(f"{key}: unknown preset {v!r}; choose one of {', '.join(PRESETS)}")
+        return v
+
+    study_name = doc.get("name", name or "study")
+    _type("name", study_name, str, "a string")
+    if not study_name or any(c in study_name for c in "/\\"):
+        raise StudyError(f"name: {study_name!r} must be a non-empty name without slashes")
+    h = float(_type("h", doc.get("h", 0.01), (int, float), "a number [s]"))
+    if not (h > 0 and math.isfinite(h)):
+        raise StudyError(f"h: communication step {h!r} must be finite and > 0")
+    T = doc.get("T")
+    if T is not None:
+        T = float(_type("T", T, (int, float), "a number [s]"))
+        if not (T > 0 and math.isfinite(T)):
+            raise StudyError(f"T: end time {T!r} must be finite and > 0")
+        if T < h:
+            raise StudyError(f"T: end time {T!r} shorter than one step h = {h!r}")
+    scheme = doc.get("scheme", "gauss-seidel")
+    if scheme not in ("gauss-seidel", "jacobi"):
+        raise StudyError(f"scheme: unknown scheme {scheme!r}; choose gauss-seidel or jacobi")
+
+    fixed = {}
+    fixed_doc = _type("fixed", doc.get("fixed", {}), dict, "a table")
+    for n, v in fixed_doc.items():
+        which, short, var = resolve_name(n, fmu_dir, f"fixed.{n}")
+        val = _value(which, short, var, v, f"fixed.{n}")
+        _check_physical(which, short, val, f"fixed.{n}")
+        fixed[qualified(which, short)] = val
+
+    grid = {}
+    grid_doc = _type("grid", doc.get("grid", {}), dict, "a table")
+    for n, vs in grid_doc.items():
+        which, short, var = resolve_name(n, fmu_dir, f"grid.{n}")
+        if not isinstance(vs, list) or not vs:
+            raise StudyError(f"grid.{n}: a non-empty list of values expected, got {vs!r}")
+        vals = []
+        for i, v in enumerate(vs):
+            val = _value(which, short, var, v, f"grid.{n}[{i}]")
+            _check_physical(which, short, val, f"grid.{n}[{i}]")
+            vals.append(val)
+        if len(set(vals)) != len(vals):
+            raise StudyError(f"grid.{n}: repeated values in {vs!r}")
+        q = qualified(which, short)
+        if q in fixed:
+            raise StudyError(f"grid.{n}: also set in [fixed]")
+        grid[q] = vals
+
+    samples, seed, draws = 0, 0, {}
+    if "monte_carlo" in doc:
+        mc = _type("monte_carlo", doc["monte_carlo"], dict, "a table")
+        for k in mc:
+            if k not in MC_KEYS:
+                raise StudyError(f"monte_carlo.{k}: unknown key; expected samples, seed, parameters")
+        samples = _type("monte_carlo.samples", mc.get("samples"), int, "an integer number of draws")
+        if samples < 1:
+            raise StudyError(f"monte_carlo.samples: {samples!r} must be >= 1")
+        seed = _type("monte_carlo.seed", mc.get("seed", 0), int, "an integer seed")
+        params = _type("monte_carlo.parameters", mc.get("parameters"), dict, "a table of distributions")
+        if not params:
+            raise StudyError("monte_carlo.parameters: at least one parameter expected")
+        for n, d in params.items():
+            key = f"monte_carlo.parameters.{n}"
+            which, short, var = resolve_name(n, fmu_dir, key)
+            if var.type not in ("Real",) and short not in PLANT_INPUTS:
+                raise StudyError(f"{key}: only Real parameters can be drawn ({short} is {var.type})")
+            q = qualified(which, short)
+            if q in grid or q in fixed:
+                raise StudyError(f"{key}: also set in [grid] or [fixed]")
+            draws[q] = _distribution(d, key)
+    if not grid and not draws and not fixed:
+        pass  # a plain comparison of cases x methods x presets is a valid study
+    return Study(name=study_name, cases=_list(doc, "cases", (1,), case),
+                 methods=_list(doc, "methods", ("Proposed",), method),
+                 presets=_list(doc, "presets", ("benchmark",), preset), h=h, T=T, scheme=scheme,
+                 fixed=fixed, grid=grid, samples=samples, seed=seed, draws=draws,
+                 description=str(doc.get("description", "")))
+
+
+def _distribution(d, key):
+    if not isinstance(d, dict):
+        raise StudyError(f"{key}: a distribution table expected, e.g. {{ relative = 0.2 }}, got {d!r}")
+    for k in d:
+        if k not in DIST_KEYS:
+            raise StudyError(f"{key}.{k}: unknown key; expected one of {', '.join(sorted(DIST_KEYS))}")
+
+    def num(k, positive=False):
+        if k not in d:
+            raise StudyError(f"{key}: missing '{k}'")
+        v = _type(f"{key}.{k}", d[k], (int, float), "a number")
+        if not math.isfinite(v) or (positive and not v > 0):
+            raise StudyError(f"{key}.{k}: {v!r} must be finite" + (" and > 0" if positive else ""))
+        return float(v)
+
+    if "relative" in d:
+        dist = d.get("dist", "uniform")
+        if dist not in ("uniform", "normal"):
+            raise StudyError(f"{key}.dist: unknown distribution {dist!r}; choose uniform or normal")
+        out = {"kind": "relative", "dist": dist, "relative": num("relative", True)}
+        if "nominal" in d:
+            out["nominal"] = num("nominal")
+        return out
+    dist = d.get("dist")
+    if dist == "uniform":
+        low, high = num("low"), num("high")
+        if not low < high:
+            raise StudyError(f"{key}: low = {low!r} must be < high = {high!r}")
+        return {"kind": "uniform", "low": low, "high": high}
+    if dist == "normal":
+        return {"kind": "normal", "mean": num("mean"), "std": num("std", True)}
+    raise StudyError(f"{key}.dist: unknown or missing distribution {dist!r}; choose uniform or "
+                     f"normal, or give relative = FRACTION")
+
+
+def load_study(path, fmu_dir="build"):
+    """Read and check a TOML study file; returns a :class:`Study`."""
+    path = Path(path)
+    try:
+        with open(path, "rb") as f:
+            doc = tomllib.load(f)
+    except FileNotFoundError:
+        raise StudyError(f"study file {path} not found") from None
+    except tomllib.TOMLDecodeError as e:
+        raise StudyError(f"{path}: not valid TOML ({e})") from None
+    return parse_study(doc, fmu_dir, name=path.stem)
+
+
+# -- run plan ------------------------------------------------------------------------------
+def canonical_spec(spec):
+    """The run specification as a canonical JSON string (sorted keys, end time resolved)."""
+    doc = {"case": spec.case, "method": spec.method, "preset": spec.preset, "h": float(spec.h),
+           "T": float(spec.end_time), "scheme": spec.scheme,
+           "controller": {k: spec.controller[k] for k in sorted(spec.controller)},
+           "plant": {k: spec.plant[k] for k in sorted(spec.plant)},
+           "trajectory": {k: spec.trajectory[k] for k in sorted(spec.trajectory)}}
+    return json.dumps(doc, sort_keys=True, separators=(",", ":"))
+
+
+def run_id(spec):
+    """Deterministic id of a run: the first 16 hex digits of SHA-256 of :func:`canonical_spec`.
+
+    Two specs that set the same values (in any order, T given or left to the
+    case default) have the same id.
+    """
+    return hashlib.sha256(canonical_spec(spec).encode()).hexdigest()[:16]
+
+
+def nominal_value(name, case, preset, fmu_dir="build"):
+    """The value a run of ``case``/``preset`` uses for ``name`` when nothing overrides it."""
+    which, short, var = resolve_name(name, fmu_dir)
+    if short in PRESETS[preset] and which in ("controller", "plant"):
+        return float(PRESETS[preset][short])
+    if which == "plant":
+        pp = CASES[case].plant_params()
+        if short in pp:
+            return float(pp[short])
+    if which == "trajectory" and short == "shape":
+        return CASES[case].shape
+    return float(var.start)
+
+
+def _draw_table(study):
+    """Standardised draws ``{name: array (samples,)}``: uniform on [-1, 1] or N(0, 1) for
+    relative and normal kinds, uniform on [0, 1] for uniform; one seeded generator,
+    parameters in sorted order, so a draw does not depend on the other parameters' order."""
+    import numpy as np
+    rng = np.random.default_rng(study.seed)
+    out = {}
+    for name in sorted(study.draws):
+        d = study.draws[name]
+        if d["kind"] == "uniform":
+            out[name] = rng.uniform(0.0, 1.0, study.samples)
+        elif d["kind"] == "normal" or d.get("dist") == "normal":
+            out[name] = rng.standard_normal(study.samples)
+        else:
+            out[name] = rng.uniform(-1.0, 1.0, study.samples)
+    return out
+
+
+def _apply_draw(d, z, nominal):
+    if d["kind"] == "uniform":
+        return d["low"] + (d["high"] - d["low"]) * z
+    if d["kind"] == "normal":
+        return d["mean"] + d["std"] * z
+    return d.get("nominal", nominal) * (1.0 + d["relative"] * z)
+
+
+def _spec_with(base, values):
+    ctl, plant, traj = {}, {}, {}
+    for n, v in values.items():
+        which, _, short = n.rpartition(".")
+        {"": ctl, "plant": plant, "trajectory": traj}[which][short] = v
+    return base.with_(controller=ctl, plant=plant, trajectory=traj)
+
+
+def plan_runs(study, fmu_dir="build"):
+    """All runs of ``study``: cases x methods x presets x grid points x samples.
+
+    Monte Carlo draws are common to every case, method, preset and grid point
+    (common random numbers), so comparisons between them see the same vehicles.
+
+    Returns
+    -------
+    list of Run
+    """
+    names = list(study.grid)
+    points = [dict(zip(names, combo)) for combo in itertools.product(*study.grid.values())] or [{}]
+    z = _draw_table(study) if study.samples else {}
+    samples = range(study.samples) if study.samples else [-1]
+    runs, seen = [], set()
+    for preset in study.presets:
+        for case in study.cases:
+            nominals = {n: nominal_value(n, case, preset, fmu_dir) for n in study.draws}
+            for method in study.methods:
+                base = RunSpec(case=case, method=method, preset=preset, h=study.h, T=study.T,
+                               scheme=study.scheme)
+                for point in points:
+                    for i in samples:
+                        drawn = {}
+                        for n, d in study.draws.items():
+                            v = float(_apply_draw(d, z[n][i], nominals[n]))
+                            which, short, _ = resolve_name(n, fmu_dir)
+                            try:
+                                _check_physical(which, short, v, f"monte_carlo.parameters.{n}")
+                            except StudyError as e:
+                                raise StudyError(f"{e} in sample {i}; narrow the distribution") from None
+                            drawn[n] = v
+                        values = {**study.fixed, **point, **drawn}
+                        spec = _spec_with(base, values)
+                        rid = run_id(spec)
+                        if rid in seen:
+                            continue
+                        seen.add(rid)
+                        runs.append(Run(rid, spec, dict(point), i, {**point, **drawn}))
+    return runs

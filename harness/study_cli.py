@@ -1,0 +1,49 @@
+"""Subcommands ``study`` and ``tune`` of ``python -m harness`` (registered by
+:func:`register`; see :mod:`harness.execute` and :mod:`harness.tune`).
+
+    python -m harness study studies/case2_gain_map.toml [--jobs N] [--out DIR] [--scheduler ADDRESS]
+    python -m harness tune --method Proposed [--gains ...] [--maxiter N] [--jobs N] [--scheduler ADDRESS]
+"""
+import json
+from pathlib import Path
+
+__all__ = ["register"]
+
+
+def cmd_study(args):
+    from .execute import run_study, study_dir
+    from .study import load_study
+    study = load_study(args.file, args.fmus)
+    out = study_dir(study, args.out)
+    summary = run_study(study, out, args.fmus, jobs=args.jobs, scheduler=args.scheduler,
+                        progress=not args.no_progress)
+    status = ", ".join(f"{n} {k}" for k, n in sorted(summary["status"].items())) or "nothing to run"
+    print(f"{study.name}: {summary['planned']} runs planned, {summary['skipped']} already in the "
+          f"store, {summary['ran']} run now ({status}) in {summary['wall_time_s']:.1f} s"
+          + (f" = {summary['runs_per_s']:.2f} runs/s" if summary["ran"] else ""))
+    print(f"  store: {summary['store']}")
+    if not args.no_figures:
+        from .study_figures import study_figures
+        for p in study_figures(out / "store", out / "figures"):
+            print(f"  figure: {p}")
+    (out / "last_run.json").write_text(json.dumps(summary, indent=1), encoding="utf-8")
+    return 0
+
+
+def register(sub):
+    """Add the ``study`` and ``tune`` subcommands to the harness's subparsers."""
+    s = sub.add_parser("study", help="run a study file (grid / Monte Carlo) into a Parquet store")
+    s.add_argument("file", help="study file (TOML), e.g. studies/case2_gain_map.toml")
+    s.add_argument("--jobs", type=int, default=None,
+                   help="worker processes of a local dask cluster (default: all CPUs; 1 = in this process)")
+    s.add_argument("--out", default=None, help="study folder (default results/studies/<name>)")
+    s.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="address of an existing dask scheduler, e.g. tcp://127.0.0.1:8786")
+    s.add_argument("--no-progress", action="store_true", help="no progress bar")
+    s.add_argument("--no-figures", action="store_true", help="do not draw the study's figures")
+    s.set_defaults(func=cmd_study)
+    try:
+        from .tune import register as register_tune
+    except ImportError:  # pragma: no cover
+        return
+    register_tune(sub)

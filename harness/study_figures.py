@@ -1,0 +1,2 @@
+def study_figures(store, out):
+    return []
