@@ -23,6 +23,8 @@ Example (``studies/case2_gain_map.toml``)::
     [grid]                          # full factorial: every combination
     Proposed_k1_u = [2.0, 5.0, 10.0, 20.0]
     o = [0.5, 1.0, 2.0]
+    # "a+b" sets several parameters to the same value (one grid axis):
+    # "Proposed_k2_u+Proposed_k2_q+Proposed_k2_r" = [1.0, 3.0]
 
     [monte_carlo]                   # seeded draws, the same for every case/method/grid point
     samples = 200
@@ -313,19 +315,21 @@ def parse_study(doc, fmu_dir="build", name=None):
     grid = {}
     grid_doc = _type("grid", doc.get("grid", {}), dict, "a table")
     for n, vs in grid_doc.items():
-        which, short, var = resolve_name(n, fmu_dir, f"grid.{n}")
+        parts = [resolve_name(part.strip(), fmu_dir, f"grid.{n}") for part in n.split("+")]
         if not isinstance(vs, list) or not vs:
             raise StudyError(f"grid.{n}: a non-empty list of values expected, got {vs!r}")
         vals = []
         for i, v in enumerate(vs):
-            val = _value(which, short, var, v, f"grid.{n}[{i}]")
-            _check_physical(which, short, val, f"grid.{n}[{i}]")
+            for which, short, var in parts:
+                val = _value(which, short, var, v, f"grid.{n}[{i}]")
+                _check_physical(which, short, val, f"grid.{n}[{i}]")
             vals.append(val)
         if len(set(vals)) != len(vals):
             raise StudyError(f"grid.{n}: repeated values in {vs!r}")
-        q = qualified(which, short)
-        if q in fixed:
-            raise StudyError(f"grid.{n}: also set in [fixed]")
+        q = "+".join(qualified(which, short) for which, short, _ in parts)
+        for part in q.split("+"):
+            if part in fixed or any(part in k.split("+") for k in grid):
+                raise StudyError(f"grid.{n}: {part} is set twice (in [fixed] or another grid key)")
         grid[q] = vals
 
     samples, seed, draws = 0, 0, {}
@@ -347,7 +351,7 @@ def parse_study(doc, fmu_dir="build", name=None):
             if var.type not in ("Real",) and short not in PLANT_INPUTS:
                 raise StudyError(f"{key}: only Real parameters can be drawn ({short} is {var.type})")
             q = qualified(which, short)
-            if q in grid or q in fixed:
+            if q in fixed or any(q in k.split("+") for k in grid):
                 raise StudyError(f"{key}: also set in [grid] or [fixed]")
             draws[q] = _distribution(d, key)
     if not grid and not draws and not fixed:
@@ -469,9 +473,10 @@ def _apply_draw(d, z, nominal):
 
 def _spec_with(base, values):
     ctl, plant, traj = {}, {}, {}
-    for n, v in values.items():
-        which, _, short = n.rpartition(".")
-        {"": ctl, "plant": plant, "trajectory": traj}[which][short] = v
+    for key, v in values.items():
+        for n in key.split("+"):          # a grid key "a+b+c" sets a, b and c alike
+            which, _, short = n.rpartition(".")
+            {"": ctl, "plant": plant, "trajectory": traj}[which][short] = v
     return base.with_(controller=ctl, plant=plant, trajectory=traj)
 
 

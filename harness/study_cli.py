@@ -13,10 +13,14 @@ __all__ = ["register"]
 def cmd_study(args):
     from .execute import run_study, study_dir
     from .study import load_study
+    if args.batch < 1:
+        raise ValueError(f"--batch must be >= 1, got {args.batch!r}")
+    if args.jobs is not None and args.jobs < 1:
+        raise ValueError(f"--jobs must be >= 1, got {args.jobs!r}")
     study = load_study(args.file, args.fmus)
     out = study_dir(study, args.out)
     summary = run_study(study, out, args.fmus, jobs=args.jobs, scheduler=args.scheduler,
-                        progress=not args.no_progress)
+                        progress=not args.no_progress, batch=args.batch)
     status = ", ".join(f"{n} {k}" for k, n in sorted(summary["status"].items())) or "nothing to run"
     print(f"{study.name}: {summary['planned']} runs planned, {summary['skipped']} already in the "
           f"store, {summary['ran']} run now ({status}) in {summary['wall_time_s']:.1f} s"
@@ -39,6 +43,8 @@ def register(sub):
     s.add_argument("--out", default=None, help="study folder (default results/studies/<name>)")
     s.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="address of an existing dask scheduler, e.g. tcp://127.0.0.1:8786")
+    s.add_argument("--batch", type=int, default=32,
+                   help="results per Parquet part file (also written every 2 s)")
     s.add_argument("--no-progress", action="store_true", help="no progress bar")
     s.add_argument("--no-figures", action="store_true", help="do not draw the study's figures")
     s.set_defaults(func=cmd_study)

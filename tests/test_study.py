@@ -1,0 +1,325 @@
+"""Study files, run ids, the Parquet store and dask execution (issue 9).
+
+FMUs run in subprocesses only (the CLI, a dask scheduler and workers started
+as separate processes on 127.0.0.1); parsing and planning run here.
+"""
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+
+from harness.study import StudyError, parse_study, plan_runs, run_id
+from harness.master import RunSpec
+
+ROOT = Path(__file__).resolve().parents[1]
+BUILD = ROOT / "build"
+BIN = Path(sys.executable).parent
+
+
+def harness(*args, timeout=300, **kw):
+    return subprocess.run([sys.executable, "-m", "harness", *args], cwd=ROOT, text=True,
+                          capture_output=True, timeout=timeout, **kw)
+
+
+def store_rows(path):
+    from harness.store import read_store
+    t = read_store(path)
+    return [] if t is None else t.to_pylist()
+
+
+def write(tmp_path, text, name="s.toml"):
+    p = tmp_path / name
+    p.write_text(textwrap.dedent(text))
+    return p
+
+
+# -- parsing and planning ---------------------------------------------------------------
+@pytest.mark.parametrize("doc, fragment", [
+    ({"cases": [3]}, "cases[0]: unknown case 3"),
+    ({"methods": ["PID"]}, "methods[0]: unknown method 'PID'"),
+    ({"grid": {"k_q": [1.0]}}, "grid.k_q: AUVController has no variable named 'k_q'"),
+    ({"grid": {"d2": [1.0]}}, None),  # the controller model's d2 is a valid parameter
+    ({"grid": {"plant.k_x": [1.0]}}, "grid.plant.k_x: AUVPlant has no variable named 'k_x'"),
+    ({"grid": {"x": [1.0]}}, "grid.x: AUVController has a input, not a parameter"),
+    ({"grid": {"o": []}}, "grid.o: a non-empty list"),
+    ({"grid": {"o": [1.0, "a"]}}, "grid.o[1]: bad value 'a'"),
+    ({"grid": {"o": [-1.0]}}, "grid.o[0]: o = -1.0 must be > 0"),
+    ({"grid": {"plant.m1": [0.0]}}, "grid.plant.m1[0]: m1 = 0.0 must be > 0"),
+    ({"grid": {"Proposed_p": [1.5]}}, "Proposed_p = 1.5 must be in the open interval (0, 1)"),
+    ({"grid": {"sto_discretization": ["fast"]}}, "bad value 'fast' for sto_discretization"),
+    ({"fixed": {"X_max": -1}}, "fixed.X_max: X_max = -1.0 must be >= 0"),
+    ({"fixed": {"o": 1.0}, "grid": {"o": [2.0]}}, "grid.o: o is set twice"),
+    ({"T": 0}, "T: end time 0.0 must be finite and > 0"),
+    ({"h": "x"}, "h: a number [s] expected"),
+    ({"colour": 1}, "colour: unknown key"),
+    ({"monte_carlo": {"samples": 0, "parameters": {"plant.m1": {"relative": 0.2}}}},
+     "monte_carlo.samples: 0 must be >= 1"),
+    ({"monte_carlo": {"samples": 3, "parameters": {"plant.m1": {"relative": -0.2}}}},
+     "monte_carlo.parameters.plant.m1.relative: -0.2 must be finite and > 0"),
+    ({"monte_carlo": {"samples": 3, "parameters": {"plant.m1": {"dist": "beta"}}}},
+     "monte_carlo.parameters.plant.m1.dist: unknown or missing distribution 'beta'"),
+    ({"monte_carlo": {"samples": 3, "parameters": {"plant.m1": {"dist": "uniform", "low": 2,
+                                                                "high": 1}}}},
+     "low = 2.0 must be < high = 1.0"),
+    ({"monte_carlo": {"samples": 3, "parameters": {"plant.scenario": {"relative": 0.1}}}},
+     "only Real parameters can be drawn"),
+])
+def test_bad_study_documents_name_the_key(fmus, doc, fragment):
+    if fragment is None:
+        assert parse_study(doc, BUILD).grid == {"d2": [1.0]}
+        return
+    with pytest.raises(StudyError) as e:
+        parse_study(doc, BUILD)
+    assert fragment in str(e.value)
+    assert "\n" not in str(e.value)
+
+
+def test_cli_bad_study_file_is_one_line_exit_2(fmus, tmp_path):
+    bad = write(tmp_path, """
+        name = "bad"
+        [grid]
+        Proposed_k1_u = [1.0, -2.0]
+        """)
+    p = harness("study", str(bad), "--out", str(tmp_path / "o"))
+    assert p.returncode == 2, p.stderr
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and "grid.Proposed_k1_u[1]" in lines[0] and "-2.0" in lines[0], p.stderr
+    p = harness("study", str(write(tmp_path, "name = [1", "broken.toml")))
+    assert p.returncode == 2 and "not valid TOML" in p.stderr and len(p.stderr.strip().splitlines()) == 1
+
+
+def test_run_ids_are_deterministic_and_canonical():
+    a = RunSpec(case=2, method="NTSMC", controller={"o": 2.0, "k_x": 0.5}, plant={"m1": 230.0})
+    b = RunSpec(case=2, method="NTSMC", T=150.0, controller={"k_x": 0.5, "o": 2.0},
+                plant={"m1": 230.0})
+    assert run_id(a) == run_id(b) and len(run_id(a)) == 16
+    assert run_id(a) != run_id(a.with_(controller={"o": 2.0, "k_x": 0.5000001}))
+    assert run_id(a) != run_id(a.with_(preset="remus100"))
+    assert run_id(a) != run_id(a.with_(plant={}, controller={"o": 2.0, "k_x": 0.5, "m1": 230.0}))
+
+
+def test_grid_is_full_factorial_with_tied_keys(fmus):
+    s = parse_study({"cases": [1, 2], "methods": ["NTSMC", "Proposed"], "fixed": {"plant.d2": 150},
+                     "grid": {"o": [0.5, 1.0, 2.0],
+                              "Proposed_k1_u+Proposed_k1_q": [4.0, 8.0]}}, BUILD)
+    runs = plan_runs(s, BUILD)
+    assert len(runs) == 2 * 2 * 3 * 2 == len({r.run_id for r in runs})
+    r = next(r for r in runs if r.spec.case == 2 and r.values == {"o": 2.0, "Proposed_k1_u+Proposed_k1_q": 8.0})
+    assert r.spec.controller == {"o": 2.0, "Proposed_k1_u": 8.0, "Proposed_k1_q": 8.0}
+    assert r.spec.plant == {"d2": 150.0}
+
+
+def test_monte_carlo_is_seeded_relative_and_common_to_methods(fmus):
+    doc = {"cases": [1], "methods": ["NTSMC", "Proposed"], "presets": ["benchmark", "remus100"],
+           "monte_carlo": {"samples": 300, "seed": 7, "parameters": {
+               "plant.m1": {"relative": 0.2},
+               "plant.d2": {"relative": 0.1, "dist": "normal"},
+               "plant.tau_du_ext": {"dist": "uniform", "low": -5.0, "high": 5.0}}}}
+    runs = plan_runs(parse_study(doc, BUILD), BUILD)
+    assert len(runs) == 2 * 2 * 300
+    again = plan_runs(parse_study(doc, BUILD), BUILD)
+    assert [r.run_id for r in runs] == [r.run_id for r in again]
+    other = plan_runs(parse_study({**doc, "monte_carlo": {**doc["monte_carlo"], "seed": 8}}, BUILD), BUILD)
+    assert not {r.run_id for r in runs} & {r.run_id for r in other}
+    bench = [r for r in runs if r.spec.preset == "benchmark" and r.spec.method == "NTSMC"]
+    m1 = [r.spec.plant["m1"] for r in bench]
+    assert 215 * 0.8 <= min(m1) < 215 * 0.82 and 215 * 1.18 < max(m1) <= 215 * 1.2
+    d2 = [r.spec.plant["d2"] for r in bench]
+    mean = sum(d2) / len(d2)
+    sd = (sum((x - mean) ** 2 for x in d2) / len(d2)) ** 0.5
+    assert abs(mean - 100) < 2 and 8 < sd < 12
+    ext = [r.spec.plant["tau_du_ext"] for r in bench]
+    assert -5 <= min(ext) < -4.8 and 4.8 < max(ext) <= 5
+    # the same draws for every method, and relative to each preset's own nominal value
+    prop = [r for r in runs if r.spec.preset == "benchmark" and r.spec.method == "Proposed"]
+    assert [r.spec.plant for r in prop] == [r.spec.plant for r in bench]
+    remus = [r for r in runs if r.spec.preset == "remus100" and r.spec.method == "NTSMC"]
+    assert all(abs(a.spec.plant["m1"] / 215 - b.spec.plant["m1"] / 31.41) < 1e-12
+               for a, b in zip(bench, remus))
+    # the controller keeps its nominal model: only the plant is perturbed
+    assert all(not r.spec.controller for r in runs)
+
+
+# -- execution --------------------------------------------------------------------------
+def test_study_in_process_stores_every_outcome_and_skips_finished(fmus, tmp_path):
+    study = write(tmp_path, """
+        name = "mixed"
+        cases = [2]
+        methods = ["Proposed", "NTSMC"]
+        T = 70.0
+        """)
+    out = tmp_path / "mixed"
+    p = harness("study", str(study), "--jobs", "1", "--out", str(out), "--no-progress")
+    assert p.returncode == 0, p.stderr
+    rows = {r["method"]: r for r in store_rows(out / "store")}
+    assert set(rows) == {"Proposed", "NTSMC"}
+    # case 2 with the paper's Proposed gains diverges near 61.8 s: stored with its reason
+    assert rows["Proposed"]["status"] == "diverged"
+    assert "pitch reached the singularity" in rows["Proposed"]["reason"]
+    assert 55 < rows["Proposed"]["t_reached"] < 70
+    assert rows["NTSMC"]["status"] == "ok" and rows["NTSMC"]["t_reached"] == pytest.approx(70.0)
+    assert rows["NTSMC"]["rmse"] > 0 and rows["NTSMC"]["max_abs_X"] > 0
+    assert json.loads(rows["NTSMC"]["spec"])["T"] == 70.0
+    p = harness("study", str(study), "--jobs", "1", "--out", str(out), "--no-progress")
+    assert p.returncode == 0 and "2 already in the store, 0 run now" in p.stdout, p.stdout
+    assert len(store_rows(out / "store")) == 2
+
+
+def test_failed_run_is_stored_with_its_reason(fmus, tmp_path):
+    """A run an FMU rejects at initialisation becomes a 'failed' row, not a crash. The
+    invalid value bypasses the study file's checks on purpose; it is the process's
+    last run (issue 6: a failed PythonFMU instance may not be reusable)."""
+    code = textwrap.dedent(f"""
+        import json
+        from harness.execute import run_specs
+        from harness.master import RunSpec
+        out = run_specs([("bad", RunSpec(case=1, T=1.0, controller={{"k_x": -1.0}}))], "build",
+                        progress=False)
+        print(json.dumps(out["bad"]))
+        """)
+    p = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    row = json.loads(p.stdout.strip().splitlines()[-1])
+    assert row["status"] == "failed" and "k_x" in row["reason"], row
+
+
+def test_run_after_a_failed_run_in_the_same_worker(fmus, tmp_path):
+    """The same worker process runs a good spec after an FMU rejected one. Passes once
+    the native FMI layer (issue 6) lands; with PythonFMU the failed instance can be
+    corrupted, and the harness reloads the FMUs after a failure."""
+    code = textwrap.dedent("""
+        import json
+        from harness.execute import run_specs
+        from harness.master import RunSpec
+        out = run_specs([("bad", RunSpec(case=1, T=1.0, controller={"k_x": -1.0})),
+                         ("good", RunSpec(case=1, T=1.0))], "build", progress=False)
+        print(json.dumps({k: v["status"] for k, v in out.items()}))
+        """)
+    p = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert p.stdout.strip(), p.stderr[-2000:]
+    assert json.loads(p.stdout.strip().splitlines()[-1]) == {"bad": "failed", "good": "lost"}
+
+
+# -- a real scheduler and workers on localhost -----------------------------------------
+def _start(args, log):
+    return subprocess.Popen([str(BIN / "dask"), *args], cwd=ROOT, stdout=log, stderr=subprocess.STDOUT,
+                            start_new_session=True)
+
+
+def _stop(proc):
+    if proc.poll() is None:
+        proc.terminate()
+        try:
+            proc.wait(10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(10)
+
+
+@pytest.fixture()
+def cluster(tmp_path, fmus):
+    """A ``dask scheduler`` and two ``dask worker`` processes (no nanny) on 127.0.0.1."""
+    sfile = tmp_path / "scheduler.json"
+    log = open(tmp_path / "dask.log", "w")
+    procs = [_start(["scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
+                     "--scheduler-file", str(sfile)], log)]
+    try:
+        for _ in range(300):
+            if sfile.exists() and sfile.stat().st_size:
+                break
+            time.sleep(0.1)
+        address = json.loads(sfile.read_text())["address"]
+        assert address.startswith("tcp://127.0.0.1:")
+        workers = [_start(["worker", address, "--host", "127.0.0.1", "--nthreads", "1",
+                           "--no-nanny", "--no-dashboard", "--name", f"w{i}"], log) for i in range(2)]
+        procs += workers
+        from dask.distributed import Client
+        with Client(address, timeout=30) as c:
+            c.wait_for_workers(2, timeout=60)
+        yield address, workers
+    finally:
+        for p in procs[::-1]:
+            _stop(p)
+        log.close()
+
+
+GRID = """
+    name = "{name}"
+    cases = [1]
+    methods = ["NTSMC", "Proposed"]
+    T = {T}
+    [grid]
+    k_x = [0.3, 0.4, 0.5, 0.6, 0.7]
+    o = [{o}]
+    """
+
+
+def test_study_on_a_scheduler_and_two_worker_processes(cluster, tmp_path):
+    address, workers = cluster
+    study = write(tmp_path, GRID.format(name="pair", T=5.0, o="0.5, 1.0"))
+    p = harness("study", str(study), "--scheduler", address, "--out", str(tmp_path / "pair"), "--no-progress")
+    assert p.returncode == 0, p.stderr
+    rows = store_rows(tmp_path / "pair" / "store")
+    assert len(rows) == 20 == len({r["run_id"] for r in rows})
+    pids = {int(r["worker_pid"]) for r in rows}
+    assert pids <= {w.pid for w in workers} and len(pids) == 2
+    assert all(r["t_reached"] == pytest.approx(5.0) for r in rows)
+
+
+def test_killing_a_worker_mid_study_still_stores_every_run_once(cluster, tmp_path):
+    address, workers = cluster
+    study = write(tmp_path, GRID.format(name="kill", T=25.0, o="0.5, 0.8, 1.0, 1.5"))
+    out = tmp_path / "kill"
+    client = subprocess.Popen([sys.executable, "-m", "harness", "study", str(study), "--scheduler",
+                               address, "--out", str(out), "--no-progress", "--no-figures", "--batch", "4"],
+                              cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.time() + 120
+        while not list((out / "store").glob("part-*.parquet")) and time.time() < deadline:
+            assert client.poll() is None, client.communicate()
+            time.sleep(0.05)
+        before = len(store_rows(out / "store"))
+        os.kill(workers[0].pid, signal.SIGKILL)
+        stdout, stderr = client.communicate(timeout=180)
+    finally:
+        if client.poll() is None:
+            client.kill()
+    assert workers[0].wait(10) == -signal.SIGKILL
+    assert client.returncode == 0, stderr[-3000:]
+    assert 0 < before < 40, "the worker must die mid-study"
+    rows = store_rows(out / "store")
+    ids = [r["run_id"] for r in rows]
+    assert len(ids) == 40 == len(set(ids))
+    assert all(r["status"] in ("ok", "lost") and r["t_reached"] == pytest.approx(25.0) for r in rows)
+
+
+def test_interrupted_client_resumes_without_duplicates(cluster, tmp_path):
+    address, _ = cluster
+    study = write(tmp_path, GRID.format(name="resume", T=25.0, o="0.5, 0.8, 1.0, 1.5"))
+    out = tmp_path / "resume"
+    cmd = [sys.executable, "-m", "harness", "study", str(study), "--scheduler", address,
+           "--out", str(out), "--no-progress", "--no-figures", "--batch", "4"]
+    client = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.time() + 120
+        while not list((out / "store").glob("part-*.parquet")) and time.time() < deadline:
+            assert client.poll() is None, client.communicate()
+            time.sleep(0.05)
+        client.send_signal(signal.SIGINT)
+        client.communicate(timeout=60)
+    finally:
+        if client.poll() is None:
+            client.kill()
+    assert client.returncode != 0
+    first = store_rows(out / "store")
+    assert 0 < len(first) < 40, len(first)
+    p = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=180)
+    assert p.returncode == 0, p.stderr[-3000:]
+    assert f"{len(first)} already in the store, {40 - len(first)} run now" in p.stdout, p.stdout
+    ids = [r["run_id"] for r in store_rows(out / "store")]
+    assert len(ids) == 40 == len(set(ids))
