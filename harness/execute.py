@@ -59,7 +59,8 @@ def connect(jobs=None, scheduler=None):
     cluster = None
     if scheduler is None:
         cluster = LocalCluster(n_workers=jobs or os.cpu_count() or 1, threads_per_worker=1,
-                               processes=True, dashboard_address=None, silence_logs=40)
+                               processes=True, host="127.0.0.1", dashboard_address=None,
+                               silence_logs=40)
     client = Client(cluster if cluster is not None else scheduler)
     try:
         yield client

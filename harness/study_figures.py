@@ -1,2 +1,184 @@
-def study_figures(store, out):
-    return []
+"""Figures of a study, drawn from its Parquet store (:mod:`harness.store`).
+
+- :func:`sensitivity_curves`: RMSE of abs(e) [m] against one grid parameter, one line
+  per case/method/preset, marker by outcome (converged, lost, diverged, failed).
+- :func:`stability_map`: outcome over two grid parameters (converged / lost /
+  diverged / failed), each cell labelled with its RMSE.
+- :func:`distributions`: box plots of the Monte Carlo RMSE and final 20 s MAE per
+  case/method/preset, with the outcome counts.
+
+:func:`study_figures` picks what fits the study (a grid of one or two
+parameters, Monte Carlo draws) and writes PNGs into the folder given.
+"""
+import json
+import math
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.colors import ListedColormap  # noqa: E402
+
+from .store import read_store  # noqa: E402
+
+__all__ = ["study_figures", "sensitivity_curves", "stability_map", "distributions", "OUTCOMES"]
+
+OUTCOMES = ("ok", "lost", "diverged", "failed")
+LABELS = {"ok": "converged", "lost": "lost (final 20 s MAE > 1 m)", "diverged": "diverged",
+          "failed": "failed (FMU error)"}
+COLOURS = {"ok": "#2c7fb8", "lost": "#fdae61", "diverged": "#d7191c", "failed": "#999999"}
+MARKERS = {"ok": "o", "lost": "s", "diverged": "x", "failed": "D"}
+
+
+def _rows(store):
+    t = read_store(store)
+    return [] if t is None else t.to_pylist()
+
+
+def _group(r):
+    return (r["case"], r["method"], r["preset"])
+
+
+def _glabel(g):
+    return f"case {g[0]} {g[1]}" + ("" if g[2] == "benchmark" else f" ({g[2]})")
+
+
+def _params(rows):
+    names = []
+    for r in rows:
+        for k in json.loads(r["values"]):
+            if k not in names:
+                names.append(k)
+    return names
+
+
+def _short(name):
+    parts = name.split("+")
+    return parts[0] + (f" (+{len(parts) - 1} tied)" if len(parts) > 1 else "")
+
+
+def sensitivity_curves(rows, param, path, metric="rmse", title=None):
+    """RMSE (or ``metric``) against ``param``; one line per case/method/preset."""
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    groups = sorted({_group(r) for r in rows})
+    for g in groups:
+        pts = sorted(((json.loads(r["values"])[param], r) for r in rows if _group(r) == g),
+                     key=lambda p: p[0])
+        xs = [p[0] for p in pts]
+        ys = [p[1].get(metric) if p[1].get(metric) is not None else math.nan for p in pts]
+        line, = ax.plot(xs, ys, "-", lw=1, label=_glabel(g))
+        for x, (_, r), y in zip(xs, pts, ys):
+            ax.plot([x], [y], MARKERS[r["status"]], color=line.get_color(), ms=6,
+                    mfc="none" if r["status"] != "ok" else line.get_color())
+    for s in OUTCOMES:
+        if any(r["status"] == s for r in rows):
+            ax.plot([], [], MARKERS[s], color="k", mfc="none" if s != "ok" else "k", label=LABELS[s])
+    ax.set_xlabel(_short(param))
+    ax.set_ylabel({"rmse": "RMSE of |e| [m] (until the run stopped)",
+                   "final_mae_20s": "MAE of |e| over the last 20 s [m]"}.get(metric, metric))
+    ax.set_yscale("log")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7)
+    ax.set_title(title or f"Sensitivity to {_short(param)}", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return Path(path)
+
+
+def stability_map(rows, px, py, path, title=None):
+    """Outcome over ``px`` x ``py``, one panel per case/method/preset; cells show RMSE [m]."""
+    groups = sorted({_group(r) for r in rows})
+    n = len(groups)
+    fig, axes = plt.subplots(1, n, figsize=(4.6 * n + 0.8, 4.2), squeeze=False)
+    cmap = ListedColormap([COLOURS[s] for s in OUTCOMES])
+    for ax, g in zip(axes[0], groups):
+        sub = [r for r in rows if _group(r) == g]
+        xs = sorted({json.loads(r["values"])[px] for r in sub})
+        ys = sorted({json.loads(r["values"])[py] for r in sub})
+        grid = [[math.nan] * len(xs) for _ in ys]
+        for r in sub:
+            v = json.loads(r["values"])
+            i, j = ys.index(v[py]), xs.index(v[px])
+            grid[i][j] = OUTCOMES.index(r["status"])
+            rmse = r.get("rmse")
+            ax.text(j, i, "" if rmse is None else f"{rmse:.2g}", ha="center", va="center",
+                    fontsize=7, color="white" if r["status"] in ("ok", "diverged") else "black")
+        ax.imshow(grid, cmap=cmap, vmin=-0.5, vmax=len(OUTCOMES) - 0.5, origin="lower",
+                  aspect="auto")
+        ax.set_xticks(range(len(xs)), [f"{x:g}" for x in xs], fontsize=7)
+        ax.set_yticks(range(len(ys)), [f"{y:g}" for y in ys], fontsize=7)
+        ax.set_xlabel(_short(px))
+        ax.set_ylabel(_short(py))
+        ax.set_title(_glabel(g), fontsize=9)
+    handles = [plt.Rectangle((0, 0), 1, 1, color=COLOURS[s]) for s in OUTCOMES]
+    fig.legend(handles, [LABELS[s] for s in OUTCOMES], loc="lower center", ncol=4, fontsize=7)
+    fig.suptitle(title or f"Outcome over {_short(px)} and {_short(py)} (cells: RMSE of |e| [m])",
+                 fontsize=10)
+    fig.tight_layout(rect=(0, 0.07, 1, 0.95))
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return Path(path)
+
+
+def distributions(rows, path, title=None, groups=None, labels=None):
+    """Box plots of the Monte Carlo RMSE and final 20 s MAE per case/method/preset
+    (converged and lost runs; diverged and failed runs are counted in the labels)."""
+    groups = groups or sorted({_group(r) for r in rows})
+    fig, axes = plt.subplots(1, 2, figsize=(max(7, 1.5 * len(groups) + 3), 4.4))
+    for ax, metric, ylabel in ((axes[0], "rmse", "RMSE of |e| [m]"),
+                               (axes[1], "final_mae_20s", "MAE of |e|, last 20 s [m]")):
+        data, names = [], []
+        for k, g in enumerate(groups):
+            sub = [r for r in rows if _group(r) == g]
+            vals = [r[metric] for r in sub if r["status"] in ("ok", "lost") and r.get(metric) is not None]
+            bad = sum(r["status"] in ("diverged", "failed") for r in sub)
+            data.append(vals if vals else [math.nan])
+            names.append((labels[k] if labels else _glabel(g)).replace(" ", "\n", 2)
+                         + f"\nn={len(sub)}" + (f", {bad} div." if bad else ""))
+        ax.boxplot(data, showfliers=True, whis=(5, 95))
+        ax.set_xticks(range(1, len(names) + 1), names, fontsize=7)
+        ax.set_ylabel(ylabel)
+        ax.set_yscale("log")
+        ax.grid(True, which="both", axis="y", alpha=0.3)
+    fig.suptitle(title or "Monte Carlo distributions (whiskers 5-95 %)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return Path(path)
+
+
+def study_figures(store, out, name=None):
+    """Draw the figures that fit the study in ``store``; returns the PNG paths."""
+    rows = _rows(store)
+    if not rows:
+        return []
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    name = name or rows[0]["study"]
+    paths = []
+    mc = [r for r in rows if (r.get("sample") if r.get("sample") is not None else -1) >= 0]
+    grid_rows = [r for r in rows if r not in mc] if mc else rows
+    if mc:
+        paths.append(distributions(mc, out / f"{name}_distributions.png",
+                                   f"{name}: Monte Carlo, {len({r['sample'] for r in mc})} draws "
+                                   f"(whiskers 5-95 %)"))
+        return paths
+    params = [p for p in _params(grid_rows)
+              if len({json.loads(r["values"]).get(p) for r in grid_rows}) > 1]
+    if len(params) == 1:
+        paths.append(sensitivity_curves(grid_rows, params[0], out / f"{name}_sensitivity.png",
+                                        title=f"{name}: sensitivity to {_short(params[0])}"))
+    elif len(params) == 2:
+        paths.append(stability_map(grid_rows, params[0], params[1], out / f"{name}_map.png",
+                                   title=f"{name}: outcome over {_short(params[0])} and "
+                                         f"{_short(params[1])} (cells: RMSE of |e| [m])"))
+    elif len(params) > 2:
+        for p in params:
+            others = [q for q in params if q != p]
+            first = {q: min(json.loads(r["values"])[q] for r in grid_rows) for q in others}
+            sub = [r for r in grid_rows if all(json.loads(r["values"])[q] == first[q] for q in others)]
+            paths.append(sensitivity_curves(sub, p, out / f"{name}_sensitivity_{p.split('+')[0]}.png",
+                                            title=f"{name}: {_short(p)} (others at their lowest)"))
+    return paths

@@ -1,0 +1,489 @@
+"""The studies section of ``make paper``'s REPORT.md (issue 9).
+
+:func:`study_sections` runs the studies that explain the reproduction's main
+findings, on one dask LocalCluster, stores them under ``results/studies/``
+(Parquet, keyed by run id: a second ``make paper`` reuses them), draws their
+figures into ``results/figures/studies/`` and returns the Markdown:
+
+1. the mechanism of the case-2 divergence (runs that isolate it, time series
+   of the commanded ``r_d`` and ``u_d``, maps of the converging region over the
+   dynamic gains and over ``o``);
+2. the origin of the case-1 residual (plant sway/heave damping, the steady
+   state of (7));
+3. every method under actuator limits near real authority;
+4. the tuned comparison (gains from ``studies/tuned_gains.json``, written by
+   ``python -m harness tune``) against the paper's gains, both cases, both
+   presets, and a Monte Carlo robustness check of the tuned gains (a small one
+   here; ``studies/robustness_mc.toml`` is the full one, summarised when its
+   store exists);
+5. the STO/ESO convergence claim of case 1 judged with a sliding-window RMSE.
+
+Every number in the text comes from these runs.
+"""
+import json
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .cases import CASES, METHODS, PRESETS
+from .execute import connect, run_study
+from .master import RunSpec
+from .store import read_store
+from .study import load_study, parse_study
+from .tune import LIMITS, LIMIT_SOURCES, REALISTIC_LIMITS, W_TV, objective
+
+__all__ = ["study_sections", "sliding_rmse", "settling_time", "r_d_terms"]
+
+STUDIES = Path(__file__).resolve().parents[1] / "studies"
+ORDER = ("Proposed", "NTSMC", "BDSC_ESO", "BSMC")
+
+
+def _f(x, nd=3):
+    if x is None or (isinstance(x, float) and not math.isfinite(x)):
+        return "n/a"
+    return f"{x:.{nd}g}"
+
+
+# -- analysis helpers ------------------------------------------------------------------
+def r_d_terms(res, k=0):
+    """The three terms of the yaw-rate command of (7) at sample ``k`` [rad/s]:
+    ``-k_psi sin(psi_e)``, ``psi_r'`` and ``-v_p y_e cos(theta_r)`` (before the factor
+    ``cos(theta)``), from the run's reference and error columns."""
+    xd, yd, zd = (res.column(n)[k] for n in ("xd_r", "yd_r", "zd_r"))
+    xdd, ydd = res.column("xdd_r")[k], res.column("ydd_r")[k]
+    h2 = xd * xd + yd * yd
+    v_p = math.sqrt(h2 + zd * zd)
+    theta_r = -math.atan2(zd, math.sqrt(h2))
+    k_psi = res.spec.controller.get("k_psi", 3.0)
+    return (-k_psi * math.sin(res.column("psi_e")[k]), (xd * ydd - yd * xdd) / h2,
+            -v_p * res.column("y_e")[k] * math.cos(theta_r))
+
+
+def sliding_rmse(t, err, window):
+    """Centred sliding-window RMSE of ``err`` over ``window`` seconds (same length as ``t``)."""
+    t, err = np.asarray(t), np.asarray(err, float)
+    dt = t[1] - t[0]
+    n = max(1, int(round(window / dt)))
+    c = np.concatenate([[0.0], np.cumsum(err ** 2)])
+    out = np.empty_like(err)
+    for i in range(len(err)):
+        lo, hi = max(0, i - n // 2), min(len(err), i + n // 2 + 1)
+        out[i] = math.sqrt((c[hi] - c[lo]) / (hi - lo))
+    return out
+
+
+def settling_time(t, srmse, t_switch, t_end, tol):
+    """Seconds after ``t_switch`` until the sliding RMSE stays <= ``tol`` until ``t_end``
+    (None if it never does)."""
+    seg = (t >= t_switch) & (t < t_end - 1e-9)
+    ts, bad = t[seg], srmse[seg] > tol
+    if not bad.any():
+        return 0.0
+    last = np.nonzero(bad)[0][-1]
+    return None if last == len(ts) - 1 else float(ts[last + 1] - t_switch)
+
+
+# -- running ---------------------------------------------------------------------------
+def _series(client, fmu_dir, specs):
+    """``{name: RunResult}`` of ``{name: RunSpec}``, run on the client's workers."""
+    from .studies import simulate
+    fdir = str(Path(fmu_dir).resolve())
+    futs = {n: client.submit(simulate, s, fdir, None, True, pure=False) for n, s in specs.items()}
+    return {n: f.result()[1] for n, f in futs.items()}
+
+
+def _study(doc_or_path, sdir, fmu_dir, client, T=None, name=None, quick_grid=None, samples=None):
+    if isinstance(doc_or_path, (str, Path)):
+        from .study import tomllib
+        with open(doc_or_path, "rb") as f:
+            doc = tomllib.load(f)
+    else:
+        doc = dict(doc_or_path)
+    if name:
+        doc["name"] = name
+    if T is not None:
+        doc["T"] = T
+    if quick_grid:
+        doc["grid"] = {k: v[::2] for k, v in doc.get("grid", {}).items()}
+    if samples is not None and "monte_carlo" in doc:
+        doc["monte_carlo"] = {**doc["monte_carlo"], "samples": samples}
+    study = parse_study(doc, fmu_dir)
+    summary = run_study(study, sdir / study.name, fmu_dir, client=client, progress=False)
+    rows = read_store(sdir / study.name / "store").to_pylist()
+    from .study import plan_runs
+    wanted = {r.run_id for r in plan_runs(study, fmu_dir)}
+    return study, [r for r in rows if r["run_id"] in wanted], summary
+
+
+def _tuned():
+    p = STUDIES / "tuned_gains.json"
+    return json.loads(p.read_text()) if p.exists() else {}
+
+
+def _fixed_for(tuned, preset, limits):
+    fixed = dict(limits)
+    for method, by in tuned.items():
+        t = by.get(preset) or by.get("benchmark")
+        if t:
+            fixed.update(t["parameters"])
+    return fixed
+
+
+# -- figures ---------------------------------------------------------------------------
+def _plot_case2(series, path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, axes = plt.subplots(4, 1, figsize=(8, 9), sharex=True)
+    for name, res in series.items():
+        t = res.time
+        sel = t <= 70.0
+        axes[0].plot(t[sel], res.column("r_d")[sel], lw=0.8, label=name)
+        axes[1].plot(t[sel], res.column("u_d")[sel], lw=0.8)
+        axes[2].plot(t[sel], res.column("v")[sel], lw=0.8)
+        axes[3].plot(t[sel], np.degrees(res.column("theta")[sel]), lw=0.8)
+    for ax, lab in zip(axes, ("commanded yaw rate r_d [rad/s]", "commanded surge u_d [m/s]",
+                              "sway velocity v [m/s]", "pitch theta [deg]")):
+        ax.set_ylabel(lab, fontsize=8)
+        ax.grid(alpha=0.3)
+    axes[0].set_yscale("symlog", linthresh=0.5)
+    axes[2].set_yscale("symlog", linthresh=1.0)
+    axes[0].legend(fontsize=7, loc="upper right")
+    axes[-1].set_xlabel("t [s]")
+    fig.suptitle("Case 2, Proposed: the runs that isolate the divergence (first 70 s)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def _plot_srmse(curves, path, tol):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
+    for name, (t, s) in curves.items():
+        for i, ax in enumerate(axes):
+            ax.plot(t, s[:, i], lw=0.9, label=name)
+    for i, (ax, ch) in enumerate(zip(axes, ("u [N]", "q [N.m]", "r [N.m]"))):
+        ax.set_ylabel(f"window RMSE {ch}", fontsize=8)
+        ax.set_yscale("log")
+        for ts in (50.0, 100.0):
+            ax.axvline(ts, color="k", lw=0.5, ls=":")
+        ax.axhline(tol[i], color="grey", lw=0.6, ls="--")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7)
+    axes[-1].set_xlabel("t [s]")
+    fig.suptitle("Case 1: sliding-window (1 s) RMSE of the disturbance estimate; dashed: tolerance",
+                 fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+# -- the sections ----------------------------------------------------------------------
+def _status_cell(r):
+    if r["status"] == "diverged":
+        return f"diverged at {_f(r.get('t_reached'), 4)} s"
+    if r["status"] == "lost":
+        return f"lost (final 20 s MAE {_f(r.get('final_mae_20s'))} m)"
+    if r["status"] == "failed":
+        return "failed: " + r.get("reason", "")[:80]
+    return "converged"
+
+
+def _case2_section(series, fig, maps):
+    md = ["### Why case 2 diverges", ""]
+    md += ["Runs of Proposed in case 2 that each change one thing (time series in "
+           "`figures/studies/case2_mechanism.png`). r_d(0) is the yaw-rate command of (7) at "
+           "t = 0, split into its three terms -k_psi sin(psi_e) + psi_r' - v_p y_e cos(theta_r).", "",
+           "| run | outcome | r_d(0) [rad/s] = terms | max abs(r_d) [rad/s] | max abs(r) [rad/s] | "
+           "max abs(v) [m/s] | max abs(u_d) [m/s] | max abs(N) [N.m] |", "|---|---|---|---|---|---|---|---|"]
+    for name, res in series.items():
+        from .metrics import run_metrics
+        from .store import classify
+        m = run_metrics(res)
+        status, _ = classify(m)
+        cell = _status_cell({"status": status, "t_reached": m["t_reached"],
+                             "final_mae_20s": m.get("tracking", {}).get("final_mae_20s")})
+        terms = r_d_terms(res)
+        md.append(f"| {name} | {cell} | {_f(res.column('r_d')[0])} = {_f(terms[0])} + {_f(terms[1])} "
+                  f"+ {_f(terms[2])} | {_f(np.max(np.abs(res.column('r_d'))))} | "
+                  f"{_f(np.max(np.abs(res.column('r'))))} | {_f(np.max(np.abs(res.column('v'))))} | "
+                  f"{_f(np.max(np.abs(res.column('u_d'))))} | {_f(np.max(np.abs(res.column('N'))))} |")
+    md += [""]
+    for study, rows in maps:
+        n_ok = sum(r["status"] == "ok" for r in rows)
+        by = {}
+        for r in rows:
+            by.setdefault(r["method"], []).append(r)
+        per = "; ".join(f"{m}: {sum(r['status'] == 'ok' for r in rs)} of {len(rs)} converged, "
+                        f"{sum(r['status'] == 'diverged' for r in rs)} diverged, "
+                        f"{sum(r['status'] == 'lost' for r in rs)} lost" for m, rs in sorted(by.items()))
+        md.append(f"- `{study.name}` ({len(rows)} runs, figure `figures/studies/{study.name}_map.png`): "
+                  f"{per}. {study.description.strip()}")
+        if n_ok:
+            ok = [json.loads(r["values"]) for r in rows if r["status"] == "ok"]
+            md[-1] += " Converged at: " + ", ".join(
+                "(" + ", ".join(f"{k.split('+')[0]}={v:g}" for k, v in o.items()) + ")" for o in ok[:12]) \
+                + (" ..." if len(ok) > 12 else "") + "."
+    md += [""]
+    return md
+
+
+def _case1_section(rows, series):
+    md = ["### Where the case-1 residual comes from", ""]
+    ds = sorted({json.loads(r["values"])["plant.d2+plant.d3"] for r in rows})
+    md += ["Final 20 s MAE of abs(e) [m] against the plant's sway and heave damping d2 = d3 "
+           "(`studies/case1_residual.toml`; the controller keeps its model d2 = d3 = 100):", "",
+           "| method | " + " | ".join(f"d = {d:g}" for d in ds) + " |", "|---" * (len(ds) + 1) + "|"]
+    for method in ORDER:
+        sub = {json.loads(r["values"])["plant.d2+plant.d3"]: r for r in rows if r["method"] == method}
+        if sub:
+            md.append(f"| {method} | " + " | ".join(
+                _f(sub[d].get("final_mae_20s"), 3) if sub[d]["status"] != "diverged" else "div."
+                for d in ds) + " |")
+    md += ["", "Steady state of (7) over the last 20 s (means). With r = r_d and psi' = psi_r' the "
+           "yaw line of (7) gives y_e = -k_psi sin(psi_e) / (v_p cos(theta_r)); the vehicle must "
+           "crab by the sideslip angle, psi_e = -atan(v/u), to move along the path with sway "
+           "velocity v. The pitch line balances k_theta sin(theta_e) against v_p z_e with theta_e "
+           "set by the angle of attack atan(w/u):", "",
+           "| run | y_e [m] | -k_psi sin(psi_e)/(v_p cos theta_r) [m] | psi_e [rad] | -atan(v/u) [rad] "
+           "| z_e [m] | theta_e [rad] | atan(w/u) [rad] | final 20 s MAE [m] |",
+           "|---|---|---|---|---|---|---|---|---|"]
+    for name, res in series.items():
+        t = res.time
+        last = t >= t[-1] - 20.0
+        c = {n: res.column(n)[last] for n in ("y_e", "z_e", "psi_e", "theta_e", "u", "v", "w",
+                                               "xd_r", "yd_r", "zd_r")}
+        h = np.hypot(c["xd_r"], c["yd_r"])
+        v_p = np.sqrt(h ** 2 + c["zd_r"] ** 2)
+        ct_r = np.cos(np.arctan2(c["zd_r"], h))
+        k_psi = res.spec.controller.get("k_psi", 3.0)
+        pred = np.mean(-k_psi * np.sin(c["psi_e"]) / (v_p * ct_r))
+        e = np.linalg.norm(res.columns(("x", "y", "z"))[last] - res.columns(("x_r", "y_r", "z_r"))[last], axis=1)
+        md.append(f"| {name} | {_f(np.mean(c['y_e']))} | {_f(pred)} | {_f(np.mean(c['psi_e']))} | "
+                  f"{_f(np.mean(-np.arctan2(c['v'], c['u'])))} | {_f(np.mean(c['z_e']))} | "
+                  f"{_f(np.mean(c['theta_e']))} | {_f(np.mean(np.arctan2(c['w'], c['u'])))} | "
+                  f"{_f(np.mean(e))} |")
+    md += [""]
+    return md
+
+
+def _limits_section(studies, main):
+    md = ["### Every method under actuator limits near real authority", ""]
+    for preset, (study, rows) in studies.items():
+        lim = REALISTIC_LIMITS[preset]
+        md += [f"**{preset}**: X_max = {lim['X_max']:g} N, M_max = N_max = {lim['M_max']:g} N.m "
+               f"({LIMIT_SOURCES[preset]}).", "",
+               "| case | method | outcome with limits | RMSE [m] | unlimited: outcome, peak abs(X) [N], "
+               "abs(M), abs(N) [N.m] |", "|---|---|---|---|---|"]
+        for r in sorted(rows, key=lambda r: (r["case"], ORDER.index(r["method"]))):
+            u = (main.get(preset) or {}).get(f"case{r['case']}_{r['method']}", {})
+            uc = u.get("control", {})
+            ustat = u.get("status", "n/a")
+            md.append(f"| {r['case']} | {r['method']} | {_status_cell(r)} | {_f(r.get('rmse'))} | "
+                      f"{ustat}, {_f(uc.get('max_abs_X'))}, {_f(uc.get('max_abs_M'))}, "
+                      f"{_f(uc.get('max_abs_N'))} |")
+        md += [""]
+    return md
+
+
+def _comparison_section(rows_by, tuned):
+    md = ["### A fair comparison: every method tuned with one objective under the same limits", ""]
+    if not tuned:
+        md += ["`studies/tuned_gains.json` is missing: run `python -m harness tune --method M` per "
+               "method (see the README) to fill this section.", ""]
+        return md
+    any_t = next(iter(next(iter(tuned.values())).values()))
+    md += [f"Objective (`harness/tune.py`): {any_t['objective']}, w_tv = {W_TV:g} m.s; optimiser "
+           f"{any_t['optimizer']}; both cases, T = 150 s. Tuned gains (`studies/tuned_gains.json`, "
+           "produced by `python -m harness tune` and not re-tuned by `make paper`):", "",
+           "| method | preset tuned on | tuned gains | J tuned [m] | J paper's gains [m] | candidates | "
+           "tuning wall time [s] |", "|---|---|---|---|---|---|---|"]
+    for method in ORDER:
+        for preset, t in sorted(tuned.get(method, {}).items()):
+            md.append(f"| {method} | {preset} | " + ", ".join(f"{k} = {v:.4g}" for k, v in t["gains"].items())
+                      + f" | {_f(t['J'], 4)} | {_f(t['J_paper'], 4)} | {t['evaluations']} | "
+                      f"{t['wall_time_s']:.0f} |")
+    md += ["", "Evaluated here, under the comparison limits (benchmark X_max = "
+           f"{LIMITS['benchmark']['X_max']:g} N, M_max = N_max = {LIMITS['benchmark']['M_max']:g} N.m; "
+           f"remus100 {LIMITS['remus100']['X_max']:g} N, {LIMITS['remus100']['M_max']:g} N.m; a preset "
+           "without its own tuning uses the benchmark-tuned gains). Cells: RMSE of abs(e) [m] or the "
+           "outcome, and the objective J:", "",
+           "| preset | method | case 1 paper's gains | case 1 tuned | case 2 paper's gains | case 2 tuned | "
+           "J paper's | J tuned |", "|---|---|---|---|---|---|---|---|"]
+    for preset in PRESETS:
+        for method in ORDER:
+            cells, js = [], []
+            for gains in ("paper", "tuned"):
+                rs = [r for r in rows_by.get((preset, gains), []) if r["method"] == method]
+                js.append(objective(sorted(rs, key=lambda r: r["case"]), LIMITS[preset]) if len(rs) == 2
+                          else None)
+            for case in (1, 2):
+                for gains in ("paper", "tuned"):
+                    r = next((r for r in rows_by.get((preset, gains), [])
+                              if r["method"] == method and r["case"] == case), None)
+                    cells.append("n/a" if r is None else (_f(r.get("rmse"), 4) if r["status"] == "ok"
+                                                          else _status_cell(r)))
+            md.append(f"| {preset} | {method} | " + " | ".join(cells) + f" | {_f(js[0], 4)} | {_f(js[1], 4)} |")
+    md += [""]
+    return md
+
+
+def _mc_summary(rows, title):
+    md = [title, "", "| case | method | runs | converged | lost | diverged | RMSE median [m] | "
+          "RMSE 95th pct [m] | final 20 s MAE median [m] | 95th pct [m] |", "|---" * 10 + "|"]
+    for case in (1, 2):
+        for method in ORDER:
+            sub = [r for r in rows if r["case"] == case and r["method"] == method]
+            if not sub:
+                continue
+            good = [r for r in sub if r["status"] in ("ok", "lost")]
+            rm = [r["rmse"] for r in good]
+            fm = [r["final_mae_20s"] for r in good]
+            pct = (lambda a, q: float(np.percentile(a, q)) if a else None)
+            md.append(f"| {case} | {method} | {len(sub)} | {sum(r['status'] == 'ok' for r in sub)} | "
+                      f"{sum(r['status'] == 'lost' for r in sub)} | "
+                      f"{sum(r['status'] in ('diverged', 'failed') for r in sub)} | {_f(pct(rm, 50), 4)} | "
+                      f"{_f(pct(rm, 95), 4)} | {_f(pct(fm, 50), 4)} | {_f(pct(fm, 95), 4)} |")
+    return md + [""]
+
+
+def _sto_section(series, fig):
+    md = ["### The STO/ESO convergence claim, case 1, with a criterion for a time-varying disturbance", ""]
+    window = 1.0
+    curves, table = {}, []
+    ref = next(iter(series.values()))
+    true = ref.columns(("tau_du", "tau_dq", "tau_dr"))
+    t = ref.time
+    jumps = []
+    for ts in (50.0, 100.0):
+        k = np.searchsorted(t, ts)
+        if k + 1 < len(t):
+            jumps.append(np.abs(true[k + 1] - true[k - 1]))
+    if not jumps:
+        return md + [f"(The runs end at {t[-1] + ref.spec.h:g} s, before the first switch at 50 s.)", ""]
+    tol = [max(0.5, 0.1 * max(j[i] for j in jumps)) for i in range(3)]
+    for name, res in series.items():
+        err = res.columns(("tau_du_hat", "tau_dq_hat", "tau_dr_hat")) - res.columns(("tau_du", "tau_dq", "tau_dr"))
+        s = np.column_stack([sliding_rmse(res.time, err[:, i], window) for i in range(3)])
+        curves[name] = (res.time, s)
+        for ts, te in ((50.0, 100.0), (100.0, 150.0)):
+            if ts >= res.time[-1]:
+                continue
+            times = [settling_time(res.time, s[:, i], ts, min(te, res.time[-1] + res.spec.h), tol[i])
+                     for i in range(3)]
+            seg = (res.time >= ts + 5) & (res.time < te)
+            steady = [float(np.sqrt(np.mean(err[seg, i] ** 2))) for i in range(3)]
+            table.append((name, ts, times, steady))
+    _plot_srmse(curves, fig / "sto_eso_window_rmse_case1.png", tol)
+    md += ["The paper states the claim for case 1 (Fig. 3: ESO ~3 s at the switches t = 50 s and "
+           "100 s, STO immediately). The pointwise criterion of SPEC 7 (error inside max(0.5, 5 % of "
+           "the jump) for the rest of the segment) is strict for a disturbance that keeps varying "
+           "(6 cos(0.7 t) N.m). Here: the centred 1-s sliding-window RMSE of tau_d_hat - tau_d must "
+           "stay below tol = max(0.5, 10 % of the larger jump) per channel "
+           f"(u {tol[0]:.3g} N, q {tol[1]:.3g} N.m, r {tol[2]:.3g} N.m) until the next switch "
+           "(figure `figures/studies/sto_eso_window_rmse_case1.png`).", "",
+           "| observer | switch [s] | settling u, q, r [s] | RMSE from switch + 5 s to the next, u, q, r |",
+           "|---|---|---|---|"]
+    for name, ts, times, steady in table:
+        md.append(f"| {name} | {ts:g} | " + ", ".join("not settled" if x is None else f"{x:.2f}" for x in times)
+                  + " | " + ", ".join(_f(x) for x in steady) + " |")
+    md += [""]
+    return md
+
+
+def study_sections(out="results", fmu_dir="build", jobs=None, T=None, quick=False, progress=True):
+    """Run the studies of the report and return their Markdown section (see the module docstring)."""
+    out = Path(out)
+    sdir, fig = out / "studies", out / "figures" / "studies"
+    fig.mkdir(parents=True, exist_ok=True)
+    from .study_figures import distributions, study_figures
+    t0 = time.perf_counter()
+    tuned = _tuned()
+    main_runs = {}
+    mpath = out / "metrics.json"
+    if mpath.exists():
+        main_runs = json.loads(mpath.read_text()).get("runs", {})
+    c2 = {"paper setting": RunSpec(case=2, T=T),
+          "no disturbance (plant.scenario = 0)": RunSpec(case=2, T=T, plant={"scenario": 0}),
+          "initial heading along the path (plant.psi0 = pi/2)": RunSpec(case=2, T=T, plant={"psi0": math.pi / 2}),
+          "start on the path (x0 = 40, y0 = 0, z0 = -2, psi0 = pi/2, u0 = 2, v0 = w0 = 0)":
+              RunSpec(case=2, T=T, plant={"x0": 40.0, "y0": 0.0, "z0": -2.0, "psi0": math.pi / 2,
+                                          "u0": 2.0, "v0": 0.0, "w0": 0.0}),
+          "stiffer sway damping (plant.d2 = 300, controller model 100)": RunSpec(case=2, T=T, plant={"d2": 300.0}),
+          "actuator limits X 1000 N, M = N 500 N.m": RunSpec(case=2, T=T, controller=dict(LIMITS["benchmark"]))}
+    c1 = {"paper setting": RunSpec(case=1, T=T),
+          "k_psi = 6": RunSpec(case=1, T=T, controller={"k_psi": 6.0}),
+          "k_theta = 2": RunSpec(case=1, T=T, controller={"k_theta": 2.0}),
+          "plant d2 = d3 = 1000": RunSpec(case=1, T=T, plant={"d2": 1000.0, "d3": 1000.0})}
+    sto = {"ESO (BDSC_ESO)": RunSpec(case=1, method="BDSC_ESO", T=T),
+           "STO implicit (Proposed)": RunSpec(case=1, T=T),
+           "STO explicit (Proposed)": RunSpec(case=1, T=T, controller={"sto_discretization": 1})}
+    with connect(jobs) as client:
+        series = _series(client, fmu_dir, {**{("c2", k): v for k, v in c2.items()},
+                                           **{("c1", k): v for k, v in c1.items()},
+                                           **{("sto", k): v for k, v in sto.items()}})
+        maps = [_study(STUDIES / f"{n}.toml", sdir, fmu_dir, client, T, quick_grid=quick)[:2]
+                for n in ("case2_gain_map", "case2_o_map")]
+        res1 = _study(STUDIES / "case1_residual.toml", sdir, fmu_dir, client, T, quick_grid=quick)[1]
+        lim = {p: _study(STUDIES / f"limits_realistic_{p}.toml", sdir, fmu_dir, client, T)[:2]
+               for p in PRESETS}
+        comp = {}
+        for preset in PRESETS:
+            base = {"cases": [1, 2], "methods": list(METHODS), "presets": [preset]}
+            comp[(preset, "paper")] = _study({**base, "fixed": dict(LIMITS[preset])}, sdir, fmu_dir,
+                                             client, T, name=f"comparison_paper_{preset}")[1]
+            if tuned:
+                comp[(preset, "tuned")] = _study({**base, "fixed": _fixed_for(tuned, preset, LIMITS[preset])},
+                                                 sdir, fmu_dir, client, T, name=f"comparison_tuned_{preset}")[1]
+        mc = None
+        if tuned:
+            mc = _study({"cases": [1, 2], "methods": list(METHODS),
+                         "fixed": _fixed_for(tuned, "benchmark", LIMITS["benchmark"]),
+                         "monte_carlo": {"samples": 2 if quick else 6, "seed": 2026, "parameters": {
+                             f"plant.{n}": {"relative": 0.2} for n in
+                             ("m1", "m2", "m3", "m4", "m5", "d1", "d2", "d3", "d4", "d5")}}},
+                        sdir, fmu_dir, client, T, name="robustness_mc_paper")[1]
+    wall = time.perf_counter() - t0
+    # figures
+    for study, rows in maps:
+        study_figures(sdir / study.name / "store", fig, study.name)
+    study_figures(sdir / "case1_residual" / "store", fig, "case1_residual")
+    _plot_case2({k[1]: v for k, v in series.items() if k[0] == "c2" and k[1] != "no disturbance (plant.scenario = 0)"},
+                fig / "case2_mechanism.png")
+    md = ["", "## Studies: what the parameter studies reveal", "",
+          f"Run by `make paper` through the study engine (`harness/study.py`, `harness/execute.py`; "
+          f"Parquet stores in `studies/` next to this report, figures in `figures/studies/`) in "
+          f"{wall:.0f} s. Bigger studies are study files under `studies/` "
+          "(`python -m harness study studies/NAME.toml`).", ""]
+    md += _case2_section({k[1]: v for k, v in series.items() if k[0] == "c2"}, fig, maps)
+    md += _case1_section(res1, {k[1]: v for k, v in series.items() if k[0] == "c1"})
+    md += _limits_section(lim, main_runs)
+    md += _comparison_section(comp, tuned)
+    if mc:
+        p = distributions(mc, fig / "robustness_mc_paper.png",
+                          "Tuned gains, +-20 % plant masses and damping (make paper's small Monte Carlo)")
+        md += _mc_summary(mc, f"Monte Carlo in `make paper` (small): tuned gains, comparison limits, "
+                              f"{len({r['sample'] for r in mc})} draws of +-20 % (uniform) on every plant "
+                              f"mass and damping m1..m5, d1..d5 (the controller keeps its nominal model), "
+                              f"both cases, {len(mc)} runs; figure `figures/studies/{p.name}`.")
+    full = Path("results") / "studies" / "robustness_mc" / "store"
+    for cand in (sdir / "robustness_mc" / "store", full):
+        if cand.exists() and read_store(cand) is not None:
+            rows = read_store(cand).to_pylist()
+            p = distributions(rows, fig / "robustness_mc.png",
+                              f"Tuned gains under +-20 % model uncertainty ({len(rows)} runs, "
+                              "studies/robustness_mc.toml)")
+            md += _mc_summary(rows, f"Full Monte Carlo (`studies/robustness_mc.toml`, {len(rows)} runs, "
+                                    f"from the store `{cand}`); figure `figures/studies/{p.name}`.")
+            break
+    else:
+        md += ["The full Monte Carlo study (`python -m harness study studies/robustness_mc.toml`, "
+               "240 runs) was not found in `results/studies/robustness_mc/`; run it to add its summary.", ""]
+    md += _sto_section({k[1]: v for k, v in series.items() if k[0] == "sto"}, fig)
+    return "\n".join(md)
