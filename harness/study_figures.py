@@ -112,8 +112,9 @@ def stability_map(rows, px, py, path, title=None):
         ax.set_xlabel(_short(px))
         ax.set_ylabel(_short(py))
         ax.set_title(_glabel(g), fontsize=9)
-    handles = [plt.Rectangle((0, 0), 1, 1, color=COLOURS[s]) for s in OUTCOMES]
-    fig.legend(handles, [LABELS[s] for s in OUTCOMES], loc="lower center", ncol=4, fontsize=7)
+    present = [s for s in OUTCOMES if any(r["status"] == s for r in rows)]
+    handles = [plt.Rectangle((0, 0), 1, 1, color=COLOURS[s]) for s in present]
+    fig.legend(handles, [LABELS[s] for s in present], loc="lower center", ncol=4, fontsize=7)
     fig.suptitle(title or f"Outcome over {_short(px)} and {_short(py)} (cells: RMSE of |e| [m])",
                  fontsize=10)
     fig.tight_layout(rect=(0, 0.07, 1, 0.95))

@@ -136,24 +136,22 @@ def _plot_case2(series, path):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    fig, axes = plt.subplots(4, 1, figsize=(8, 9), sharex=True)
+    fig, axes = plt.subplots(4, 1, figsize=(8, 10), sharex=True)
     for name, res in series.items():
         t = res.time
         sel = t <= 70.0
-        axes[0].plot(t[sel], res.column("r_d")[sel], lw=0.8, label=name)
+        axes[0].plot(t[sel], np.clip(res.column("r_d")[sel], -4, 4), lw=0.8, label=name)
         axes[1].plot(t[sel], res.column("u_d")[sel], lw=0.8)
         axes[2].plot(t[sel], res.column("v")[sel], lw=0.8)
         axes[3].plot(t[sel], np.degrees(res.column("theta")[sel]), lw=0.8)
-    for ax, lab in zip(axes, ("commanded yaw rate r_d [rad/s]", "commanded surge u_d [m/s]",
+    for ax, lab in zip(axes, ("commanded yaw rate r_d [rad/s]\n(clipped to +-4)", "commanded surge u_d [m/s]",
                               "sway velocity v [m/s]", "pitch theta [deg]")):
         ax.set_ylabel(lab, fontsize=8)
         ax.grid(alpha=0.3)
-    axes[0].set_yscale("symlog", linthresh=0.5)
-    axes[2].set_yscale("symlog", linthresh=1.0)
-    axes[0].legend(fontsize=7, loc="upper right")
     axes[-1].set_xlabel("t [s]")
+    fig.legend(*axes[0].get_legend_handles_labels(), loc="lower center", ncol=2, fontsize=7)
     fig.suptitle("Case 2, Proposed: the runs that isolate the divergence (first 70 s)", fontsize=10)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.08, 1, 0.97))
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path

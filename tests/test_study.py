@@ -323,3 +323,91 @@ def test_interrupted_client_resumes_without_duplicates(cluster, tmp_path):
     assert f"{len(first)} already in the store, {40 - len(first)} run now" in p.stdout, p.stdout
     ids = [r["run_id"] for r in store_rows(out / "store")]
     assert len(ids) == 40 == len(set(ids))
+
+
+# -- tuning -----------------------------------------------------------------------------
+def test_objective_penalises_lost_diverged_and_failed_runs():
+    from harness.tune import objective
+    lim = {"X_max": 1000.0, "M_max": 500.0, "N_max": 500.0}
+    ok = {"status": "ok", "rmse": 0.7, "tv_X": 1000.0, "tv_M": 500.0, "tv_N": 0.0, "T": 100.0,
+          "t_reached": 100.0, "final_mae_20s": 0.3}
+    assert objective([ok], lim) == pytest.approx(0.7 + 1e-3 * (1.0 + 1.0) / 100.0)
+    lost = {**ok, "status": "lost", "final_mae_20s": 4.0}
+    div = {**ok, "status": "diverged", "t_reached": 25.0}
+    fail = {"status": "failed", "T": 100.0}
+    assert objective([lost], lim) == pytest.approx(14.0)
+    assert objective([div], lim) == pytest.approx(175.0)
+    assert objective([fail], lim) == 1000.0
+    assert objective([ok], lim) < objective([lost], lim) < objective([div], lim) < objective([fail], lim)
+    assert objective([ok, div], lim) == pytest.approx((objective([ok], lim) + 175.0) / 2)
+
+
+def test_tune_cli_small(fmus, tmp_path):
+    out = tmp_path / "tune"
+    p = harness("tune", "--method", "NTSMC", "--gain", "k1=1:30", "--T", "5", "--maxiter", "1",
+                "--popsize", "4", "--jobs", "1", "--out", str(out))
+    assert p.returncode == 0, p.stderr[-3000:]
+    r = json.loads((out / "tuned.json").read_text())
+    cands = json.loads((out / "candidates.json").read_text())
+    assert len(cands) == r["evaluations"] >= 8
+    assert r["J"] == pytest.approx(min(c["J"] for c in cands))
+    assert 1 <= r["gains"]["k1"] <= 30
+    assert r["parameters"] == {f"NTSMC_k1_{c}": r["gains"]["k1"] for c in "uqr"}
+    assert r["limits"] == {"X_max": 1000.0, "M_max": 500.0, "N_max": 500.0}
+    rows = store_rows(out / "store")
+    ids = [x["run_id"] for x in rows]
+    assert len(ids) == len(set(ids)) == 2 * len({tuple(c["x"]) for c in cands}) + 2
+    assert all(json.loads(x["values"])["X_max"] == 1000.0 for x in rows)
+    # a rerun evaluates nothing new: every candidate is in the store
+    p = harness("tune", "--method", "NTSMC", "--gain", "k1=1:30", "--T", "5", "--maxiter", "1",
+                "--popsize", "4", "--jobs", "1", "--out", str(out))
+    assert p.returncode == 0 and len(store_rows(out / "store")) == len(rows)
+
+
+@pytest.mark.parametrize("args, fragment", [
+    (["--gain", "kk=1:2"], "AUVController has no variable named 'kk'"),
+    (["--gain", "k1=3:1"], "bounds (3.0, 1.0) must satisfy 0 < low < high"),
+    (["--gain", "k1"], "--gain expects NAME=LOW:HIGH"),
+    (["--limit", "Q_max=3"], "choose X_max, M_max or N_max"),
+])
+def test_tune_bad_input_is_one_line(fmus, args, fragment):
+    p = harness("tune", "--method", "NTSMC", "--jobs", "1", "--T", "1", *args)
+    assert p.returncode == 2, p.stderr
+    assert len(p.stderr.strip().splitlines()) == 1 and fragment in p.stderr, p.stderr
+
+
+# -- figures ----------------------------------------------------------------------------
+def _fake_store(path, rows):
+    from harness.store import Store
+    s = Store(path)
+    for i, (vals, status, rmse, sample) in enumerate(rows):
+        s.add({"run_id": f"id{i}", "study": "fake", "status": status, "reason": "", "case": 2,
+               "method": "Proposed", "preset": "benchmark", "h": 0.01, "T": 150.0, "sample": sample,
+               "values": json.dumps(vals), "rmse": rmse, "final_mae_20s": rmse / 2})
+    s.close()
+
+
+def _has_colour(png, rgb, tol=0.02):
+    import matplotlib.image as mpimg
+    import numpy as np
+    img = mpimg.imread(png)[..., :3]
+    return bool((np.abs(img - np.array(rgb)).max(axis=-1) < tol).any())
+
+
+def test_study_figures_fit_the_study(tmp_path):
+    from harness.study_figures import COLOURS, study_figures
+    red = tuple(int(COLOURS["diverged"][i:i + 2], 16) / 255 for i in (1, 3, 5))
+    blue = tuple(int(COLOURS["ok"][i:i + 2], 16) / 255 for i in (1, 3, 5))
+    grid2 = [({"a": a, "b": b}, "ok" if a < 3 else "diverged", 0.5 + a, -1) for a in (1, 2, 3) for b in (1, 2)]
+    _fake_store(tmp_path / "s2", grid2)
+    (m,) = study_figures(tmp_path / "s2", tmp_path / "f2", "g2")
+    assert m.name == "g2_map.png" and _has_colour(m, red) and _has_colour(m, blue)
+    _fake_store(tmp_path / "s2ok", [g for g in grid2 if g[1] == "ok"])
+    (m,) = study_figures(tmp_path / "s2ok", tmp_path / "f2ok", "g2ok")
+    assert not _has_colour(m, red) and _has_colour(m, blue)
+    _fake_store(tmp_path / "s1", [({"o": o}, "ok", o, -1) for o in (0.5, 1.0, 2.0)])
+    (c,) = study_figures(tmp_path / "s1", tmp_path / "f1", "g1")
+    assert c.name == "g1_sensitivity.png" and c.stat().st_size > 10000
+    _fake_store(tmp_path / "mc", [({"plant.m1": 200 + i}, "ok", 0.6 + 0.01 * i, i) for i in range(20)])
+    (d,) = study_figures(tmp_path / "mc", tmp_path / "fmc", "mc")
+    assert d.name == "mc_distributions.png" and d.stat().st_size > 10000
