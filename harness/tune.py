@@ -33,7 +33,8 @@ from .master import RunSpec
 from .store import Store, read_store
 from .study import canonical_spec, run_id
 
-__all__ = ["objective", "DEFAULT_GAINS", "LIMITS", "W_TV", "tune", "expand_gain", "register"]
+__all__ = ["objective", "DEFAULT_GAINS", "LIMITS", "REALISTIC_LIMITS", "W_TV", "tune", "expand_gain",
+           "save_tuned", "register"]
 
 W_TV = 1e-3
 
@@ -227,6 +228,16 @@ def tune(method, preset="benchmark", gains=None, cases=(1, 2), limits=None, T=No
     return result
 
 
+def save_tuned(result, path):
+    """Merge one :func:`tune` result into the JSON file ``path`` as ``[method][preset]``
+    (the file ``make paper`` reads: ``studies/tuned_gains.json``)."""
+    path = Path(path)
+    doc = json.loads(path.read_text()) if path.exists() else {}
+    doc.setdefault(result["method"], {})[result["preset"]] = result
+    path.write_text(json.dumps(doc, indent=1, sort_keys=True), encoding="utf-8")
+    return path
+
+
 # -- command line ----------------------------------------------------------------------
 def _parse_gain(text):
     if "=" not in text or ":" not in text.split("=", 1)[1]:
@@ -276,6 +287,8 @@ def cmd_tune(args):
     for c, row in r["best"].items():
         print(f"  case {c}: {row['status']}, RMSE {row['rmse']:.4f} m" if row.get("rmse") is not None
               else f"  case {c}: {row['status']} {row.get('reason', '')}")
+    if args.save:
+        print(f"  merged into {save_tuned(r, args.save)}")
     print(f"  wrote {Path(args.out or Path('results') / 'tune' / (args.method + '_' + args.preset)) / 'tuned.json'}")
     return 0
 
@@ -298,4 +311,6 @@ def register(sub):
     t.add_argument("--jobs", type=int, default=None, help="local worker processes (1 = in process)")
     t.add_argument("--scheduler", default=None, metavar="ADDRESS")
     t.add_argument("--out", default=None, help="folder (default results/tune/<method>_<preset>)")
+    t.add_argument("--save", default=None, metavar="JSON",
+                   help="merge the result into this file (make paper reads studies/tuned_gains.json)")
     t.set_defaults(func=cmd_tune)

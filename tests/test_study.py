@@ -345,8 +345,10 @@ def test_objective_penalises_lost_diverged_and_failed_runs():
 def test_tune_cli_small(fmus, tmp_path):
     out = tmp_path / "tune"
     p = harness("tune", "--method", "NTSMC", "--gain", "k1=1:30", "--T", "5", "--maxiter", "1",
-                "--popsize", "4", "--jobs", "1", "--out", str(out))
+                "--popsize", "4", "--jobs", "1", "--out", str(out), "--save", str(tmp_path / "t.json"))
     assert p.returncode == 0, p.stderr[-3000:]
+    saved = json.loads((tmp_path / "t.json").read_text())
+    assert saved["NTSMC"]["benchmark"] == json.loads((out / "tuned.json").read_text())
     r = json.loads((out / "tuned.json").read_text())
     cands = json.loads((out / "candidates.json").read_text())
     assert len(cands) == r["evaluations"] >= 8
