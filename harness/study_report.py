@@ -212,6 +212,34 @@ def _case2_section(series, fig, maps):
                   f"+ {_f(terms[2])} | {_f(np.max(np.abs(res.column('r_d'))))} | "
                   f"{_f(np.max(np.abs(res.column('r'))))} | {_f(np.max(np.abs(res.column('v'))))} | "
                   f"{_f(np.max(np.abs(res.column('u_d'))))} | {_f(np.max(np.abs(res.column('N'))))} |")
+    outcome = {}
+    for name, res in series.items():
+        from .metrics import run_metrics
+        from .store import classify
+        outcome[name] = classify(run_metrics(res))[0]
+    base = series.get("paper setting")
+    if base is not None:
+        terms = r_d_terms(base)
+        m1 = base.spec.controller.get("m1", PRESETS[base.spec.preset]["m1"])
+        conv = [n for n, o in outcome.items() if o == "ok"]
+        notconv = [n for n, o in outcome.items() if o != "ok"]
+        md += ["", f"Mechanism. At t = 0 the vehicle heads {_f(abs(math.degrees(base.column('psi_e')[0])), 3)} deg "
+               f"off the path tangent with y_e = {_f(base.column('y_e')[0])} m. The term -v_p y_e cos(theta_r) "
+               f"of (7), a lateral-error gain of v_p = 2 rad/s per metre with no bound, asks for "
+               f"{_f(terms[2])} rad/s, against {_f(terms[0])} rad/s from the heading term: the command "
+               f"r_d(0) = {_f(base.column('r_d')[0])} rad/s"
+               + (" turns the vehicle the long way round. " if terms[0] * terms[2] < 0
+                  and abs(terms[2]) > abs(terms[0]) else ". ") + "The "
+               f"unsaturated dynamic level delivers it (peak abs(r) = {_f(np.max(np.abs(base.column('r'))))} "
+               f"rad/s, abs(N) up to {_f(np.max(np.abs(base.column('N'))))} N.m), and the Coriolis term "
+               f"m1 u r (m1 = {m1:g} kg) of the sway equation (2) turns the spin into sway velocity "
+               f"(peak abs(v) = {_f(np.max(np.abs(base.column('v'))))} m/s), which (7) neglects (it is "
+               "derived with v = w = 0 in the error dynamics) and which feeds y_e, hence r_d, again. "
+               "Whether this loop dies out or ends at the pitch singularity depends on details, which "
+               "is why case 2 is knife-edge. Converged: " + (", ".join(conv) or "none") +
+               ". Not converged: " + (", ".join(notconv) or "none") + "."
+               + (" The undisturbed run fails too: the disturbance (47) is not the cause."
+                  if outcome.get("no disturbance (plant.scenario = 0)", "ok") != "ok" else ""), ""]
     md += [""]
     for study, rows in maps:
         n_ok = sum(r["status"] == "ok" for r in rows)
@@ -244,14 +272,17 @@ def _case1_section(rows, series):
             md.append(f"| {method} | " + " | ".join(
                 _f(sub[d].get("final_mae_20s"), 3) if sub[d]["status"] != "diverged" else "div."
                 for d in ds) + " |")
-    md += ["", "Steady state of (7) over the last 20 s (means). With r = r_d and psi' = psi_r' the "
-           "yaw line of (7) gives y_e = -k_psi sin(psi_e) / (v_p cos(theta_r)); the vehicle must "
-           "crab by the sideslip angle, psi_e = -atan(v/u), to move along the path with sway "
-           "velocity v. The pitch line balances k_theta sin(theta_e) against v_p z_e with theta_e "
-           "set by the angle of attack atan(w/u):", "",
-           "| run | y_e [m] | -k_psi sin(psi_e)/(v_p cos theta_r) [m] | psi_e [rad] | -atan(v/u) [rad] "
-           "| z_e [m] | theta_e [rad] | atan(w/u) [rad] | final 20 s MAE [m] |",
-           "|---|---|---|---|---|---|---|---|---|"]
+    md += ["", "Steady state of (7) over the last 20 s (means). In steady tracking r = r_d and "
+           "psi' = psi_r', so the yaw line of (7) leaves y_e = -k_psi sin(psi_e) / (v_p cos(theta_r)); "
+           "likewise q = q_d and theta' = theta_r' leave z_e = k_theta sin(theta_e) / (v_p cos(psi_e) - "
+           "k_z sign(sin theta_e) / (o + abs(sin theta_e))). An underactuated vehicle that moves along "
+           "the path with sway and heave velocities v, w must point its body off the path tangent by "
+           "the sideslip and attack angles, psi_e = -atan(v/u) and theta_e = atan(w/u); (7) reads "
+           "that offset as an error and balances it with a position error:", "",
+           "| run | y_e [m] | predicted y_e [m] | psi_e [rad] | -atan(v/u) [rad] | z_e [m] | "
+           "predicted z_e [m] | theta_e [rad] | atan(w/u) [rad] | final 20 s MAE [m] |",
+           "|---|---|---|---|---|---|---|---|---|---|"]
+    first = None
     for name, res in series.items():
         t = res.time
         last = t >= t[-1] - 20.0
@@ -260,13 +291,31 @@ def _case1_section(rows, series):
         h = np.hypot(c["xd_r"], c["yd_r"])
         v_p = np.sqrt(h ** 2 + c["zd_r"] ** 2)
         ct_r = np.cos(np.arctan2(c["zd_r"], h))
-        k_psi = res.spec.controller.get("k_psi", 3.0)
-        pred = np.mean(-k_psi * np.sin(c["psi_e"]) / (v_p * ct_r))
+        g = {"k_psi": 3.0, "k_theta": 5.0, "k_z": 0.45, "o": 1.0, **res.spec.controller}
+        st = np.sin(c["theta_e"])
+        pred_y = np.mean(-g["k_psi"] * np.sin(c["psi_e"]) / (v_p * ct_r))
+        pred_z = np.mean(g["k_theta"] * st / (v_p * np.cos(c["psi_e"])
+                                              - g["k_z"] * np.sign(st) / (g["o"] + np.abs(st))))
         e = np.linalg.norm(res.columns(("x", "y", "z"))[last] - res.columns(("x_r", "y_r", "z_r"))[last], axis=1)
-        md.append(f"| {name} | {_f(np.mean(c['y_e']))} | {_f(pred)} | {_f(np.mean(c['psi_e']))} | "
-                  f"{_f(np.mean(-np.arctan2(c['v'], c['u'])))} | {_f(np.mean(c['z_e']))} | "
-                  f"{_f(np.mean(c['theta_e']))} | {_f(np.mean(np.arctan2(c['w'], c['u'])))} | "
-                  f"{_f(np.mean(e))} |")
+        row = dict(ye=np.mean(c["y_e"]), ze=np.mean(c["z_e"]), mae=np.mean(e),
+                   beta=np.mean(np.arctan2(c["v"], c["u"])), alpha=np.mean(np.arctan2(c["w"], c["u"])))
+        first = first or row
+        md.append(f"| {name} | {_f(row['ye'])} | {_f(pred_y)} | {_f(np.mean(c['psi_e']))} | "
+                  f"{_f(-row['beta'])} | {_f(row['ze'])} | {_f(pred_z)} | "
+                  f"{_f(np.mean(c['theta_e']))} | {_f(row['alpha'])} | {_f(row['mae'])} |")
+    if first:
+        md += ["", f"With the paper's gains the lateral and vertical offsets y_e = {_f(first['ye'])} m and "
+               f"z_e = {_f(first['ze'])} m make abs(e) = {_f(math.hypot(first['ye'], first['ze']))} m "
+               f"(the run's final 20 s MAE is {_f(first['mae'])} m): the residual is the steady state "
+               "of (7) for a vehicle that crabs (sideslip atan(v/u) = "
+               f"{_f(first['beta'])} rad, attack atan(w/u) = {_f(first['alpha'])} rad), not a "
+               "dynamic-level or observer error, which is why every method shows it and k_x cannot "
+               "change it. It scales with k_psi and k_theta and falls like 1/d with the plant's "
+               "sway and heave damping (smaller v, w). Through parameters it can only be traded "
+               "(smaller k_psi, k_theta); what removes it is a kinematic law that aims the velocity "
+               "vector instead of the body axis (psi_e + atan(v/u) and theta_e - atan(w/u) in (7), "
+               "sideslip-compensated guidance), a change to the controller FMU that this study does "
+               "not make.", ""]
     md += [""]
     return md
 

@@ -171,7 +171,8 @@ def test_paper_pipeline_writes_everything(fmus, tmp_path):
     report = (tmp_path / "REPORT.md").read_text()
     for section in ("## Paper claims against this run", "## Sensitivity to the constant o",
                     "## Sensitivity to the communication step h",
-                    "## Super-twisting observer: explicit against implicit", "## Findings"):
+                    "## Super-twisting observer: explicit against implicit", "## Findings",
+                    "## Studies: what the parameter studies reveal", "### Why case 2 diverges"):
         assert section in report
     doc = json.loads((tmp_path / "metrics.json").read_text())
     assert set(doc["runs"]) == {"benchmark", "remus100"} and len(doc["runs"]["benchmark"]) == 8

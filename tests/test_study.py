@@ -413,3 +413,18 @@ def test_study_figures_fit_the_study(tmp_path):
     _fake_store(tmp_path / "mc", [({"plant.m1": 200 + i}, "ok", 0.6 + 0.01 * i, i) for i in range(20)])
     (d,) = study_figures(tmp_path / "mc", tmp_path / "fmc", "mc")
     assert d.name == "mc_distributions.png" and d.stat().st_size > 10000
+
+
+# -- report helpers ---------------------------------------------------------------------
+def test_sliding_rmse_and_settling_time():
+    import numpy as np
+    from harness.study_report import settling_time, sliding_rmse
+    t = np.round(np.arange(0, 20, 0.01), 10)
+    err = np.where(t < 12.0, 3.0, 0.1) * np.sin(2 * np.pi * t)   # decays at t = 12 s
+    s = sliding_rmse(t, err, 1.0)
+    assert s[500] == pytest.approx(3.0 / np.sqrt(2), rel=0.02)
+    assert s[1700] == pytest.approx(0.1 / np.sqrt(2), rel=0.02)
+    # settles within half a window after the drop (centred window); never if the tolerance is too tight
+    assert 2.0 < settling_time(t, s, 10.0, 20.0, 0.5) <= 2.5
+    assert settling_time(t, s, 10.0, 20.0, 0.01) is None
+    assert settling_time(t, s, 13.0, 20.0, 0.5) == 0.0
