@@ -447,19 +447,23 @@ def nominal_value(name, case, preset, fmu_dir="build"):
 
 def _draw_table(study):
     """Standardised draws ``{name: array (samples,)}``: uniform on [-1, 1] or N(0, 1) for
-    relative and normal kinds, uniform on [0, 1] for uniform; one seeded generator,
-    parameters in sorted order, so a draw does not depend on the other parameters' order."""
+    relative and normal kinds, uniform on [0, 1] for uniform. Sample ``i`` comes from its
+    own generator ``numpy.random.default_rng([seed, i])``, parameters in sorted order, so a
+    draw depends neither on the number of samples (a smaller study is a prefix of a bigger
+    one) nor on the order of the parameters in the file."""
     import numpy as np
-    rng = np.random.default_rng(study.seed)
-    out = {}
-    for name in sorted(study.draws):
-        d = study.draws[name]
-        if d["kind"] == "uniform":
-            out[name] = rng.uniform(0.0, 1.0, study.samples)
-        elif d["kind"] == "normal" or d.get("dist") == "normal":
-            out[name] = rng.standard_normal(study.samples)
-        else:
-            out[name] = rng.uniform(-1.0, 1.0, study.samples)
+    names = sorted(study.draws)
+    out = {n: np.empty(study.samples) for n in names}
+    for i in range(study.samples):
+        rng = np.random.default_rng([study.seed, i])
+        for name in names:
+            d = study.draws[name]
+            if d["kind"] == "uniform":
+                out[name][i] = rng.uniform(0.0, 1.0)
+            elif d["kind"] == "normal" or d.get("dist") == "normal":
+                out[name][i] = rng.standard_normal()
+            else:
+                out[name][i] = rng.uniform(-1.0, 1.0)
     return out
 
 

@@ -495,7 +495,7 @@ def study_sections(out="results", fmu_dir="build", jobs=None, T=None, quick=Fals
                          "monte_carlo": {"samples": 2 if quick else 6, "seed": 2026, "parameters": {
                              f"plant.{n}": {"relative": 0.2} for n in
                              ("m1", "m2", "m3", "m4", "m5", "d1", "d2", "d3", "d4", "d5")}}},
-                        sdir, fmu_dir, client, T, name="robustness_mc_paper")[1]
+                        sdir, fmu_dir, client, T, name="robustness_mc")[1]
     wall = time.perf_counter() - t0
     # figures
     for study, rows in maps:
@@ -519,18 +519,25 @@ def study_sections(out="results", fmu_dir="build", jobs=None, T=None, quick=Fals
                               f"{len({r['sample'] for r in mc})} draws of +-20 % (uniform) on every plant "
                               f"mass and damping m1..m5, d1..d5 (the controller keeps its nominal model), "
                               f"both cases, {len(mc)} runs; figure `figures/studies/{p.name}`.")
-    full = Path("results") / "studies" / "robustness_mc" / "store"
-    for cand in (sdir / "robustness_mc" / "store", full):
-        if cand.exists() and read_store(cand) is not None:
-            rows = read_store(cand).to_pylist()
+    # the full study (studies/robustness_mc.toml) shares this store: its first draws are
+    # the small study's runs (same seed, same run ids), so they are summarised when present
+    full_study = load_study(STUDIES / "robustness_mc.toml", fmu_dir) if (STUDIES / "robustness_mc.toml").exists() else None
+    for cand in ([sdir / "robustness_mc" / "store"] if full_study and T is None else []):
+        from .study import plan_runs
+        wanted = {r.run_id for r in plan_runs(full_study, fmu_dir)}
+        rows = [r for r in (read_store(cand).to_pylist() if read_store(cand) is not None else [])
+                if r["run_id"] in wanted]
+        if len(rows) == len(wanted):
             p = distributions(rows, fig / "robustness_mc.png",
                               f"Tuned gains under +-20 % model uncertainty ({len(rows)} runs, "
                               "studies/robustness_mc.toml)")
             md += _mc_summary(rows, f"Full Monte Carlo (`studies/robustness_mc.toml`, {len(rows)} runs, "
-                                    f"from the store `{cand}`); figure `figures/studies/{p.name}`.")
+                                    f"{full_study.samples} draws, from the store `{cand}`); figure "
+                                    f"`figures/studies/{p.name}`.")
             break
     else:
-        md += ["The full Monte Carlo study (`python -m harness study studies/robustness_mc.toml`, "
-               "240 runs) was not found in `results/studies/robustness_mc/`; run it to add its summary.", ""]
+        md += ["The full Monte Carlo study is not complete in `results/studies/robustness_mc/` "
+               "(`python -m harness study studies/robustness_mc.toml --out results/studies/robustness_mc`, "
+               "240 runs; it reuses the runs above); run it to add its summary here.", ""]
     md += _sto_section({k[1]: v for k, v in series.items() if k[0] == "sto"}, fig)
     return "\n".join(md)

@@ -125,6 +125,8 @@ def test_monte_carlo_is_seeded_relative_and_common_to_methods(fmus):
     assert len(runs) == 2 * 2 * 300
     again = plan_runs(parse_study(doc, BUILD), BUILD)
     assert [r.run_id for r in runs] == [r.run_id for r in again]
+    fewer = plan_runs(parse_study({**doc, "monte_carlo": {**doc["monte_carlo"], "samples": 40}}, BUILD), BUILD)
+    assert {r.run_id for r in fewer} == {r.run_id for r in runs if r.sample < 40}
     other = plan_runs(parse_study({**doc, "monte_carlo": {**doc["monte_carlo"], "seed": 8}}, BUILD), BUILD)
     assert not {r.run_id for r in runs} & {r.run_id for r in other}
     bench = [r for r in runs if r.spec.preset == "benchmark" and r.spec.method == "NTSMC"]
