@@ -76,7 +76,10 @@ SELECTOR_NAMES = {
 PLANT_INPUTS = ("tau_du_ext", "tau_dv_ext", "tau_dw_ext", "tau_dq_ext", "tau_dr_ext")
 
 TOP_KEYS = {"name", "description", "cases", "methods", "presets", "h", "T", "scheme", "fixed",
-            "grid", "monte_carlo", "tags"}
+            "grid", "monte_carlo", "metric"}
+#: Store columns a study may plot (``metric = ...``; default rmse).
+FIGURE_METRICS = ("rmse", "mae", "final_mae_20s", "max_error", "max_abs_X", "max_abs_M",
+                  "max_abs_N", "tv_X", "tv_M", "tv_N")
 MC_KEYS = {"samples", "seed", "parameters"}
 DIST_KEYS = {"dist", "relative", "low", "high", "mean", "std", "nominal"}
 
@@ -120,6 +123,7 @@ class Study:
     seed: int = 0
     draws: dict = field(default_factory=dict)
     description: str = ""
+    metric: str = "rmse"
 
 
 @dataclass(frozen=True)
@@ -354,13 +358,14 @@ def parse_study(doc, fmu_dir="build", name=None):
             if q in fixed or any(q in k.split("+") for k in grid):
                 raise StudyError(f"{key}: also set in [grid] or [fixed]")
             draws[q] = _distribution(d, key)
-    if not grid and not draws and not fixed:
-        pass  # a plain comparison of cases x methods x presets is a valid study
+    metric = doc.get("metric", "rmse")
+    if metric not in FIGURE_METRICS:
+        raise StudyError(f"metric: unknown metric {metric!r}; choose one of {', '.join(FIGURE_METRICS)}")
     return Study(name=study_name, cases=_list(doc, "cases", (1,), case),
                  methods=_list(doc, "methods", ("Proposed",), method),
                  presets=_list(doc, "presets", ("benchmark",), preset), h=h, T=T, scheme=scheme,
                  fixed=fixed, grid=grid, samples=samples, seed=seed, draws=draws,
-                 description=str(doc.get("description", "")))
+                 description=str(doc.get("description", "")), metric=metric)
 
 
 def _distribution(d, key):

@@ -28,7 +28,7 @@ def cmd_study(args):
     print(f"  store: {summary['store']}")
     if not args.no_figures:
         from .study_figures import study_figures
-        for p in study_figures(out / "store", out / "figures"):
+        for p in study_figures(out / "store", out / "figures", study.name, study.metric):
             print(f"  figure: {p}")
     (out / "last_run.json").write_text(json.dumps(summary, indent=1), encoding="utf-8")
     return 0

@@ -55,7 +55,9 @@ def _params(rows):
 
 def _short(name):
     parts = name.split("+")
-    return parts[0] + (f" (+{len(parts) - 1} tied)" if len(parts) > 1 else "")
+    if len(parts) <= 2:
+        return " = ".join(parts)
+    return f"{parts[0]} (= {len(parts) - 1} more)"
 
 
 def sensitivity_curves(rows, param, path, metric="rmse", title=None):
@@ -74,6 +76,9 @@ def sensitivity_curves(rows, param, path, metric="rmse", title=None):
     for s in OUTCOMES:
         if any(r["status"] == s for r in rows):
             ax.plot([], [], MARKERS[s], color="k", mfc="none" if s != "ok" else "k", label=LABELS[s])
+    xs_all = [json.loads(r["values"])[param] for r in rows]
+    if min(xs_all) > 0 and max(xs_all) / min(xs_all) > 20:
+        ax.set_xscale("log")
     ax.set_xlabel(_short(param))
     ax.set_ylabel({"rmse": "RMSE of |e| [m] (until the run stopped)",
                    "final_mae_20s": "MAE of |e| over the last 20 s [m]"}.get(metric, metric))
@@ -150,8 +155,9 @@ def distributions(rows, path, title=None, groups=None, labels=None):
     return Path(path)
 
 
-def study_figures(store, out, name=None):
-    """Draw the figures that fit the study in ``store``; returns the PNG paths."""
+def study_figures(store, out, name=None, metric="rmse"):
+    """Draw the figures that fit the study in ``store``; returns the PNG paths.
+    ``metric`` is the store column of the sensitivity curves (``rmse``, ``final_mae_20s``, ...)."""
     rows = _rows(store)
     if not rows:
         return []
@@ -170,7 +176,7 @@ def study_figures(store, out, name=None):
               if len({json.loads(r["values"]).get(p) for r in grid_rows}) > 1]
     if len(params) == 1:
         paths.append(sensitivity_curves(grid_rows, params[0], out / f"{name}_sensitivity.png",
-                                        title=f"{name}: sensitivity to {_short(params[0])}"))
+                                        metric=metric, title=f"{name}: sensitivity to {_short(params[0])}"))
     elif len(params) == 2:
         paths.append(stability_map(grid_rows, params[0], params[1], out / f"{name}_map.png",
                                    title=f"{name}: outcome over {_short(params[0])} and "
@@ -181,5 +187,5 @@ def study_figures(store, out, name=None):
             first = {q: min(json.loads(r["values"])[q] for r in grid_rows) for q in others}
             sub = [r for r in grid_rows if all(json.loads(r["values"])[q] == first[q] for q in others)]
             paths.append(sensitivity_curves(sub, p, out / f"{name}_sensitivity_{p.split('+')[0]}.png",
-                                            title=f"{name}: {_short(p)} (others at their lowest)"))
+                                            metric=metric, title=f"{name}: {_short(p)} (others at their lowest)"))
     return paths

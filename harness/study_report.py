@@ -500,7 +500,7 @@ def study_sections(out="results", fmu_dir="build", jobs=None, T=None, quick=Fals
     # figures
     for study, rows in maps:
         study_figures(sdir / study.name / "store", fig, study.name)
-    study_figures(sdir / "case1_residual" / "store", fig, "case1_residual")
+    study_figures(sdir / "case1_residual" / "store", fig, "case1_residual", "final_mae_20s")
     _plot_case2({k[1]: v for k, v in series.items() if k[0] == "c2" and k[1] != "no disturbance (plant.scenario = 0)"},
                 fig / "case2_mechanism.png")
     md = ["", "## Studies: what the parameter studies reveal", "",
