@@ -422,8 +422,10 @@ def _sto_section(series, fig):
         for ts, te in ((50.0, 100.0), (100.0, 150.0)):
             if ts >= res.time[-1]:
                 continue
-            times = [settling_time(res.time, s[:, i], ts, min(te, res.time[-1] + res.spec.h), tol[i])
-                     for i in range(3)]
+            # the window stays inside the segment [ts, te): no samples of the next segment
+            inseg = (res.time >= ts) & (res.time < te - 1e-9)
+            ss = np.column_stack([sliding_rmse(res.time[inseg], err[inseg, i], window) for i in range(3)])
+            times = [settling_time(res.time[inseg], ss[:, i], ts, te, tol[i]) for i in range(3)]
             seg = (res.time >= ts + 5) & (res.time < te)
             steady = [float(np.sqrt(np.mean(err[seg, i] ** 2))) for i in range(3)]
             table.append((name, ts, times, steady))
@@ -440,7 +442,29 @@ def _sto_section(series, fig):
     for name, ts, times, steady in table:
         md.append(f"| {name} | {ts:g} | " + ", ".join("not settled" if x is None else f"{x:.2f}" for x in times)
                   + " | " + ", ".join(_f(x) for x in steady) + " |")
-    md += [""]
+    by = {}
+    for name, _, times, _ in table:
+        by.setdefault(name, []).extend(times)
+    sto = by.get("STO implicit (Proposed)", [])
+    eso = by.get("ESO (BDSC_ESO)", [])
+    eso_fin = sorted(x for x in eso if x is not None)
+    sto_ok = bool(sto) and all(x is not None and x <= window / 2 + 0.05 for x in sto)
+    eso_slow = bool(eso_fin) and float(np.median(eso_fin)) >= 1.0
+    md += ["", f"Verdict: {'reproduced' if sto_ok and eso_slow else 'not reproduced'} in substance. "
+           f"The implicit STO settles within {_f(max(x for x in sto if x is not None) if any(x is not None for x in sto) else None)} s "
+           f"on every channel and switch ({sum(x is None for x in sto)} not settled), which is the "
+           f"criterion's resolution (half the {window:g}-s window); the ESO settles after "
+           f"{_f(eso_fin[0] if eso_fin else None)}-{_f(eso_fin[-1] if eso_fin else None)} s "
+           f"(median {_f(float(np.median(eso_fin)) if eso_fin else None)} s; the paper reads ~3 s from its "
+           f"Fig. 3) and {sum(x is None for x in eso)} of {len(eso)} channel/switch pairs never settle: its "
+           "phase lag keeps the window RMSE above tolerance while the disturbance varies. "
+           + (("The explicit (forward-Euler) STO chatters and settles nowhere under this criterion: "
+               "the claim holds for the implicit discretisation this project uses by default, not for "
+               "the textbook one.") if by.get("STO explicit (Proposed)") and
+              all(x is None for x in by["STO explicit (Proposed)"]) else
+              "Explicit STO settling times: " + ", ".join(
+                  "n/s" if x is None else f"{x:.2f}" for x in by.get("STO explicit (Proposed)", [])) + " s."),
+           ""]
     return md
 
 
