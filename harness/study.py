@@ -481,10 +481,15 @@ def _apply_draw(d, z, nominal):
 
 
 def _spec_with(base, values):
+    """``base`` with ``values``; gains of the other methods (``<method>_...``) are left out,
+    as they do not act in this run, so a run's id does not depend on them."""
+    others = tuple(f"{m}_" for m in METHODS if m != base.method)
     ctl, plant, traj = {}, {}, {}
     for key, v in values.items():
         for n in key.split("+"):          # a grid key "a+b+c" sets a, b and c alike
             which, _, short = n.rpartition(".")
+            if not which and short.startswith(others):
+                continue
             {"": ctl, "plant": plant, "trajectory": traj}[which][short] = v
     return base.with_(controller=ctl, plant=plant, trajectory=traj)
 

@@ -109,10 +109,16 @@ def test_grid_is_full_factorial_with_tied_keys(fmus):
                      "grid": {"o": [0.5, 1.0, 2.0],
                               "Proposed_k1_u+Proposed_k1_q": [4.0, 8.0]}}, BUILD)
     runs = plan_runs(s, BUILD)
-    assert len(runs) == 2 * 2 * 3 * 2 == len({r.run_id for r in runs})
-    r = next(r for r in runs if r.spec.case == 2 and r.values == {"o": 2.0, "Proposed_k1_u+Proposed_k1_q": 8.0})
+    # NTSMC ignores Proposed_k1_*: its 2 grid points per o are one run
+    assert len(runs) == 2 * 3 * 2 + 2 * 3 == len({r.run_id for r in runs})
+    point = {"o": 2.0, "Proposed_k1_u+Proposed_k1_q": 8.0}
+    r = next(r for r in runs if r.spec.case == 2 and r.values == point and r.spec.method == "Proposed")
     assert r.spec.controller == {"o": 2.0, "Proposed_k1_u": 8.0, "Proposed_k1_q": 8.0}
     assert r.spec.plant == {"d2": 150.0}
+    # another method's gains do not act, so they are not part of the run (nor of its id)
+    n = next(r for r in runs if r.spec.case == 2 and r.values["o"] == 2.0 and r.spec.method == "NTSMC")
+    assert n.spec.controller == {"o": 2.0}
+    assert len([x for x in runs if x.spec.method == "NTSMC"]) == 2 * 3
 
 
 def test_monte_carlo_is_seeded_relative_and_common_to_methods(fmus):
