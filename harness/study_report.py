@@ -516,7 +516,7 @@ def study_sections(out="results", fmu_dir="build", jobs=None, T=None, quick=Fals
         if tuned:
             mc = _study({"cases": [1, 2], "methods": list(METHODS),
                          "fixed": _fixed_for(tuned, "benchmark", LIMITS["benchmark"]),
-                         "monte_carlo": {"samples": 2 if quick else 6, "seed": 2026, "parameters": {
+                         "monte_carlo": {"samples": 2 if quick else 4, "seed": 2026, "parameters": {
                              f"plant.{n}": {"relative": 0.2} for n in
                              ("m1", "m2", "m3", "m4", "m5", "d1", "d2", "d3", "d4", "d5")}}},
                         sdir, fmu_dir, client, T, name="robustness_mc")[1]
@@ -562,6 +562,6 @@ def study_sections(out="results", fmu_dir="build", jobs=None, T=None, quick=Fals
     else:
         md += ["The full Monte Carlo study is not complete in `results/studies/robustness_mc/` "
                "(`python -m harness study studies/robustness_mc.toml --out results/studies/robustness_mc`, "
-               "240 runs; it reuses the runs above); run it to add its summary here.", ""]
+               "200 runs; it reuses the runs above); run it to add its summary here.", ""]
     md += _sto_section({k[1]: v for k, v in series.items() if k[0] == "sto"}, fig)
     return "\n".join(md)
