@@ -251,11 +251,12 @@ def _case2_section(series, fig, maps):
                         f"{sum(r['status'] == 'lost' for r in rs)} lost" for m, rs in sorted(by.items()))
         md.append(f"- `{study.name}` ({len(rows)} runs, figure `figures/studies/{study.name}_map.png`): "
                   f"{per}. {study.description.strip()}")
-        if n_ok:
-            ok = [json.loads(r["values"]) for r in rows if r["status"] == "ok"]
-            md[-1] += " Converged at: " + ", ".join(
-                "(" + ", ".join(f"{k.split('+')[0]}={v:g}" for k, v in o.items()) + ")" for o in ok[:12]) \
-                + (" ..." if len(ok) > 12 else "") + "."
+        for method, rs in sorted(by.items()):
+            ok = sorted((tuple(sorted(json.loads(r["values"]).items())) for r in rs if r["status"] == "ok"))
+            if ok:
+                md[-1] += f" {method} converged at: " + ", ".join(
+                    "(" + ", ".join(f"{k.split('+')[0].replace(method + '_', '')}={v:g}" for k, v in o) + ")"
+                    for o in ok) + "."
     md += [""]
     return md
 
@@ -349,13 +350,13 @@ def _comparison_section(rows_by, tuned):
     md += [f"Objective (`harness/tune.py`): {any_t['objective']}, w_tv = {W_TV:g} m.s; optimiser "
            f"{any_t['optimizer']}; both cases, T = 150 s. Tuned gains (`studies/tuned_gains.json`, "
            "produced by `python -m harness tune` and not re-tuned by `make paper`):", "",
-           "| method | preset tuned on | tuned gains | J tuned [m] | J paper's gains [m] | candidates | "
-           "tuning wall time [s] |", "|---|---|---|---|---|---|---|"]
+           "| method | preset tuned on | tuned gains | J tuned [m] | J paper's gains [m] | candidates "
+           "(generations) |", "|---|---|---|---|---|---|"]
     for method in ORDER:
         for preset, t in sorted(tuned.get(method, {}).items()):
             md.append(f"| {method} | {preset} | " + ", ".join(f"{k} = {v:.4g}" for k, v in t["gains"].items())
-                      + f" | {_f(t['J'], 4)} | {_f(t['J_paper'], 4)} | {t['evaluations']} | "
-                      f"{t['wall_time_s']:.0f} |")
+                      + f" | {_f(t['J'], 4)} | {_f(t['J_paper'], 4)} | {t['evaluations']} "
+                      f"({t['generations'] + 1}) |")
     md += ["", "Evaluated here, under the comparison limits (benchmark X_max = "
            f"{LIMITS['benchmark']['X_max']:g} N, M_max = N_max = {LIMITS['benchmark']['M_max']:g} N.m; "
            f"remus100 {LIMITS['remus100']['X_max']:g} N, {LIMITS['remus100']['M_max']:g} N.m; a preset "
