@@ -96,7 +96,7 @@ def stability_map(rows, px, py, path, title=None):
     """Outcome over ``px`` x ``py``, one panel per case/method/preset; cells show RMSE [m]."""
     groups = sorted({_group(r) for r in rows})
     n = len(groups)
-    fig, axes = plt.subplots(1, n, figsize=(4.6 * n + 0.8, 4.2), squeeze=False)
+    fig, axes = plt.subplots(1, n, figsize=(max(7.5, 4.6 * n + 0.8), 4.6), squeeze=False)
     cmap = ListedColormap([COLOURS[s] for s in OUTCOMES])
     for ax, g in zip(axes[0], groups):
         sub = [r for r in rows if _group(r) == g]
@@ -120,8 +120,9 @@ def stability_map(rows, px, py, path, title=None):
     present = [s for s in OUTCOMES if any(r["status"] == s for r in rows)]
     handles = [plt.Rectangle((0, 0), 1, 1, color=COLOURS[s]) for s in present]
     fig.legend(handles, [LABELS[s] for s in present], loc="lower center", ncol=4, fontsize=7)
-    fig.suptitle(title or f"Outcome over {_short(px)} and {_short(py)} (cells: RMSE of |e| [m])",
-                 fontsize=10)
+    import textwrap
+    fig.suptitle("\n".join(textwrap.wrap(title or f"Outcome over {_short(px)} and {_short(py)} "
+                                          f"(cells: RMSE of |e| [m])", 90)), fontsize=9)
     fig.tight_layout(rect=(0, 0.07, 1, 0.95))
     fig.savefig(path, dpi=120)
     plt.close(fig)
