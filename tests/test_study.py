@@ -308,7 +308,7 @@ def test_killing_a_worker_mid_study_still_stores_every_run_once(cluster, tmp_pat
 
 def test_interrupted_client_resumes_without_duplicates(cluster, tmp_path):
     address, _ = cluster
-    study = write(tmp_path, GRID.format(name="resume", T=25.0, o="0.5, 0.8, 1.0, 1.5"))
+    study = write(tmp_path, GRID.format(name="resume", T=25.0, o="0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.2, 1.5"))
     out = tmp_path / "resume"
     cmd = [sys.executable, "-m", "harness", "study", str(study), "--scheduler", address,
            "--out", str(out), "--no-progress", "--no-figures", "--batch", "4"]
@@ -319,18 +319,18 @@ def test_interrupted_client_resumes_without_duplicates(cluster, tmp_path):
             assert client.poll() is None, client.communicate()
             time.sleep(0.05)
         client.send_signal(signal.SIGINT)
-        client.communicate(timeout=60)
+        stdout, stderr = client.communicate(timeout=60)
     finally:
         if client.poll() is None:
             client.kill()
-    assert client.returncode != 0
     first = store_rows(out / "store")
-    assert 0 < len(first) < 40, len(first)
+    assert client.returncode != 0, (len(first), stdout, stderr[-2000:])
+    assert 0 < len(first) < 80, len(first)
     p = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=180)
     assert p.returncode == 0, p.stderr[-3000:]
-    assert f"{len(first)} already in the store, {40 - len(first)} run now" in p.stdout, p.stdout
+    assert f"{len(first)} already in the store, {80 - len(first)} run now" in p.stdout, p.stdout
     ids = [r["run_id"] for r in store_rows(out / "store")]
-    assert len(ids) == 40 == len(set(ids))
+    assert len(ids) == 80 == len(set(ids))
 
 
 # -- tuning -----------------------------------------------------------------------------
