@@ -312,7 +312,9 @@ def test_interrupted_client_resumes_without_duplicates(cluster, tmp_path):
     out = tmp_path / "resume"
     cmd = [sys.executable, "-m", "harness", "study", str(study), "--scheduler", address,
            "--out", str(out), "--no-progress", "--no-figures", "--batch", "4"]
-    client = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # a background job (make test &) inherits SIGINT ignored; the client must see it as a user would
+    client = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                              preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         deadline = time.time() + 120
         while not list((out / "store").glob("part-*.parquet")) and time.time() < deadline:
