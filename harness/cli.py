@@ -372,6 +372,8 @@ def build_parser():
     sub = p.add_subparsers(dest="cmd", required=True)
     for add in SUBCOMMANDS:
         add(sub)
+    from .study_cli import register
+    register(sub)                     # study, tune (harness/study_cli.py)
     return p
 
 
