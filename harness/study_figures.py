@@ -54,10 +54,34 @@ def _params(rows):
 
 
 def _short(name):
+    """Axis label of a (possibly tied) grid key: ``Proposed_k1_u+...+NTSMC_k1_r`` is
+    ``k1 (u, q, r) of Proposed, NTSMC``."""
     parts = name.split("+")
-    if len(parts) <= 2:
-        return " = ".join(parts)
-    return f"{parts[0]} (= {len(parts) - 1} more)"
+    if len(parts) == 1:
+        return name
+    from .cases import METHODS
+    gains, methods, channels = set(), [], []
+    for part in parts:
+        rest = part
+        for m in METHODS:
+            if part.startswith(m + "_"):
+                rest = part[len(m) + 1:]
+                methods.append(m)
+                break
+        gain, _, ch = rest.rpartition("_")
+        if gain and ch in ("u", "q", "r"):
+            gains.add(gain)
+            channels.append(ch)
+        else:
+            gains.add(rest)
+    if len(gains) != 1:
+        return " = ".join(parts) if len(parts) <= 2 else f"{parts[0]} (= {len(parts) - 1} more)"
+    label = gains.pop()
+    if channels:
+        label += " (" + ", ".join(dict.fromkeys(channels)) + ")"
+    if methods:
+        label += " of " + ", ".join(dict.fromkeys(methods))
+    return label
 
 
 def sensitivity_curves(rows, param, path, metric="rmse", title=None):
