@@ -172,6 +172,10 @@ def distributions(rows, path, title=None, groups=None, labels=None):
         ax.set_xticks(range(1, len(names) + 1), names, fontsize=7)
         ax.set_ylabel(ylabel)
         ax.set_yscale("log")
+        plain = matplotlib.ticker.FuncFormatter(lambda y, _: f"{y:g}")   # 3, not 3x10^0
+        ax.yaxis.set_major_formatter(plain)
+        ax.yaxis.set_minor_formatter(plain)
+        ax.tick_params(axis="y", which="minor", labelsize=7)
         ax.grid(True, which="both", axis="y", alpha=0.3)
     fig.suptitle(title or "Monte Carlo distributions (whiskers 5-95 %)", fontsize=10)
     fig.tight_layout()
