@@ -255,10 +255,18 @@ def _case2_section(series, fig, maps):
             ok = sorted((tuple(sorted(json.loads(r["values"]).items())) for r in rs if r["status"] == "ok"))
             if ok:
                 md[-1] += f" {method} converged at: " + ", ".join(
-                    "(" + ", ".join(f"{k.split('+')[0].replace(method + '_', '')}={v:g}" for k, v in o) + ")"
+                    "(" + ", ".join(f"{_key_of(k, method)}={v:g}" for k, v in o) + ")"
                     for o in ok) + "."
     md += [""]
     return md
+
+
+def _key_of(key, method):
+    """The name of a (possibly tied) grid key as ``method`` sees it: its own part of
+    ``Proposed_k1_u+...+NTSMC_k1_u`` without the method prefix (``k1_u``)."""
+    parts = key.split("+")
+    mine = [p for p in parts if p.startswith(method + "_")]
+    return (mine[0] if mine else parts[0]).replace(method + "_", "")
 
 
 def _case1_section(rows, series):
