@@ -355,8 +355,12 @@ def _comparison_section(rows_by, tuned):
                "method (see the README) to fill this section.", ""]
         return md
     any_t = next(iter(next(iter(tuned.values())).values()))
+    optimizers = sorted({(preset, t["optimizer"]) for by_preset in tuned.values()
+                         for preset, t in by_preset.items()})
+    opt_text = "; ".join(f"{o} ({preset})" for preset, o in optimizers)
     md += [f"Objective (`harness/tune.py`): {any_t['objective']}, w_tv = {W_TV:g} m.s; optimiser "
-           f"{any_t['optimizer']}; both cases, T = 150 s. Tuned gains (`studies/tuned_gains.json`, "
+           f"{opt_text}; the same settings for every method of a preset (population per tuned gain); both cases, T = 150 s. "
+           "Tuned gains (`studies/tuned_gains.json`, "
            "produced by `python -m harness tune` and not re-tuned by `make paper`):", "",
            "| method | preset tuned on | tuned gains | J tuned [m] | J paper's gains [m] | candidates "
            "(generations) |", "|---|---|---|---|---|---|"]
