@@ -366,7 +366,7 @@ def test_readme_states_what_paper_writes():
     readme = (ROOT / "README.md").read_text()
     assert "one CSV per run" not in readme and "three to four minutes" not in readme
     assert "each of the 18 runs whose series are kept" in readme
-    assert re.search(r"It takes \d+ min \d+ s on two cores", readme)   # a measured time, not a guess
+    assert re.search(r"It takes \d+ min \d+ s( to \d+ min \d+ s)? on two cores", readme)   # measured
 
 
 # -- 7: figures ---------------------------------------------------------------------------
