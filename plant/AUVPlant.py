@@ -15,7 +15,7 @@ import math
 from fmislave import Model, StepRejected, TableSlave
 from auvplant.disturbances import SCENARIOS
 from auvplant.interface import (MAX_SUBSTEPS, PLANT_INPUTS, PLANT_OUTPUTS, PLANT_PARAMETERS,
-                                STATE_NAMES, PlantParams)
+                                SCENARIO_CHOICES, STATE_NAMES, PlantParams)
 from auvplant.plant import Plant
 from auvmodel.vehicle import VEHICLE_PARAMETER_NAMES, VehicleParams, validate_vehicle
 
@@ -34,7 +34,8 @@ def validate_plant_params(p):
     if math.isfinite(p.theta0) and not abs(p.theta0) < 0.5 * math.pi:
         problems.append(f"theta0 = {p.theta0!r} must satisfy |theta0| < pi/2 (eq. (2))")
     if p.scenario not in SCENARIOS:
-        problems.append(f"scenario = {p.scenario!r} is not one of 0=none, 1=case1, 2=case2")
+        allowed = ", ".join(f"{value}={name}" for value, name, _ in SCENARIO_CHOICES)
+        problems.append(f"scenario = {p.scenario!r} is not one of {allowed}")
     if not 1 <= p.n_substeps <= MAX_SUBSTEPS:
         problems.append(f"n_substeps = {p.n_substeps!r} must lie in 1..{MAX_SUBSTEPS}")
     return problems
