@@ -76,6 +76,12 @@ LAYER = ROOT / "fmu_src" / "fmi2"
 PKG = {m.__name__: Path(m.__file__).parent for m in (auvctl, auvmodel, auvplant, fmislave)}
 PLATFORM = "linux64"
 BRIDGE_FILE = "fmi2_python_bridge.so"
+#: The process-wide lock every FMU binary links by this SONAME (fmu_src/fmi2/process_lock.c).
+LOCK_FILE = "libauvfmu_process_lock.so.1"
+#: CPython versions the FMUs run in: the layer refuses others (passed to fmu_src/fmi2/runtime.c
+#: as PY_MINOR_MIN, PY_MINOR_MAX; tests/test_python_versions.py runs every one).
+PYTHON_RANGE = ((3, 9), (3, 13))
+PYTHON_RANGE_TEXT = "{}.{} to {}.{}".format(*PYTHON_RANGE[0], *PYTHON_RANGE[1])
 VERSION = "0.2.0"
 
 #: unit -> (base-unit exponents, display unit or None)
@@ -413,7 +419,6 @@ def layer_digest():
     h = hashlib.sha256()
     for p in sorted(LAYER.glob("*.[ch]")):
         h.update(p.name.encode() + p.read_bytes())
-    h.update(sys.version.encode())
     return h.hexdigest()
 
 
@@ -421,30 +426,41 @@ def bridge_symbol():
     return f"auvfmu_bridge_{layer_digest()[:16]}"
 
 
+_WARN = ["-Wall", "-Wextra", "-Werror", "-Wno-unused-parameter", "-Wno-format-truncation"]
+
+
 def compile_bridge(tmp):
-    """Stage 2 (the CPython bridge), shared by all FMUs of the build."""
+    """Stage 2 (the CPython bridge, on the stable ABI of CPython 3.9), shared by all
+    FMUs of the build; together with the process lock (both go into every FMU)."""
     out = Path(tmp) / BRIDGE_FILE
     include = sysconfig.get_paths()["include"]
-    _run([_cc(), "-shared", "-fPIC", "-O2", "-fvisibility=hidden", "-Wall", "-Wextra", "-Werror",
-          "-Wno-unused-parameter", "-Wno-format-truncation", f"-I{include}", f"-I{LAYER}", f"-DBRIDGE_SYMBOL={bridge_symbol()}",
-          str(LAYER / "fmi2_bridge.c"), "-o", str(out)], BRIDGE_FILE)
+    _run([_cc(), "-shared", "-fPIC", "-O2", "-fvisibility=hidden", *_WARN,
+          "-Werror=implicit-function-declaration", f"-I{include}", f"-I{LAYER}",
+          f"-DBRIDGE_SYMBOL={bridge_symbol()}", str(LAYER / "fmi2_bridge.c"), "-o", str(out),
+          "-ldl"], BRIDGE_FILE)
+    lock = Path(tmp) / LOCK_FILE
+    _run([_cc(), "-shared", "-fPIC", "-O2", "-fvisibility=hidden", *_WARN,
+          f"-Wl,-soname,{LOCK_FILE}", "-Wl,-z,nodelete", str(LAYER / "process_lock.c"),
+          "-o", str(lock), "-lpthread"], LOCK_FILE)
     return out
 
 
 def compile_layer(spec, guid, package, tmp):
-    """Stage 1 (the FMI API) of ``spec``; it must reference no Python symbol."""
+    """Stage 1 (the FMI API and the runtime loader) of ``spec``; it must reference no
+    Python symbol and export nothing but the ``fmi2`` functions."""
     out = Path(tmp) / f"{spec.name}.so"
-    py = f"{sys.version_info[0]}.{sys.version_info[1]}"
 
     def s(x):
         return '"' + str(x).replace("\\", "\\\\").replace('"', '\\"') + '"'
-    _run([_cc(), "-shared", "-fPIC", "-O2", "-fvisibility=hidden", "-Wall", "-Wextra", "-Werror",
-          "-Wno-format-truncation", f"-I{_fmi_headers()}", f"-I{LAYER}", f"-DMODEL_IDENTIFIER={spec.name}",
+    _run([_cc(), "-shared", "-fPIC", "-O2", "-fvisibility=hidden", *_WARN,
+          f"-I{_fmi_headers()}", f"-I{LAYER}", f"-DMODEL_IDENTIFIER={spec.name}",
           f"-DFMU_GUID={s(guid)}", f"-DBUNDLE_PACKAGE={s(package)}",
           f"-DBRIDGE_FILE={s(BRIDGE_FILE)}", f"-DBRIDGE_SYMBOL={bridge_symbol()}",
-          f"-DPY_VERSION_BUILD={s(py)}", f"-DLIBPYTHON_BUILD={s(_libpython())}",
-          f"-DPYTHONHOME_BUILD={s(sys.base_prefix)}",
-          str(LAYER / "fmi2_layer.c"), "-o", str(out), "-ldl", "-lpthread", "-lm"], out.name)
+          f"-DLIBPYTHON_BUILD={s(_libpython())}", f"-DPYTHONHOME_BUILD={s(sys.base_prefix)}",
+          f"-DPY_MINOR_MIN={PYTHON_RANGE[0][1]}", f"-DPY_MINOR_MAX={PYTHON_RANGE[1][1]}",
+          str(LAYER / "fmi2_layer.c"), str(LAYER / "runtime.c"), "-o", str(out),
+          "-Wl,-Bsymbolic", f"-L{tmp}", f"-l:{LOCK_FILE}", "-Wl,-rpath,$ORIGIN",
+          "-ldl", "-lpthread", "-lm"], out.name)
     nm = shutil.which("nm")
     if nm:
         r = subprocess.run([nm, "-D", "--undefined-only", str(out)], capture_output=True, text=True)
@@ -452,6 +468,12 @@ def compile_layer(spec, guid, package, tmp):
         if py_syms:
             raise BuildError(f"{out.name} references Python symbols {py_syms}: hosts without "
                              "Python could not load it")
+        r = subprocess.run([nm, "-D", "--defined-only", str(out)], capture_output=True, text=True)
+        exported = [ln.split()[-1] for ln in r.stdout.splitlines()
+                    if ln.split()[1] in "TDBR" and not ln.split()[-1].startswith("fmi2")]
+        if exported:
+            raise BuildError(f"{out.name} exports {exported}: only the fmi2 functions may be "
+                             "visible to other FMU binaries")
     return out
 
 
@@ -463,25 +485,37 @@ HOST_HTML = """
 <p>The binary <code>binaries/linux64/{name}.so</code> is the project's own FMI 2.0 layer,
 written in C: it implements the FMI state machine, the argument checks, the value buffer
 and the FMU states, and runs the model's Python code (<code>resources/python/</code>,
-standard library only, no numpy) in CPython {pyver} through
-<code>fmi2_python_bridge.so</code>. Nothing needs to be installed with pip.</p>
+standard library only, no numpy) in CPython {pyrange} through
+<code>fmi2_python_bridge.so</code>, which is written against CPython's stable ABI: one
+binary for every supported version. Nothing needs to be installed with pip.</p>
 <ul>
-<li><b>Python hosts</b> (fmpy, PyFMI, libcosimpy) must run CPython {pyver}: the FMU joins the
-host's interpreter (it takes the GIL for each call, from any thread) and never loads a second
-one. Another Python version is refused at <code>fmi2Instantiate</code> with a message. Each
-build imports its code under a package name of its own (derived from the GUID), never through
-<code>sys.path</code>: FMUs of different builds can be loaded side by side, and the same FMU
-any number of times.</li>
+<li><b>Python hosts</b> (fmpy, PyFMI, libcosimpy) running CPython {pyrange}: the FMU joins
+the host's interpreter (it takes the GIL for each call, from any thread) and never loads a
+second one. Another Python version is refused at <code>fmi2Instantiate</code> with a message
+naming the supported range. Each build imports its code under a package name of its own
+(derived from the GUID), never through <code>sys.path</code>, under an import lock of the
+process: FMUs of different builds can be loaded side by side, and the same FMU any number of
+times, from any threads.</li>
 <li><b>Other hosts</b> (OpenModelica, OMSimulator, Dymola, MWORKS, libcosim, C programs) need
-nothing: when the process has no Python, the FMU loads the CPython {pyver} shared library
+nothing: when the process has no Python, the FMU loads a CPython {pyrange} shared library
 itself (no <code>LD_PRELOAD</code>) and starts an isolated interpreter without signal
-handlers, which it never finalises. At build time that library was
-<code>{libpython}</code> with prefix <code>{home}</code>. To point the FMU at another
-CPython {pyver} installation, set the environment variables
-<code>AUVFMU_LIBPYTHON=/path/to/libpython{pyver}.so.1.0</code> and
-<code>AUVFMU_PYTHONHOME=/its/prefix</code> (the folder holding
-<code>lib/python{pyver}</code>). Without a usable libpython, <code>fmi2Instantiate</code>
-returns NULL and logs why.</li>
+handlers, once per process, which it never finalises. It takes the first that loads of:
+<code>$AUVFMU_LIBPYTHON</code> (when set, only that one); the build's library
+<code>{libpython}</code>; then <code>libpython3.13.so.1.0</code> down to
+<code>libpython3.9.so.1.0</code> on the library search path (<code>LD_LIBRARY_PATH</code>,
+<code>ld.so.cache</code>). The interpreter's prefix (the folder holding
+<code>lib/python3.x</code>) is <code>$AUVFMU_PYTHONHOME</code> when set, <code>{home}</code>
+for the build's library, else found next to the library; without one the FMU refuses to
+start the interpreter. Without a usable libpython, <code>fmi2Instantiate</code> returns NULL
+and logs why.</li>
+<li><b>Threads</b> (FMI 2.0): one instance must not be called from two threads at the same
+time; different instances, of this FMU or any other, may be called from different threads
+at once, <code>fmi2Instantiate</code> and <code>fmi2FreeInstance</code> included. The first
+instantiation in a process starts the interpreter under a lock that every FMU of the project
+shares (<code>binaries/linux64/libauvfmu_process_lock.so.1</code>); each FMU binary binds only
+its own bridge (loaded <code>RTLD_LOCAL</code>) and exports nothing but the
+<code>fmi2</code> functions. Python runs one thread at a time (the GIL): instances in
+different threads are correct together, not faster.</li>
 <li><b>Platforms:</b> linux64 only. There is no win64 binary: Windows users build the FMU on
 Linux and run it there, or in WSL.</li>
 </ul>
@@ -547,11 +581,11 @@ def interface_table(spec):
 
 def documentation(spec):
     body = spec.doc.read_text(encoding="utf-8")
-    pyver = f"{sys.version_info[0]}.{sys.version_info[1]}"
     return ("<!DOCTYPE html><html><head><meta charset='utf-8'>"
             f"<title>{spec.name}</title></head><body>"
             f"{body}{interface_table(spec)}"
-            + HOST_HTML.format(name=spec.name, pyver=pyver, libpython=html.escape(_libpython()),
+            + HOST_HTML.format(name=spec.name, pyrange=PYTHON_RANGE_TEXT,
+                               libpython=html.escape(_libpython()),
                                home=html.escape(sys.base_prefix))
             + "</body></html>")
 
@@ -698,6 +732,7 @@ def build_one(spec, out_dir, bridge_so, tmp):
         z.writestr("modelDescription.xml", model_description(spec, deps, guid))
         z.write(layer_so, f"binaries/{PLATFORM}/{spec.name}.so")
         z.write(bridge_so, f"binaries/{PLATFORM}/{BRIDGE_FILE}")
+        z.write(bridge_so.with_name(LOCK_FILE), f"binaries/{PLATFORM}/{LOCK_FILE}")
         for name, data in files.items():
             z.writestr(name, data)
         z.writestr("documentation/index.html", documentation(spec))
@@ -717,21 +752,23 @@ EXTERNAL_DEPENDENCIES = """{name}.fmu: external dependencies
 
 The model's code is Python (resources/python/, standard library only, no
 numpy, nothing to install with pip). The FMI layer in
-binaries/linux64/{name}.so runs it in CPython {pyver}:
+binaries/linux64/{name}.so runs it in CPython {pyrange} (one binary for all:
+the bridge binaries/linux64/fmi2_python_bridge.so uses CPython's stable ABI):
 
 * in a Python host (fmpy, PyFMI, libcosimpy), the host's interpreter, which
-  must be CPython {pyver}; another version is refused at fmi2Instantiate with a
-  message;
-* in any other host (C programs, libcosim, OMSimulator, ...), the FMU loads the
-  CPython {pyver} shared library itself (no LD_PRELOAD needed). At build time
-  that library was
+  must be CPython {pyrange}; another version is refused at fmi2Instantiate
+  with a message naming that range;
+* in any other host (C programs, libcosim, OMSimulator, ...), the FMU loads a
+  CPython {pyrange} shared library itself (no LD_PRELOAD needed), the first
+  that loads of: $AUVFMU_LIBPYTHON (when set, only that one); the build's
       {libpython}
-  with prefix
-      {home}
-  Another CPython {pyver} installation is selected with the environment
-  variables AUVFMU_LIBPYTHON=/path/to/libpython{pyver}.so.1.0 and
-  AUVFMU_PYTHONHOME=/its/prefix (the folder holding lib/python{pyver}).
+  (prefix {home}); libpython3.13.so.1.0 down to libpython3.9.so.1.0 on the
+  library search path. Its prefix (the folder holding lib/python3.x) is
+  $AUVFMU_PYTHONHOME when set, else found next to the library.
   Without a usable libpython, fmi2Instantiate returns NULL and logs why.
+
+Threads: one instance is never called from two threads at once (FMI 2.0);
+different instances may be, from any threads, instantiation included.
 
 Platform: linux64 only (x86_64 Linux with glibc, libdl, libpthread, libm).
 See documentation/index.html, "Running this FMU".
@@ -741,8 +778,8 @@ See documentation/index.html, "Running this FMU".
 def external_dependencies(spec):
     """``documentation/externalDependencies.txt``: the interpreter / libpython
     requirement (the facts of :data:`HOST_HTML`)."""
-    pyver = f"{sys.version_info[0]}.{sys.version_info[1]}"
-    return EXTERNAL_DEPENDENCIES.format(name=spec.name, pyver=pyver, libpython=_libpython(),
+    return EXTERNAL_DEPENDENCIES.format(name=spec.name, pyrange=PYTHON_RANGE_TEXT,
+                                        libpython=_libpython(),
                                         home=sys.base_prefix)
 
 

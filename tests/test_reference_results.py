@@ -119,6 +119,7 @@ def test_controller_reference_is_the_closed_loop(fmus, tmp_path):
 def test_external_dependencies_note(fmus, model):
     with zipfile.ZipFile(fmus[model]) as z:
         text = z.read("documentation/externalDependencies.txt").decode()
-    pyver = f"{sys.version_info[0]}.{sys.version_info[1]}"
-    assert f"CPython {pyver}" in text and "libpython" in text and "AUVFMU_LIBPYTHON" in text
+    import build_fmu
+    assert f"CPython {build_fmu.PYTHON_RANGE_TEXT}" in text and "libpython" in text
+    assert "AUVFMU_LIBPYTHON" in text and "AUVFMU_PYTHONHOME" in text
     assert "linux64" in text and model in text

@@ -21,7 +21,7 @@
 
 #include <stddef.h>
 
-#define BRIDGE_ABI_VERSION 1
+#define BRIDGE_ABI_VERSION 2
 
 /* statuses returned by bridge calls (same numbers as fmi2Status) */
 enum { BRIDGE_OK = 0, BRIDGE_WARNING = 1, BRIDGE_DISCARD = 2, BRIDGE_ERROR = 3 };
@@ -45,9 +45,13 @@ typedef void (*bridge_log_fn)(void *env, int status, const char *category, const
 
 typedef struct {
     int abi_version;
-    /* Start CPython when the process has none (python_home may be NULL: the
-     * interpreter's own default). Returns 0 on success, else writes a message. */
-    int (*init)(const char *python_home, char *err, size_t errlen);
+    /* Start CPython when the process has none (python_home may be empty: the
+     * interpreter's own default); called under the process-wide lock, takes
+     * no GIL. Returns 0 on success, else writes a message. */
+    int (*start)(const char *python_home, char *err, size_t errlen);
+    /* Prepare this bridge in the running interpreter (takes the GIL; any
+     * thread, any number of times). Returns 0 on success, else a message. */
+    int (*init)(char *err, size_t errlen);
     /* Import the bundle in `bundle_dir` as package `package` (once per process),
      * create the slave and its value buffer. On success returns the slave and
      * sets *values (n doubles, owned by the bridge) and *table (3 n bytes:

@@ -1,32 +1,55 @@
 /*
- * Stage 2 of the project's FMI 2.0 layer: the CPython bridge (see bridge.h).
+ * Stage 2 of the project's FMI layer: the CPython bridge (see bridge.h).
  *
- * Compiled against the headers of the Python that runs build_fmu.py and not
- * linked to libpython: stage 1 makes sure libpython's symbols are in the
- * process (a Python host has them; otherwise stage 1 loads libpython with
- * RTLD_GLOBAL) before it loads this library.
+ * Written against the stable ABI (Py_LIMITED_API = 3.9): one binary joins any
+ * CPython from 3.9 on (stage 1 accepts 3.9 to 3.13, the versions tested). It
+ * is not linked to libpython: stage 1 makes sure libpython's symbols are in
+ * the process (a Python host has them; otherwise stage 1 loads libpython with
+ * RTLD_GLOBAL) before it loads this library, by path and RTLD_LOCAL, so every
+ * FMU binary binds its own copy and nothing here can be interposed by another
+ * FMU's.
  *
  * Rules kept here:
  * - every entry point takes the GIL with PyGILState_Ensure and releases it,
  *   so any host thread may call; an interpreter this bridge started is
  *   released (PyEval_SaveThread) right after initialisation and never
- *   finalised;
+ *   finalised; stage 1 calls bridge init under its process-wide lock, so
+ *   the interpreter is started once per process, whatever the number of
+ *   FMUs and threads;
  * - no Python exception leaves a call: it is formatted (message only for the
  *   model's own errors, the whole traceback otherwise) and logged at status
  *   error, and the call returns BRIDGE_ERROR with every object still valid;
  * - a bundle is imported as a package named after its build (stage 1 passes
- *   the name), never through sys.path, and is kept in sys.modules, so the
- *   same build loads any number of times and different builds never meet;
+ *   the name), never through sys.path, under one import lock per process
+ *   (kept in the sys module, shared by every copy of this bridge), so a
+ *   thread never sees another thread's half-imported bundle; the package is
+ *   kept in sys.modules, so the same build loads any number of times and
+ *   different builds never meet;
  * - the value buffer is exported to Python as a memoryview that is released
  *   before the buffer is freed: Python code that kept it gets ValueError,
  *   never freed memory.
+ *
+ * Starting CPython in a host without Python: the stable ABI has no
+ * configuration API, and its Py_InitializeEx ends the process when the
+ * interpreter cannot start. This bridge therefore calls the PyConfig
+ * functions that every CPython 3.8 to 3.13 exports with the same signatures
+ * (PyConfig_InitIsolatedConfig, Py_InitializeFromConfig, PyConfig_Clear,
+ * looked up with dlsym) on an opaque buffer larger than any version's
+ * PyConfig, setting no field itself: the isolated configuration installs no
+ * signal handlers and ignores the environment, and the interpreter's home
+ * is given with Py_SetPythonHome, which that configuration reads. A failure is
+ * then a status with a message (PyStatus has had the same layout since 3.8),
+ * never the end of the host process.
  */
+#define Py_LIMITED_API 0x03090000
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
+#include <dlfcn.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <wchar.h>
 
 #include "bridge.h"
 
@@ -35,6 +58,10 @@
 #endif
 
 #define EXPORT __attribute__((visibility("default")))
+
+#ifndef PyBUF_WRITE          /* the flag of PyMemoryView_FromMemory (3.3 on); limited API from 3.11 */
+#define PyBUF_WRITE 0x200
+#endif
 
 struct BridgeSlave {
     PyObject *obj;          /* the Python slave */
@@ -49,26 +76,29 @@ struct BridgeSlave {
 };
 
 static PyObject *helpers = NULL;   /* dict of the helper functions below */
+static int (*is_finalizing)(void) = NULL;
 
 static const char *HELPER_CODE =
-    "import importlib.util, sys, traceback\n"
+    "import _thread, importlib.util, sys, traceback\n"
+    "_lock = sys.__dict__.setdefault('_auvfmu_import_lock', _thread.RLock())\n"
     "def load(name, path):\n"
-    "    mod = sys.modules.get(name)\n"
-    "    if mod is not None:\n"
+    "    with _lock:\n"
+    "        mod = sys.modules.get(name)\n"
+    "        if mod is not None:\n"
+    "            return mod\n"
+    "        spec = importlib.util.spec_from_file_location(\n"
+    "            name, path + '/__init__.py', submodule_search_locations=[path])\n"
+    "        if spec is None:\n"
+    "            raise ImportError('no Python bundle in ' + path)\n"
+    "        mod = importlib.util.module_from_spec(spec)\n"
+    "        sys.modules[name] = mod\n"
+    "        try:\n"
+    "            spec.loader.exec_module(mod)\n"
+    "        except BaseException:\n"
+    "            for key in [k for k in sys.modules if k == name or k.startswith(name + '.')]:\n"
+    "                del sys.modules[key]\n"
+    "            raise\n"
     "        return mod\n"
-    "    spec = importlib.util.spec_from_file_location(\n"
-    "        name, path + '/__init__.py', submodule_search_locations=[path])\n"
-    "    if spec is None:\n"
-    "        raise ImportError('no Python bundle in ' + path)\n"
-    "    mod = importlib.util.module_from_spec(spec)\n"
-    "    sys.modules[name] = mod\n"
-    "    try:\n"
-    "        spec.loader.exec_module(mod)\n"
-    "    except BaseException:\n"
-    "        for key in [k for k in sys.modules if k == name or k.startswith(name + '.')]:\n"
-    "            del sys.modules[key]\n"
-    "        raise\n"
-    "    return mod\n"
     "def describe(exc):\n"
     "    if getattr(exc, 'fmi_user_error', False):\n"
     "        return str(exc)\n"
@@ -83,17 +113,21 @@ static const char *FMI_NAMES[CALL_COUNT] = {
 
 static int finalizing(void)
 {
-#if PY_VERSION_HEX >= 0x030D0000
-    return Py_IsFinalizing();
-#else
-    return _Py_IsFinalizing();
-#endif
+    return is_finalizing ? is_finalizing() : 0;
 }
 
 static void log_to(bridge_log_fn log, void *env, int status, const char *category,
                    const char *msg)
 {
     if (log) log(env, status, category, msg);
+}
+
+/* UTF-8 bytes of a str (a new reference, NULL with the error cleared) */
+static PyObject *utf8(PyObject *str)
+{
+    PyObject *b = (str && PyUnicode_Check(str)) ? PyUnicode_AsUTF8String(str) : NULL;
+    if (!b) PyErr_Clear();
+    return b;
 }
 
 /* Log the pending Python exception (and clear it). */
@@ -104,10 +138,10 @@ static void log_exception(bridge_log_fn log, void *env, const char *what)
     if (!type) return;
     PyErr_NormalizeException(&type, &value, &tb);
     if (tb && value) PyException_SetTraceback(value, tb);
-    const char *text = NULL;
     PyObject *describe = helpers ? PyDict_GetItemString(helpers, "describe") : NULL;
-    PyObject *s = (describe && value) ? PyObject_CallOneArg(describe, value) : NULL;
-    if (s && PyUnicode_Check(s)) text = PyUnicode_AsUTF8(s);
+    PyObject *s = (describe && value) ? PyObject_CallFunctionObjArgs(describe, value, NULL) : NULL;
+    PyObject *b = utf8(s);
+    const char *text = b ? PyBytes_AsString(b) : NULL;
     if (!text) {
         PyErr_Clear();
         text = "a Python exception that could not be formatted";
@@ -119,6 +153,7 @@ static void log_exception(bridge_log_fn log, void *env, const char *what)
         log_to(log, env, BRIDGE_ERROR, "logStatusError", msg);
         free(msg);
     }
+    Py_XDECREF(b);
     Py_XDECREF(s);
     Py_XDECREF(type);
     Py_XDECREF(value);
@@ -129,76 +164,122 @@ static void log_exception(bridge_log_fn log, void *env, const char *what)
 /* Forward the messages the slave queued, then empty the queue. */
 static void drain(BridgeSlave *s)
 {
-    if (!s->messages || PyList_GET_SIZE(s->messages) == 0) return;
-    Py_ssize_t n = PyList_GET_SIZE(s->messages);
+    Py_ssize_t n = s->messages ? PyList_Size(s->messages) : 0;
+    if (n <= 0) {
+        PyErr_Clear();
+        return;
+    }
     for (Py_ssize_t i = 0; i < n; i++) {
-        PyObject *item = PyList_GET_ITEM(s->messages, i);
+        PyObject *item = PyList_GetItem(s->messages, i);   /* borrowed */
         long status = BRIDGE_ERROR;
-        const char *category = "logStatusError", *text = NULL;
-        if (PyTuple_Check(item) && PyTuple_GET_SIZE(item) == 3) {
-            status = PyLong_AsLong(PyTuple_GET_ITEM(item, 0));
-            category = PyUnicode_AsUTF8(PyTuple_GET_ITEM(item, 1));
-            text = PyUnicode_AsUTF8(PyTuple_GET_ITEM(item, 2));
+        PyObject *cat = NULL, *txt = NULL;
+        if (item && PyTuple_Check(item) && PyTuple_Size(item) == 3) {
+            status = PyLong_AsLong(PyTuple_GetItem(item, 0));
+            cat = utf8(PyTuple_GetItem(item, 1));
+            txt = utf8(PyTuple_GetItem(item, 2));
         }
+        const char *category = cat ? PyBytes_AsString(cat) : NULL;
+        const char *text = txt ? PyBytes_AsString(txt) : NULL;
         if (PyErr_Occurred() || !category || !text) {
             PyErr_Clear();
             log_to(s->log, s->env, BRIDGE_ERROR, "logStatusError",
                    "the slave queued a malformed log message");
-            continue;
+        } else {
+            log_to(s->log, s->env, (int)status, category, text);
         }
-        log_to(s->log, s->env, (int)status, category, text);
+        Py_XDECREF(cat);
+        Py_XDECREF(txt);
     }
     if (PyList_SetSlice(s->messages, 0, n, NULL) < 0) PyErr_Clear();
 }
 
-static int bridge_init(const char *python_home, char *err, size_t errlen)
+/* The helper functions, compiled in this interpreter (GIL held). */
+static int make_helpers(char *err, size_t errlen)
 {
-    if (Py_IsInitialized()) {
-        PyGILState_STATE g = PyGILState_Ensure();
-        int ok = 0;
-        if (!helpers) {
-            PyObject *d = PyDict_New();
-            PyObject *b = d ? PyEval_GetBuiltins() : NULL;   /* borrowed */
-            if (d && b && PyDict_SetItemString(d, "__builtins__", b) == 0) {
-                PyObject *r = PyRun_String(HELPER_CODE, Py_file_input, d, d);
-                if (r) {
-                    Py_DECREF(r);
-                    helpers = d;
-                    d = NULL;
-                }
-            }
-            Py_XDECREF(d);
-        }
-        if (!helpers) {
-            PyErr_Clear();
-            snprintf(err, errlen, "the bridge's helper code did not run in this interpreter");
-            ok = -1;
-        }
-        PyGILState_Release(g);
-        return ok;
+    if (helpers) return 0;
+    PyObject *d = PyDict_New();
+    PyObject *b = d ? PyEval_GetBuiltins() : NULL;   /* borrowed */
+    PyObject *code = NULL, *r = NULL;
+    if (d && b && PyDict_SetItemString(d, "__builtins__", b) == 0)
+        code = Py_CompileString(HELPER_CODE, "<auvfmu bridge>", Py_file_input);
+    if (code) r = PyEval_EvalCode(code, d, d);
+    if (r && !helpers) {      /* another thread may have made them meanwhile: keep one */
+        helpers = d;
+        d = NULL;
+    } else if (!r) {
+        PyErr_Clear();
+        snprintf(err, errlen, "the bridge's helper code did not run in this interpreter");
     }
-    /* No interpreter in this process: start one, isolated from the host's
-     * environment, without signal handlers, and release the GIL at once. */
-    PyConfig config;
-    PyConfig_InitIsolatedConfig(&config);
-    config.install_signal_handlers = 0;
-    config.site_import = 0;
-    config.parse_argv = 0;
-    config.configure_c_stdio = 0;
-    config.write_bytecode = 0;
-    PyStatus st = PyConfig_SetBytesString(&config, &config.program_name, "auvfmu");
-    if (!PyStatus_Exception(st) && python_home && *python_home)
-        st = PyConfig_SetBytesString(&config, &config.home, python_home);
-    if (!PyStatus_Exception(st)) st = Py_InitializeFromConfig(&config);
-    PyConfig_Clear(&config);
-    if (PyStatus_Exception(st)) {
+    Py_XDECREF(r);
+    Py_XDECREF(code);
+    Py_XDECREF(d);
+    return helpers ? 0 : -1;
+}
+
+typedef struct {               /* PyStatus, the same in CPython 3.8 to 3.13 */
+    int type;
+    const char *func;
+    const char *err_msg;
+    int exitcode;
+} Status;
+
+/* Start an interpreter in a process that has none (see the file comment). */
+static int start_interpreter(const char *python_home, char *err, size_t errlen)
+{
+    void (*init_isolated)(void *) = (void (*)(void *))dlsym(RTLD_DEFAULT,
+                                                            "PyConfig_InitIsolatedConfig");
+    Status (*from_config)(const void *) = (Status (*)(const void *))dlsym(
+        RTLD_DEFAULT, "Py_InitializeFromConfig");
+    void (*clear)(void *) = (void (*)(void *))dlsym(RTLD_DEFAULT, "PyConfig_Clear");
+    void (*set_home)(const wchar_t *) = (void (*)(const wchar_t *))dlsym(RTLD_DEFAULT,
+                                                                         "Py_SetPythonHome");
+    if (!init_isolated || !from_config || !clear || !set_home) {
+        snprintf(err, errlen, "the loaded libpython lacks the start-up functions of CPython "
+                              "3.8 to 3.13 (PyConfig_InitIsolatedConfig, Py_InitializeFromConfig, "
+                              "Py_SetPythonHome)");
+        return -1;
+    }
+    if (python_home && *python_home) {
+        /* kept for the life of the process, as Py_SetPythonHome requires */
+        wchar_t *home = Py_DecodeLocale(python_home, NULL);
+        if (!home) {
+            snprintf(err, errlen, "the Python home %s cannot be decoded", python_home);
+            return -1;
+        }
+        set_home(home);
+    }
+    static union { double align; char bytes[16384]; } config;   /* > sizeof(PyConfig) */
+    memset(&config, 0, sizeof config);
+    init_isolated(&config);
+    Status st = from_config(&config);
+    clear(&config);
+    if (st.type != 0) {
         snprintf(err, errlen, "CPython could not be started (home %s): %s%s%s",
                  python_home && *python_home ? python_home : "(default)",
-                 st.func ? st.func : "", st.func ? ": " : "", st.err_msg ? st.err_msg : "unknown error");
+                 st.func ? st.func : "", st.func ? ": " : "",
+                 st.err_msg ? st.err_msg : "unknown error");
         return -1;
     }
     PyEval_SaveThread();
-    return bridge_init(python_home, err, errlen);
+    return 0;
+}
+
+static int bridge_start(const char *python_home, char *err, size_t errlen)
+{
+    if (!is_finalizing) {
+        is_finalizing = (int (*)(void))dlsym(RTLD_DEFAULT, "Py_IsFinalizing");      /* 3.13 */
+        if (!is_finalizing) is_finalizing = (int (*)(void))dlsym(RTLD_DEFAULT, "_Py_IsFinalizing");
+    }
+    if (Py_IsInitialized()) return 0;
+    return start_interpreter(python_home, err, errlen);
+}
+
+static int bridge_init(char *err, size_t errlen)
+{
+    PyGILState_STATE g = PyGILState_Ensure();
+    int ok = make_helpers(err, errlen);
+    PyGILState_Release(g);
+    return ok;
 }
 
 static BridgeSlave *bridge_create(const char *bundle_dir, const char *package,
@@ -226,17 +307,17 @@ static BridgeSlave *bridge_create(const char *bundle_dir, const char *package,
         goto fail;
     }
     tab = PyObject_GetAttrString(s->obj, "table");
-    if (!tab || !PyBytes_Check(tab) || PyBytes_GET_SIZE(tab) % 3 != 0 || PyBytes_GET_SIZE(tab) == 0) {
+    if (!tab || !PyBytes_Check(tab) || PyBytes_Size(tab) % 3 != 0 || PyBytes_Size(tab) == 0) {
         if (PyErr_Occurred()) log_exception(log, env, "slave.table");
         log_to(log, env, BRIDGE_ERROR, "logStatusError",
                "slave.table must be bytes, 3 per variable");
         goto fail;
     }
-    s->n = (size_t)PyBytes_GET_SIZE(tab) / 3;
+    s->n = (size_t)PyBytes_Size(tab) / 3;
     s->table = malloc(3 * s->n);
     s->values = calloc(s->n, sizeof(double));
     if (!s->table || !s->values) goto fail;
-    memcpy(s->table, PyBytes_AS_STRING(tab), 3 * s->n);
+    memcpy(s->table, PyBytes_AsString(tab), 3 * s->n);
     s->raw_view = PyMemoryView_FromMemory((char *)s->values, (Py_ssize_t)(s->n * sizeof(double)),
                                           PyBUF_WRITE);
     if (!s->raw_view) { log_exception(log, env, "memoryview"); goto fail; }
@@ -310,7 +391,8 @@ static int bridge_call(BridgeSlave *s, int what, double a, double b, int flag)
     PyObject *r;
     if (what == CALL_DO_STEP) {
         PyObject *args[3] = {PyFloat_FromDouble(a), PyFloat_FromDouble(b), PyBool_FromLong(flag)};
-        r = (args[0] && args[1] && args[2]) ? PyObject_Vectorcall(s->do_step, args, 3, NULL) : NULL;
+        r = (args[0] && args[1] && args[2])
+            ? PyObject_CallFunctionObjArgs(s->do_step, args[0], args[1], args[2], NULL) : NULL;
         Py_XDECREF(args[0]);
         Py_XDECREF(args[1]);
         Py_XDECREF(args[2]);
@@ -335,10 +417,10 @@ static int bridge_get_state(BridgeSlave *s, char **data, size_t *size)
     } else if (!PyBytes_Check(r)) {
         log_to(s->log, s->env, BRIDGE_ERROR, "logStatusError", "get_state must return bytes");
     } else {
-        *size = (size_t)PyBytes_GET_SIZE(r);
+        *size = (size_t)PyBytes_Size(r);
         *data = malloc(*size ? *size : 1);
         if (*data) {
-            memcpy(*data, PyBytes_AS_STRING(r), *size);
+            memcpy(*data, PyBytes_AsString(r), *size);
             st = BRIDGE_OK;
         }
     }
@@ -388,7 +470,7 @@ static void bridge_destroy(BridgeSlave *s)
 }
 
 static const Bridge BRIDGE = {
-    BRIDGE_ABI_VERSION, bridge_init, bridge_create, bridge_call, bridge_get_state,
+    BRIDGE_ABI_VERSION, bridge_start, bridge_init, bridge_create, bridge_call, bridge_get_state,
     bridge_set_state, bridge_destroy};
 
 EXPORT const Bridge *BRIDGE_SYMBOL(void)

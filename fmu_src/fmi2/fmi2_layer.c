@@ -20,10 +20,19 @@
  *   model's state): fmi2GetFMUstate into an existing state reuses it,
  *   fmi2SetFMUstate is all or nothing, serialised states of another FMU or
  *   build are refused;
- * - loading: libpython is found and loaded (RTLD_GLOBAL) only when the host
- *   process has no Python, so hosts need no LD_PRELOAD; a Python host's own
- *   interpreter is used as it is, and a second libpython is never loaded;
- *   then the bridge (stage 2) is loaded once per process.
+ * - loading (runtime.c): libpython is found and loaded (RTLD_GLOBAL) only
+ *   when the host process has no Python, so hosts need no LD_PRELOAD; a
+ *   Python host's own interpreter (CPython 3.9 to 3.13) is used as it is,
+ *   and a second libpython is never loaded; the interpreter is started once
+ *   per process under a lock every FMU binary shares; then this binary's own
+ *   bridge (stage 2) is loaded, RTLD_LOCAL.
+ *
+ * Threading (FMI 2.0): one instance must not be called from two threads at
+ * once; different instances, of this FMU or others, may be called from
+ * different threads at the same time, fmi2Instantiate and fmi2FreeInstance
+ * included. Every symbol but the fmi2 functions is hidden, and the binary is
+ * linked with -Bsymbolic, so no other FMU binary in the process can bind or
+ * interpose its helpers.
  *
  * Error statuses: an invalid call or argument returns fmi2Error and leaves
  * the instance as it was; an error of the model (a Python exception, failed
@@ -36,11 +45,10 @@
  * returned. Nothing runs at process exit; an interpreter this layer started is
  * never finalised.
  *
- * Build-time definitions: MODEL_IDENTIFIER, FMU_GUID, BRIDGE_FILE (file name
- * of stage 2 next to this library), BRIDGE_SYMBOL, PY_VERSION_BUILD ("3.11"),
- * LIBPYTHON_BUILD (path of the build's libpython), PYTHONHOME_BUILD.
- * Run-time overrides: AUVFMU_LIBPYTHON (path of the libpython to load in a host
- * without Python), AUVFMU_PYTHONHOME (that interpreter's prefix).
+ * Build-time definitions: MODEL_IDENTIFIER, FMU_GUID, BUNDLE_PACKAGE, and
+ * those of runtime.c. Run-time overrides: AUVFMU_LIBPYTHON (path of the
+ * libpython to load in a host without Python), AUVFMU_PYTHONHOME (that
+ * interpreter's prefix); see runtime.c for the search order.
  */
 #define _GNU_SOURCE
 #include <dlfcn.h>
@@ -55,6 +63,7 @@
 
 #include "fmi2Functions.h"
 #include "bridge.h"
+#include "runtime.h"
 
 #define STR_(x) #x
 #define STR(x) STR_(x)
@@ -127,6 +136,7 @@ typedef struct {
     double *values;             /* owned by the bridge slave */
     const unsigned char *table; /* 3 n bytes: type r/i, causality i/o/p, variability c/f/t */
     BridgeSlave *slave;
+    const Bridge *bridge;       /* this binary's bridge (runtime.h) */
 } Instance;
 
 typedef struct {                /* an FMU state: magic + a serialised blob */
@@ -182,11 +192,23 @@ static void logf_(Instance *c, fmi2Status status, const char *category, const ch
 
 static void logf_(Instance *c, fmi2Status status, const char *category, const char *fmt, ...)
 {
-    char buf[1024];
-    va_list ap;
+    char buf[1024];          /* messages are never cut: a longer one is allocated */
+    va_list ap, again;
     va_start(ap, fmt);
-    vsnprintf(buf, sizeof buf, fmt, ap);
+    va_copy(again, ap);
+    int len = vsnprintf(buf, sizeof buf, fmt, ap);
     va_end(ap);
+    if (len >= (int)sizeof buf) {
+        char *big = malloc((size_t)len + 1);
+        if (big) {
+            vsnprintf(big, (size_t)len + 1, fmt, again);
+            log_text(c, status, category, big);
+            free(big);
+            va_end(again);
+            return;
+        }
+    }
+    va_end(again);
     log_text(c, status, category, buf);
 }
 
@@ -195,97 +217,6 @@ static void logf_(Instance *c, fmi2Status status, const char *category, const ch
 static void bridge_log(void *env, int status, const char *category, const char *message)
 {
     log_text((Instance *)env, (fmi2Status)status, category, message);
-}
-
-/* ------------------------------------------------------------------------ */
-/* loading libpython and the bridge, once per process                       */
-/* ------------------------------------------------------------------------ */
-static pthread_mutex_t load_lock = PTHREAD_MUTEX_INITIALIZER;
-static const Bridge *bridge = NULL;
-static char load_error[1024] = "";
-
-static int python_version_matches(const char *v)
-{
-    size_t k = strlen(PY_VERSION_BUILD);
-    return v && strncmp(v, PY_VERSION_BUILD, k) == 0 && (v[k] < '0' || v[k] > '9');
-}
-
-static const Bridge *load_bridge(void)
-{
-    pthread_mutex_lock(&load_lock);
-    if (bridge || load_error[0]) goto done;
-    const char *(*get_version)(void) = (const char *(*)(void))dlsym(RTLD_DEFAULT, "Py_GetVersion");
-    if (get_version) {
-        /* a Python host (or one that loaded libpython globally): use its interpreter */
-        const char *v = get_version();
-        if (!python_version_matches(v)) {
-            snprintf(load_error, sizeof load_error,
-                     "this FMU was built for CPython %s, but the host process runs CPython %.40s; "
-                     "load it from a host with CPython %s or rebuild it with this interpreter",
-                     PY_VERSION_BUILD, v ? v : "?", PY_VERSION_BUILD);
-            goto done;
-        }
-    } else {
-        const char *path = getenv("AUVFMU_LIBPYTHON");
-        if (!path || !*path) path = LIBPYTHON_BUILD;
-        void *h = dlopen(path, RTLD_NOW | RTLD_GLOBAL | RTLD_NODELETE);
-        if (!h) {
-            snprintf(load_error, sizeof load_error,
-                     "the host has no Python and libpython could not be loaded from %s (%s); "
-                     "set AUVFMU_LIBPYTHON to the path of a CPython %s shared library "
-                     "(libpython%s.so)", path, dlerror(), PY_VERSION_BUILD, PY_VERSION_BUILD);
-            goto done;
-        }
-        get_version = (const char *(*)(void))dlsym(h, "Py_GetVersion");
-        if (!get_version || !python_version_matches(get_version())) {
-            snprintf(load_error, sizeof load_error,
-                     "%s is not a CPython %s library; set AUVFMU_LIBPYTHON to one", path,
-                     PY_VERSION_BUILD);
-            goto done;
-        }
-    }
-    bridge_entry_fn entry = (bridge_entry_fn)dlsym(RTLD_DEFAULT, STR(BRIDGE_SYMBOL));
-    if (!entry) {
-        Dl_info info;
-        if (!dladdr((void *)&load_bridge, &info) || !info.dli_fname) {
-            snprintf(load_error, sizeof load_error, "cannot locate this FMU's binary folder");
-            goto done;
-        }
-        char dir[4096];
-        snprintf(dir, sizeof dir, "%s", info.dli_fname);
-        char *slash = strrchr(dir, '/');
-        if (slash) *slash = '\0'; else snprintf(dir, sizeof dir, ".");
-        char path[4352];
-        snprintf(path, sizeof path, "%s/%s", dir, BRIDGE_FILE);
-        void *h = dlopen(path, RTLD_NOW | RTLD_GLOBAL | RTLD_NODELETE);
-        if (!h) {
-            snprintf(load_error, sizeof load_error, "cannot load the Python bridge %s: %s", path,
-                     dlerror());
-            goto done;
-        }
-        entry = (bridge_entry_fn)dlsym(h, STR(BRIDGE_SYMBOL));
-        if (!entry) {
-            snprintf(load_error, sizeof load_error, "%s does not export %s", path,
-                     STR(BRIDGE_SYMBOL));
-            goto done;
-        }
-    }
-    const Bridge *b = entry();
-    if (!b || b->abi_version != BRIDGE_ABI_VERSION) {
-        snprintf(load_error, sizeof load_error, "the Python bridge has another ABI version");
-        goto done;
-    }
-    const char *home = getenv("AUVFMU_PYTHONHOME");
-    if (!home || !*home) home = PYTHONHOME_BUILD;
-    char err[800];
-    if (b->init(home, err, sizeof err) != 0) {
-        snprintf(load_error, sizeof load_error, "%s", err);
-        goto done;
-    }
-    bridge = b;
-done:
-    pthread_mutex_unlock(&load_lock);
-    return bridge;
 }
 
 /* ------------------------------------------------------------------------ */
@@ -415,7 +346,10 @@ static char *uri_to_path(const char *uri, const char **why)
 static void free_instance(Instance *c)
 {
     if (!c) return;
-    if (c->slave && bridge) bridge->destroy(c->slave);
+    if (c->slave && c->bridge) {
+        c->bridge->destroy(c->slave);
+        runtime_instance_freed();
+    }
     c->magic = 0;
     free(c->name);
     free(c);
@@ -474,13 +408,16 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
                   fmuResourceLocation);
         goto fail;
     }
-    if (!load_bridge()) {
-        LOG_ERROR(c, "fmi2Instantiate: %s", load_error);
+    char load_why[1024];
+    c->bridge = runtime_bridge(load_why, sizeof load_why);
+    if (!c->bridge) {
+        LOG_ERROR(c, "fmi2Instantiate: %s", load_why);
         goto fail;
     }
-    c->slave = bridge->create(bundle, BUNDLE_PACKAGE, c->name, res, FMU_GUID, bridge_log, c,
+    c->slave = c->bridge->create(bundle, BUNDLE_PACKAGE, c->name, res, FMU_GUID, bridge_log, c,
                               &c->values, &c->n, &c->table);
     if (!c->slave) goto fail;
+    runtime_instance_created();
     c->inputs_dirty = c->params_dirty = 1;
     free(res);
     free(bundle);
@@ -541,7 +478,7 @@ fmi2Status fmi2SetupExperiment(fmi2Component comp, fmi2Boolean toleranceDefined,
                   stopTime, startTime);
         return fmi2Error;
     }
-    int st = bridge->call(c->slave, CALL_SETUP_EXPERIMENT, startTime,
+    int st = c->bridge->call(c->slave, CALL_SETUP_EXPERIMENT, startTime,
                           stopTimeDefined ? stopTime : NAN, 0);
     if (st >= BRIDGE_ERROR) return fmi2Error;   /* nothing changed: stay Instantiated */
     c->start_time = c->time = startTime;
@@ -553,7 +490,7 @@ fmi2Status fmi2SetupExperiment(fmi2Component comp, fmi2Boolean toleranceDefined,
 fmi2Status fmi2EnterInitializationMode(fmi2Component comp)
 {
     ENTER("fmi2EnterInitializationMode", MASK_EnterInitializationMode)
-    int st = bridge->call(c->slave, CALL_ENTER_INIT, 0.0, 0.0, 0);
+    int st = c->bridge->call(c->slave, CALL_ENTER_INIT, 0.0, 0.0, 0);
     if (st >= BRIDGE_ERROR) return model_status(c, st);
     c->state = InitializationMode;
     c->inputs_dirty = c->params_dirty = 1;
@@ -563,7 +500,7 @@ fmi2Status fmi2EnterInitializationMode(fmi2Component comp)
 fmi2Status fmi2ExitInitializationMode(fmi2Component comp)
 {
     ENTER("fmi2ExitInitializationMode", MASK_ExitInitializationMode)
-    int st = bridge->call(c->slave, CALL_EXIT_INIT, 0.0, 0.0, 0);
+    int st = c->bridge->call(c->slave, CALL_EXIT_INIT, 0.0, 0.0, 0);
     if (st >= BRIDGE_DISCARD) {
         if (st == BRIDGE_DISCARD) LOG_ERROR(c, "fmi2ExitInitializationMode: initialisation failed");
         c->state = ErrorState;
@@ -577,7 +514,7 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component comp)
 fmi2Status fmi2Terminate(fmi2Component comp)
 {
     ENTER("fmi2Terminate", MASK_Terminate)
-    int st = bridge->call(c->slave, CALL_TERMINATE, 0.0, 0.0, 0);
+    int st = c->bridge->call(c->slave, CALL_TERMINATE, 0.0, 0.0, 0);
     if (st >= BRIDGE_ERROR) return model_status(c, st);
     c->state = Terminated;
     return (fmi2Status)st;
@@ -586,7 +523,7 @@ fmi2Status fmi2Terminate(fmi2Component comp)
 fmi2Status fmi2Reset(fmi2Component comp)
 {
     ENTER("fmi2Reset", MASK_Reset)
-    int st = bridge->call(c->slave, CALL_RESET, 0.0, 0.0, 0);
+    int st = c->bridge->call(c->slave, CALL_RESET, 0.0, 0.0, 0);
     if (st >= BRIDGE_ERROR) return model_status(c, st);
     c->state = Instantiated;
     c->time = c->start_time = 0.0;
@@ -601,7 +538,7 @@ fmi2Status fmi2Reset(fmi2Component comp)
 static fmi2Status refresh_if_needed(Instance *c)
 {
     if (c->state == InitializationMode && (c->inputs_dirty || c->params_dirty)) {
-        int st = bridge->call(c->slave, CALL_REFRESH, 0.0, 0.0, 0);
+        int st = c->bridge->call(c->slave, CALL_REFRESH, 0.0, 0.0, 0);
         if (st >= BRIDGE_ERROR) return model_status(c, st);
         c->inputs_dirty = c->params_dirty = 0;
     }
@@ -756,7 +693,7 @@ fmi2Status fmi2GetFMUstate(fmi2Component comp, fmi2FMUstate *FMUstate)
     }
     char *py = NULL;
     size_t py_size = 0;
-    if (bridge->get_state(c->slave, &py, &py_size) != BRIDGE_OK) return fmi2Error;
+    if (c->bridge->get_state(c->slave, &py, &py_size) != BRIDGE_OK) return fmi2Error;
     size_t size = sizeof(BlobHeader) + c->n * sizeof(double) + py_size;
     char *blob = calloc(1, size);
     State *st = old ? old : calloc(1, sizeof(State));
@@ -803,7 +740,7 @@ fmi2Status fmi2SetFMUstate(fmi2Component comp, fmi2FMUstate FMUstate)
     memcpy(saved, c->values, c->n * sizeof(double));
     memcpy(c->values, st->blob + sizeof(BlobHeader), c->n * sizeof(double));
     const char *py = st->blob + sizeof(BlobHeader) + c->n * sizeof(double);
-    if (bridge->set_state(c->slave, py, (size_t)h->py_size) != BRIDGE_OK) {
+    if (c->bridge->set_state(c->slave, py, (size_t)h->py_size) != BRIDGE_OK) {
         memcpy(c->values, saved, c->n * sizeof(double));   /* all or nothing */
         free(saved);
         return fmi2Error;
@@ -951,7 +888,7 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real t, fmi2Real h,
                      "fmi2SetupExperiment", t + h, c->stop_time);
         return fmi2Error;
     }
-    int st = bridge->call(c->slave, CALL_DO_STEP, t, h, c->params_dirty);
+    int st = c->bridge->call(c->slave, CALL_DO_STEP, t, h, c->params_dirty);
     if (st == BRIDGE_DISCARD) {
         c->state = StepFailed;
         return fmi2Discard;

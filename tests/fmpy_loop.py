@@ -1,0 +1,92 @@
+"""Worker of tests/test_python_versions.py: the closed loop of the three FMUs
+through fmpy alone (no numpy, no project code), runnable by any CPython with
+fmpy installed.
+
+    python fmpy_loop.py < {"fmus": {...}, "params": {...}, "steps": N, "h": h}
+
+``fmus`` and ``params`` are keyed ``controller``, ``plant``, ``trajectory``;
+``params`` holds ``{"real": {name: value}, "integer": {name: value}}`` per FMU.
+The loop is the harness's Gauss-Seidel scheme (harness/master.py): in
+initialization mode the controller gets the plant's state and the reference,
+the plant the controller's initial command; then per step ``t_k = k h``:
+controller inputs from plant and trajectory outputs at ``t_k``, controller
+step, its ``X, M, N`` to the plant, plant step, trajectory step. Prints a
+JSON object: ``rows`` (per step: the plant outputs and reference at ``t_k``
+and the controller outputs of its step from ``t_k``, as floats, which JSON
+keeps exactly), ``python`` (the version).
+"""
+import json
+import shutil
+import sys
+import tempfile
+
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+
+STATE = ("x", "y", "z", "theta", "psi", "u", "v", "w", "q", "r")
+TRUE = ("tau_du", "tau_dv", "tau_dw", "tau_dq", "tau_dr")
+REF = ("x_r", "y_r", "z_r", "xd_r", "yd_r", "zd_r", "xdd_r", "ydd_r", "zdd_r")
+CTL = ("X", "M", "N", "tau_du_hat", "tau_dq_hat", "tau_dr_hat", "u_d", "q_d", "r_d",
+       "u_df", "q_df", "r_df", "x_e", "y_e", "z_e", "theta_e", "psi_e", "s_u", "s_q", "s_r")
+
+
+class Instance:
+    def __init__(self, path, name):
+        self.md = read_model_description(path)
+        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
+        self.dir = extract(path, tempfile.mkdtemp(prefix="fmpy_loop_"))
+        self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self.dir,
+                             modelIdentifier=self.md.coSimulation.modelIdentifier,
+                             instanceName=name)
+        self.fmu.instantiate()
+
+    def refs(self, names):
+        return [self.vr[n] for n in names]
+
+    def setup(self, params):
+        self.fmu.setupExperiment(startTime=0.0)
+        self.fmu.enterInitializationMode()
+        if params.get("real"):
+            self.fmu.setReal(self.refs(params["real"]), list(params["real"].values()))
+        if params.get("integer"):
+            self.fmu.setInteger(self.refs(params["integer"]), list(params["integer"].values()))
+
+    def close(self):
+        self.fmu.terminate()
+        self.fmu.freeInstance()
+        shutil.rmtree(self.dir, ignore_errors=True)
+
+
+def main():
+    job = json.load(sys.stdin)
+    n, h = job["steps"], job["h"]
+    ctl = Instance(job["fmus"]["controller"], "controller")
+    plant = Instance(job["fmus"]["plant"], "plant")
+    traj = Instance(job["fmus"]["trajectory"], "trajectory")
+    meas_vr, ref_vr = plant.refs(STATE + TRUE), traj.refs(REF)
+    cin_vr, cout_vr, tau_vr = ctl.refs(STATE + REF), ctl.refs(CTL), plant.refs(("X", "M", "N"))
+    for inst, key in ((ctl, "controller"), (plant, "plant"), (traj, "trajectory")):
+        inst.setup(job["params"][key])
+    meas, ref = plant.fmu.getReal(meas_vr), traj.fmu.getReal(ref_vr)
+    ctl.fmu.setReal(cin_vr, meas[:10] + ref)
+    plant.fmu.setReal(tau_vr, ctl.fmu.getReal(cout_vr)[:3])
+    for inst in (traj, plant, ctl):
+        inst.fmu.exitInitializationMode()
+    rows = []
+    for k in range(n):
+        t = k * h
+        meas, ref = plant.fmu.getReal(meas_vr), traj.fmu.getReal(ref_vr)
+        ctl.fmu.setReal(cin_vr, meas[:10] + ref)
+        ctl.fmu.doStep(t, h)
+        out = ctl.fmu.getReal(cout_vr)
+        plant.fmu.setReal(tau_vr, out[:3])
+        plant.fmu.doStep(t, h)
+        traj.fmu.doStep(t, h)
+        rows.append([t] + list(meas) + list(ref) + list(out))
+    for inst in (ctl, plant, traj):
+        inst.close()
+    print(json.dumps({"python": sys.version.split()[0], "rows": rows}))
+
+
+if __name__ == "__main__":
+    main()
