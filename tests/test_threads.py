@@ -171,3 +171,38 @@ def test_c_host_threads_under_valgrind(fmus, copies, thread_exe, tmp_path):
     assert summary and summary[-1] == "0", r.stderr[-6000:]
     assert r.returncode == 0, r.stderr[-3000:]
     assert len(r.stdout.splitlines()) == 3, r.stdout
+
+
+OUR_CODE = ("fmi2_python_bridge.so", "AUVController.so", "AUVPlant.so", "ReferenceTrajectory.so",
+            "libauvfmu_process_lock.so.1", "thread_host.c")
+
+
+@pytest.mark.skipif(shutil.which("valgrind") is None,
+                    reason="valgrind is not installed (apt-get install valgrind)")
+def test_c_host_threads_under_helgrind(fmus, copies, thread_exe, tmp_path):
+    """helgrind over the three FMUs instantiated at once: no race or lock-order
+    report whose accessing code is the host's, the layer's or the bridge's.
+    helgrind does report races inside CPython itself (the GIL's and the thread
+    states' lock-free reads, which it cannot see as atomic); those are counted
+    and printed, not failed."""
+    blocks = [job(fmus, m, copies[m][0], steps=20, unload=True)
+              for m in ("AUVController", "AUVPlant", "ReferenceTrajectory")]
+    config = tmp_path / "threads.cfg"
+    config.write_text("\n".join(blocks) + "\n")
+    r = subprocess.run(["valgrind", "--tool=helgrind", str(thread_exe), str(config), "parallel"],
+                       capture_output=True, text=True, timeout=900,
+                       env=clean_env(PYTHONMALLOC="malloc"))
+    assert r.returncode == 0, r.stderr[-3000:]
+    summary = re.findall(r"ERROR SUMMARY: (\d+) errors from (\d+) contexts", r.stderr)
+    assert summary, r.stderr[-3000:]
+    reports = [b for b in re.split(r"\n==\d+== -{10,}\n", r.stderr)
+               if re.search(r"==\d+== (Possible data race|Thread #\d+: lock order|Thread #\d+ "
+                            r"unlocked|Thread #\d+:)", b)]
+    # every error context of the summary is one report parsed here
+    assert len(reports) >= int(summary[-1][1]), (summary, r.stderr[-3000:])
+    tops = [[ln for ln in b.splitlines() if re.search(r"==\s+at 0x", ln)] for b in reports]
+    ours = [b for b, t in zip(reports, tops) if any(o in ln for ln in t for o in OUR_CODE)]
+    print(f"helgrind, 3 threads: {summary[-1][0]} errors, {len(reports)} reports, all accesses "
+          f"in CPython: "
+          f"{len(reports) - len(ours)}; accesses in the host, layer or bridge: {len(ours)}")
+    assert not ours, ours[0][-4000:]
