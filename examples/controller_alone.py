@@ -6,12 +6,21 @@ for that error. `simulate_fmu` sets the inputs from a structured array at each
 communication point; `output_interval` is the communication step h of the
 controller's sampled-data laws (always pass it).
 
-Run from the repository root after `make fmus`:  python examples/controller_alone.py
+Run after `make fmus`, from any folder:  python examples/controller_alone.py
+The FMU is build/AUVController.fmu next to this script's folder, or in $AUV_FMUS.
+
+The FMU's own messages (why a call failed, e.g. a NaN input) go to its logger:
+add `debug_logging=True, logger=fmpy.fmucontainer.print_log` ... see the README,
+"Seeing an FMU's log".
 """
 import os
+import sys
+from pathlib import Path
 
 import numpy as np
 from fmpy import simulate_fmu
+
+FMUS = Path(os.environ.get("AUV_FMUS") or Path(__file__).resolve().parents[1] / "build")
 
 T = float(os.environ.get("AUV_EXAMPLE_T", "5"))        # end time [s]
 H = 0.01                                               # communication step [s]
@@ -26,8 +35,11 @@ def main():
     signals["time"] = (0.0, T)                         # constant inputs from 0 to T
     signals["u"] = 0.5                                 # measured surge speed [m/s]
     signals["x_r"] = 5.0                               # reference 5 m ahead [m]
+    fmu = FMUS / "AUVController.fmu"
+    if not fmu.is_file():
+        sys.exit(f"{fmu} not found: build it with 'make fmus', or set AUV_FMUS to its folder")
     result = simulate_fmu(
-        "build/AUVController.fmu",
+        str(fmu),
         stop_time=T,
         output_interval=H,
         input=signals,

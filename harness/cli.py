@@ -29,6 +29,7 @@ import os
 import re
 import sys
 import tempfile
+import textwrap
 import time
 from pathlib import Path
 
@@ -70,8 +71,6 @@ def parse_set(items, fmu_dir):
         if fmu not in PREFIXES:
             raise CLIError(f"unknown prefix {fmu!r} in {name!r}; use controller., plant. or trajectory.")
         path = Path(fmu_dir) / f"{PREFIXES[fmu]}.fmu"
-        if not path.exists():
-            raise CLIError(f"{path} not found; build the FMUs with 'make fmus'")
         md = mds.get(fmu) or mds.setdefault(fmu, read_model_description(str(path)))
         var = next((v for v in md.modelVariables if v.name == short), None)
         if var is None or var.causality != "parameter":
@@ -136,10 +135,14 @@ def writable_dir(folder, option="--out"):
 
 
 def writable_file(path, option="--json"):
-    """Check, before a run, that ``path`` can be written (its folder is created)."""
+    """Check, before a run, that ``path`` can be written; its folder must exist (a
+    missing folder is most often a typo, so it is refused, not created)."""
     path = Path(path)
     if path.is_dir():
         raise CLIError(f"{option} {str(path)!r} is a folder, not a file name")
+    if not path.parent.is_dir():
+        raise CLIError(f"{option} {str(path)!r}: folder {str(path.parent)!r} does not exist "
+                       f"(create it first)")
     writable_dir(path.parent, option=f"{option} {str(path)!r}: folder")
     if path.exists() and not os.access(path, os.W_OK):
         raise CLIError(f"{option} {str(path)!r}: file is not writable")
@@ -151,9 +154,11 @@ def _slug(value):
     return re.sub(r"[^A-Za-z0-9.+-]", "-", text)
 
 
-def run_stem(spec, tag=""):
-    """The file stem of a CLI run: ``run_name`` plus every ``--set`` value and a
-    non-default ``h`` or ``T``, e.g. ``case2_NTSMC_remus100_o=2_plant.m1=230_T30``."""
+def run_stem(spec, tag="", master="fmpy"):
+    """The file stem of a CLI run: ``run_name`` plus every ``--set`` value, a
+    non-default ``h`` or ``T``, a non-default scheme and a master other than fmpy,
+    e.g. ``case2_NTSMC_remus100_o=2_plant.m1=230_T30`` or ``case1_Proposed_benchmark_libcosim``
+    (libcosim always steps Jacobi, so its name carries the master only)."""
     parts = [run_name(spec.case, spec.method, spec.preset)]
     for fmu, prefix in (("controller", ""), ("plant", "plant."), ("trajectory", "trajectory.")):
         for k, v in sorted(getattr(spec, fmu).items()):
@@ -165,7 +170,9 @@ def run_stem(spec, tag=""):
         parts.append(f"h{_slug(spec.h)}")
     if spec.T is not None and spec.T != CASES[spec.case].T:
         parts.append(f"T{_slug(spec.T)}")
-    if spec.scheme != "gauss-seidel":
+    if master != "fmpy":
+        parts.append(master)
+    elif spec.scheme != "gauss-seidel":
         parts.append(spec.scheme)
     if tag:
         parts.append(_slug(tag))
@@ -233,7 +240,7 @@ def cmd_run(args):
         if bar is not None:
             bar.close()
     m = run_metrics(res)
-    csv = claim_path(out, run_stem(spec, args.tag))
+    csv = claim_path(out, run_stem(spec, args.tag, args.master))
     res.write_csv(csv)
     m["csv"] = str(csv)
     doc = json.dumps(m, indent=1, default=str)
@@ -243,12 +250,20 @@ def cmd_run(args):
           f"{outcome(m)}{': ' + res.message if res.message else ''}")
     if tr:
         print(f"  RMSE |e| = {tr['rmse']:.4f} m, MAE |e| = {tr['mae']:.4f} m, "
-              f"final 20 s MAE = {tr['final_mae_20s']:.4f} m")
+              f"MAE over the final {tr['final_window_s']:g} s = {tr['final_mae_20s']:.4f} m")
     for c in m.get("estimation", {}).get("convergence", []):
-        t = "not converged" if c["time"] is None else f"{c['time']:.2f} s"
-        print(f"  estimate {c['channel']} after t = {c['t_switch']:g} s: {t}")
+        when = "the start" if c["t_switch"] == 0 else f"the switch at t = {c['t_switch']:g} s"
+        within = f"error within {c['tol']:g} {'N' if c['channel'] == 'u' else 'N.m'}"
+        if c["time"] is None:
+            why = "the run stopped first" if c.get("truncated") else "not by the next switch or the end"
+            print(f"  estimate {c['channel']} not converged after {when} ({within}: {why})")
+        else:
+            print(f"  estimate {c['channel']} converged {c['time']:.2f} s after {when} ({within})")
     for who, status, _, msg in res.messages[:5]:
-        print(f"  {who} {status}: {msg[:200]}")
+        # whole messages, wrapped at word boundaries (never cut)
+        print(textwrap.fill(f"{who} {status}: {' '.join(msg.split())}", width=100,
+                            initial_indent="  ", subsequent_indent="    ",
+                            break_long_words=False, break_on_hyphens=False))
     print(f"  wrote {csv} and {csv.with_suffix('.json').name} ({res.wall_time:.1f} s)")
     if args.json:
         Path(args.json).write_text(doc, encoding="utf-8")
@@ -257,10 +272,12 @@ def cmd_run(args):
 
 def add_run(sub):
     r = sub.add_parser("run", help="one co-simulation")
-    r.add_argument("--case", type=int, default=1, choices=sorted(CASES))
+    r.add_argument("--case", type=int, default=1, choices=sorted(CASES),
+                   help="; ".join(c.title.replace("%", "%%") for c in CASES.values()) + " (default 1)")
     r.add_argument("--method", default=None, choices=list(METHODS),
                    help="control method (default Proposed, or what --set method= says)")
-    r.add_argument("--preset", default="benchmark", choices=list(PRESETS))
+    r.add_argument("--preset", default="benchmark", choices=list(PRESETS),
+                   help="vehicle model of the controller and the plant (default benchmark)")
     r.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                    help="FMU parameter (controller by default; plant.NAME, trajectory.NAME); "
                         "selectors by name or number")
@@ -290,7 +307,7 @@ def cmd_paper(args):
 
 def add_paper(sub):
     pp = sub.add_parser("paper", help="reproduce the paper: both cases x 4 methods, studies, report")
-    pp.add_argument("--out", default="results")
+    pp.add_argument("--out", default="results", help="output folder (default results)")
     pp.add_argument("--jobs", type=int, default=None, help="worker processes (default: all CPUs)")
     pp.add_argument("--T", type=float, default=None, help="end time [s] (default 150)")
     pp.add_argument("--quick", action="store_true", help="fewer study values (for smoke tests)")
@@ -330,7 +347,7 @@ def add_plot(sub):
 # -- build -------------------------------------------------------------------
 def cmd_build(args):
     import build_fmu
-    return build_fmu.main(["--out", args.out or args.fmus])
+    return build_fmu.main(["--out", args.out or args.fmus or "build"])
 
 
 def add_build(sub):
@@ -366,14 +383,23 @@ def add_bench(sub):
 SUBCOMMANDS = [add_run, add_paper, add_plot, add_build, add_bench]
 
 
+FMUS_HELP = ("folder with the built FMUs (default: $AUV_FMUS, else ./build, else build/ of the "
+             "source tree the harness was installed from)")
+#: Subcommands that run the FMUs: their FMU folder is found (and checked) before
+#: anything else happens (output folders included).
+NEEDS_FMUS = ("run", "paper", "bench", "study", "tune")
+
+
 def build_parser():
     p = _Parser(prog="auv-harness", description="fmpy harness for the AUV controller FMUs")
-    p.add_argument("--fmus", default="build", help="folder with the built FMUs (default: build)")
+    p.add_argument("--fmus", default=None, metavar="DIR", help=FMUS_HELP)
     sub = p.add_subparsers(dest="cmd", required=True)
     for add in SUBCOMMANDS:
         add(sub)
     from .study_cli import register
     register(sub)                     # study, tune (harness/study_cli.py)
+    for sp in sub.choices.values():   # --fmus also after the subcommand
+        sp.add_argument("--fmus", default=argparse.SUPPRESS, metavar="DIR", help=FMUS_HELP)
     return p
 
 
@@ -385,6 +411,12 @@ def main(argv=None):
             raise CLIError(f"--jobs must be >= 1, got {args.jobs!r}")
         if getattr(args, "steps", None) is not None and args.steps < 1:
             raise CLIError(f"--steps must be >= 1, got {args.steps!r}")
+        if args.cmd in NEEDS_FMUS:
+            from .master import find_fmus
+            try:
+                args.fmus = str(find_fmus(args.fmus))
+            except FileNotFoundError as e:
+                raise CLIError(str(e)) from None
         return args.func(args)
     except CLIError as e:
         print(f"harness: error: {e}", file=sys.stderr)

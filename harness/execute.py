@@ -77,7 +77,8 @@ def run_specs(items, fmu_dir, client=None, progress=True, desc="runs", on_result
     from tqdm import tqdm
     fdir = str(Path(fmu_dir).resolve())
     out = {}
-    bar = tqdm(total=len(items), desc=desc, unit="run", disable=not progress, dynamic_ncols=True)
+    bar = tqdm(total=len(items), desc=desc, unit="run", disable=not progress or not items,
+               dynamic_ncols=True)
 
     def done(key, row):
         out[key] = row

@@ -10,7 +10,8 @@ number; the case-2 control inputs, which the paper does not show, are
 Conventions in every figure: a run that diverged (stopped early) ends in a
 black-edged ``X`` where its curve stops and its legend entry says
 ``diverged at t = ...``; a run that finished but lost the track (mean error of
-the last 20 s above 1 m) ends in a hollow circle and says ``lost``. Legends sit
+the final window above 1 m: the last 20 s, or the last half of a run shorter than
+40 s, :func:`harness.metrics.classify`) ends in a hollow circle and says ``lost``. Legends sit
 outside the data. Truncated runs are never drawn as if their error were
 comparable with finished ones.
 """
@@ -26,7 +27,7 @@ from matplotlib.ticker import ScalarFormatter  # noqa: E402
 from scipy.ndimage import maximum_filter1d, minimum_filter1d, uniform_filter1d  # noqa: E402
 
 from .cases import CASES, METHOD_LABELS  # noqa: E402
-from .metrics import LOST_MAE, LOST_WINDOW  # noqa: E402
+from .metrics import LOST_MAE, LOST_WINDOW, classify, final_mae, final_window  # noqa: E402
 
 __all__ = ["disturbance_estimates", "filter_performance", "trajectories_3d",
            "position_errors", "metric_bars", "control_inputs", "paper_figures",
@@ -54,16 +55,21 @@ def _save(fig, path):
     return path
 
 
+def _final(res):
+    """``(window [s], MAE [m])`` of the final window of a run with samples
+    (:func:`harness.metrics.final_mae`)."""
+    e = np.linalg.norm(res.columns(("x", "y", "z")) - res.columns(("x_r", "y_r", "z_r")), axis=1)
+    return final_window(res.spec.end_time), final_mae(res.time, e, res.spec.end_time)
+
+
 def run_outcome(res):
     """``ok``, ``lost`` or ``diverged`` of a :class:`harness.master.RunResult`
-    (the criteria of :func:`harness.metrics.outcome`)."""
-    if res.status != "ok":
-        return "diverged"
+    (the rule of :func:`harness.metrics.classify`)."""
     if not len(res.data):
         return "diverged"
-    t = res.time
-    e = np.linalg.norm(res.columns(("x", "y", "z")) - res.columns(("x_r", "y_r", "z_r")), axis=1)
-    return "ok" if np.mean(e[t >= t[-1] - LOST_WINDOW]) < LOST_MAE else "lost"
+    window, mae = _final(res)
+    return classify({"status": res.status, "message": res.message,
+                     "tracking": {"final_mae_20s": mae, "final_window_s": window}})[0]
 
 
 def _tag(res):
@@ -72,9 +78,8 @@ def _tag(res):
         t_end = res.time[-1] + res.spec.h if len(res.data) else 0.0
         return f" (diverged at t = {t_end:.1f} s)"
     if out == "lost":
-        t = res.time
-        e = np.linalg.norm(res.columns(("x", "y", "z")) - res.columns(("x_r", "y_r", "z_r")), axis=1)
-        return f" (lost: last {LOST_WINDOW:g} s error {np.mean(e[t >= t[-1] - LOST_WINDOW]):.3g} m)"
+        window, mae = _final(res)
+        return f" (lost: last {window:g} s error {mae:.3g} m)"
     return ""
 
 
@@ -107,8 +112,10 @@ def _end_legend(results):
         handles.append(Line2D([], [], ls="none", marker="X", ms=9, mfc="0.6", mec="k",
                               label="X: where a diverged run stopped"))
     if "lost" in outs:
+        windows = sorted({_final(r)[0] for r in results if run_outcome(r) == "lost"})
+        last = f"last {windows[0]:g} s" if len(windows) == 1 else "final-window"
         handles.append(Line2D([], [], ls="none", marker="o", ms=8, mfc="none", mec="0.3", mew=2,
-                              label=f"o: end of a lost run (last {LOST_WINDOW:g} s error > {LOST_MAE:g} m)"))
+                              label=f"o: end of a lost run ({last} error > {LOST_MAE:g} m)"))
     return handles
 
 

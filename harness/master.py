@@ -2,7 +2,7 @@
 
 Typical use::
 
-    sim = CoSimulation("build")                 # loads the FMUs once
+    sim = CoSimulation()                        # loads the FMUs (find_fmus) once
     res = sim.run(RunSpec(case=1, method="Proposed"))
     res.column("x"), res.column("X")            # numpy arrays over time
 
@@ -33,9 +33,11 @@ from .cases import CASES, METHODS, PRESETS, SELECTORS, STATE_NAMES, method_name,
 from .fmu import FMUError, Slave
 
 __all__ = ["RunSpec", "RunResult", "CoSimulation", "COLUMNS", "FMU_NAMES", "MAX_H",
-           "MAX_STEPS", "MEMORY_LIMIT_BYTES", "read_csv"]
+           "MAX_STEPS", "MEMORY_LIMIT_BYTES", "read_csv", "find_fmus", "FMUS_ENV"]
 
 FMU_NAMES = ("AUVController", "AUVPlant", "ReferenceTrajectory")
+#: Environment variable naming the folder of the built FMUs (see :func:`find_fmus`).
+FMUS_ENV = "AUV_FMUS"
 REF_NAMES = ("x_r", "y_r", "z_r", "xd_r", "yd_r", "zd_r", "xdd_r", "ydd_r", "zdd_r")
 TRUE_NAMES = ("tau_du", "tau_dv", "tau_dw", "tau_dq", "tau_dr")
 CTL_NAMES = ("X", "M", "N", "tau_du_hat", "tau_dq_hat", "tau_dr_hat", "u_d", "q_d", "r_d",
@@ -234,15 +236,51 @@ def read_csv(path, spec=None):
     return RunResult(spec, data, status, message)
 
 
-class CoSimulation:
-    """The three FMUs of ``fmu_dir``, loaded once and reused across runs."""
+def _complete(folder):
+    return all((Path(folder) / f"{n}.fmu").is_file() for n in FMU_NAMES)
 
-    def __init__(self, fmu_dir="build"):
-        fmu_dir = Path(fmu_dir)
-        missing = [n for n in FMU_NAMES if not (fmu_dir / f"{n}.fmu").exists()]
+
+def find_fmus(fmu_dir=None):
+    """The folder of the three built FMUs.
+
+    ``fmu_dir`` when given (it must hold them); otherwise the first folder that
+    holds all three of: ``$AUV_FMUS``, ``./build``, and ``build/`` of the source
+    tree this package was installed from (``make fmus`` writes there), so that
+    scripts and the CLI work from any working directory.
+
+    Raises
+    ------
+    FileNotFoundError
+        One line naming the folders looked at, and how to point at the FMUs.
+    """
+    if fmu_dir is not None:
+        folder = Path(fmu_dir)
+        missing = [n for n in FMU_NAMES if not (folder / f"{n}.fmu").is_file()]
         if missing:
-            raise FileNotFoundError(f"FMU(s) {', '.join(missing)} not found in {fmu_dir}; "
-                                    f"build them with 'make fmus'")
+            raise FileNotFoundError(f"FMU(s) {', '.join(missing)} not found in {folder}; build them "
+                                    f"with 'make fmus' (or 'auv-harness build --out {folder}')")
+        return folder
+    env = os.environ.get(FMUS_ENV)
+    if env:
+        return find_fmus(env)          # an explicit choice: no fallback behind the user's back
+    tried = []
+    for folder in (Path("build"), Path(__file__).resolve().parents[1] / "build"):
+        if _complete(folder):
+            return folder
+        if folder.resolve() not in tried:
+            tried.append(folder.resolve())
+    raise FileNotFoundError(f"the FMUs {', '.join(n + '.fmu' for n in FMU_NAMES)} are not in "
+                            f"{' nor '.join(str(f) for f in tried)}; build them with 'make fmus' "
+                            f"(or 'auv-harness build'), or point at their folder with --fmus DIR "
+                            f"or {FMUS_ENV}=DIR")
+
+
+class CoSimulation:
+    """The three FMUs of ``fmu_dir`` (default: :func:`find_fmus`), loaded once and
+    reused across runs."""
+
+    def __init__(self, fmu_dir=None):
+        fmu_dir = find_fmus(fmu_dir)
         self.ctl = Slave(fmu_dir / "AUVController.fmu", "controller")
         self.plant = Slave(fmu_dir / "AUVPlant.fmu", "plant")
         self.traj = Slave(fmu_dir / "ReferenceTrajectory.fmu", "trajectory")

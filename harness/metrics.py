@@ -10,11 +10,15 @@ import numpy as np
 from .cases import CASES
 
 __all__ = ["tracking", "estimation", "control", "convergence_time", "run_metrics",
-           "reduction", "outcome", "LOST_MAE", "LOST_WINDOW"]
+           "reduction", "outcome", "classify", "final_window", "final_mae", "LOST_MAE",
+           "LOST_WINDOW"]
 
 AXES = ("x", "y", "z")
-#: A finished run is ``lost`` when its mean position error over the last
-#: ``LOST_WINDOW`` seconds exceeds ``LOST_MAE`` [m].
+#: The outcome rule (:func:`classify`, the only place that decides it): a run
+#: that stopped early is ``diverged``; a finished run is ``lost`` when its mean
+#: position error over the final window exceeds ``LOST_MAE`` [m] (or is not
+#: finite), ``ok`` otherwise. The final window is ``LOST_WINDOW`` [s], or the last
+#: half of a run shorter than ``2 * LOST_WINDOW`` (:func:`final_window`).
 LOST_MAE = 1.0
 LOST_WINDOW = 20.0
 CHANNELS = ("u", "q", "r")
@@ -149,12 +153,43 @@ def reduction(proposed, baseline):
     return 100.0 * (baseline - proposed) / baseline
 
 
+def final_window(T):
+    """Length [s] of the final window of a run of end time ``T`` [s]:
+    ``min(LOST_WINDOW, T / 2)`` (20 s, or the last half of a run shorter than 40 s)."""
+    return min(LOST_WINDOW, 0.5 * float(T))
+
+
+def final_mae(t, e_norm, T):
+    """Mean of ``|e|`` [m] over the final window of a run of end time ``T`` [s]: the
+    samples ``t >= t[-1] - final_window(T)`` (``t[-1]`` is the last sample reached)."""
+    t, e_norm = np.asarray(t), np.asarray(e_norm)
+    return float(np.mean(e_norm[t >= t[-1] - final_window(T)]))
+
+
+def classify(m):
+    """``(outcome, reason)`` of the metrics ``m`` of :func:`run_metrics`: the one outcome rule.
+
+    ``diverged`` (the run stopped early; reason: its message); ``lost`` (finished,
+    but the mean error over the final window, ``tracking.final_mae_20s`` over
+    ``tracking.final_window_s`` seconds, exceeds ``LOST_MAE`` = 1 m or is not finite);
+    ``ok`` otherwise (reason ``""``). Metrics written before the window scaled with
+    the run's length have no ``final_window_s``: their window was 20 s.
+    """
+    if m.get("status") != "ok":
+        return "diverged", m.get("message", "") or ""
+    tr = m.get("tracking", {})
+    fin = tr.get("final_mae_20s")
+    fin = math.inf if fin is None else float(fin)
+    if not fin <= LOST_MAE:
+        window = tr.get("final_window_s") or LOST_WINDOW
+        return "lost", f"final {window:g} s MAE {fin:.3g} m > {LOST_MAE:g} m"
+    return "ok", ""
+
+
 def outcome(m):
-    """``ok``, ``lost`` (finished, final 20 s mean error above 1 m) or ``diverged``
-    (stopped early) for the metrics ``m`` of :func:`run_metrics`."""
-    if m["status"] != "ok":
-        return "diverged"
-    return "ok" if m.get("tracking", {}).get("final_mae_20s", math.inf) < LOST_MAE else "lost"
+    """``ok``, ``lost`` or ``diverged`` for the metrics ``m`` of :func:`run_metrics`
+    (the rule of :func:`classify`)."""
+    return classify(m)[0]
 
 
 def run_metrics(result):
@@ -171,8 +206,9 @@ def run_metrics(result):
         return m
     m["tracking"] = tracking(P, P_r)
     e_norm = np.linalg.norm(P - P_r, axis=1)
-    last = t >= t[-1] - LOST_WINDOW
-    m["tracking"]["final_mae_20s"] = float(np.mean(e_norm[last]))
+    # the final window's MAE (the key keeps its name; the window is final_window_s)
+    m["tracking"]["final_mae_20s"] = final_mae(t, e_norm, t_end)
+    m["tracking"]["final_window_s"] = final_window(t_end)
     m["tracking"]["max_error"] = float(np.max(e_norm))
     below = np.nonzero(e_norm < 1.0)[0]
     m["tracking"]["t_first_1m"] = float(t[below[0]]) if len(below) else None

@@ -8,6 +8,7 @@ import datetime
 import json
 import os
 import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -102,6 +103,9 @@ def paper(out="results", fmu_dir="build", jobs=None, T=None, quick=False, progre
     (out / "metrics.md").write_text("\n".join(md), encoding="utf-8")
 
     fig = out / "figures"
+    if progress:
+        print(f"paper: {len(todo)} runs in {wall:.0f} s; drawing the figures of the runs",
+              file=sys.stderr, flush=True)
     for preset in PRESETS:
         for case in CASES:
             res = {m: series[preset][(case, m)] for m in METHODS}

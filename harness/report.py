@@ -35,7 +35,9 @@ def _ok(m):
 def _status(m):
     if m["status"] != "ok":
         return f"diverged: {m['message']}"
-    return "ok" if _ok(m) else f"lost (final 20 s MAE {_f(m['tracking']['final_mae_20s'], 3)} m)"
+    tr = m["tracking"]
+    return "ok" if _ok(m) else (f"lost (final {tr.get('final_window_s', 20):g} s MAE "
+                                f"{_f(tr['final_mae_20s'], 3)} m)")
 
 
 def metrics_table(runs):

@@ -14,22 +14,21 @@ values, JSON), one column ``p:<name>`` per varied parameter, and the metrics of
 SPEC section 7 flattened (see :func:`flat_metrics`).
 """
 import json
-import math
 import os
 import time
 import uuid
 from pathlib import Path
 
-__all__ = ["Store", "read_store", "finished_ids", "flat_metrics", "LOST_MAE"]
+from .metrics import LOST_MAE, classify
 
-#: A run that finishes with its mean error over the last 20 s above this [m] is 'lost'.
-LOST_MAE = 1.0
+__all__ = ["Store", "read_store", "finished_ids", "flat_metrics", "classify", "LOST_MAE"]
 
 
 def flat_metrics(m):
     """One flat ``{column: number}`` dict of a :func:`harness.metrics.run_metrics` result.
 
-    Tracking ``rmse``, ``mae`` (of abs(e)) and per axis, ``final_mae_20s``,
+    Tracking ``rmse``, ``mae`` (of abs(e)) and per axis, ``final_mae_20s`` (the MAE over
+    the final window of ``final_window_s`` seconds, :func:`harness.metrics.final_window`),
     ``max_error`` [m], ``t_first_1m``, ``t_reached``, ``wall_time_s`` [s];
     control ``max_abs_X/M/N``, ``tv_X/M/N``, ``energy_X/M/N`` [N, N.m];
     estimation RMSE ``est_rmse_u/q/r`` where the method has an observer.
@@ -45,16 +44,6 @@ def flat_metrics(m):
         for c in "uqr":
             out[f"est_rmse_{c}"] = est[f"rmse_{c}"]
     return {k: (None if v is None else float(v)) for k, v in out.items()}
-
-
-def classify(m):
-    """``(status, reason)`` of a metrics dict: ok, lost (final 20 s MAE > 1 m) or diverged."""
-    if m.get("status") != "ok":
-        return "diverged", m.get("message", "")
-    fin = m.get("tracking", {}).get("final_mae_20s", math.inf)
-    if not fin <= LOST_MAE:
-        return "lost", f"final 20 s MAE {fin:.3g} m > {LOST_MAE:g} m"
-    return "ok", ""
 
 
 def _parts(path):

@@ -21,10 +21,14 @@ def cmd_study(args):
     out = study_dir(study, args.out)
     summary = run_study(study, out, args.fmus, jobs=args.jobs, scheduler=args.scheduler,
                         progress=not args.no_progress, batch=args.batch)
-    status = ", ".join(f"{n} {k}" for k, n in sorted(summary["status"].items())) or "nothing to run"
-    print(f"{study.name}: {summary['planned']} runs planned, {summary['skipped']} already in the "
-          f"store, {summary['ran']} run now ({status}) in {summary['wall_time_s']:.1f} s"
-          + (f" = {summary['runs_per_s']:.2f} runs/s" if summary["ran"] else ""))
+    status = ", ".join(f"{n} {k}" for k, n in sorted(summary["status"].items()))
+    if summary["planned"] and summary["skipped"] == summary["planned"]:
+        print(f"{study.name}: all {summary['planned']} runs already in the store (nothing to run)")
+    else:
+        print(f"{study.name}: {summary['planned']} runs planned, {summary['skipped']} already in the "
+              f"store, {summary['ran']} run now ({status or 'nothing to run'}) in "
+              f"{summary['wall_time_s']:.1f} s"
+              + (f" = {summary['runs_per_s']:.2f} runs/s" if summary["ran"] else ""))
     print(f"  store: {summary['store']}")
     if not args.no_figures:
         from .study_figures import study_figures

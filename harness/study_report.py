@@ -22,6 +22,7 @@ Every number in the text comes from these runs.
 """
 import json
 import math
+import sys
 import time
 from pathlib import Path
 
@@ -94,7 +95,14 @@ def _series(client, fmu_dir, specs):
     return {n: f.result()[1] for n, f in futs.items()}
 
 
-def _study(doc_or_path, sdir, fmu_dir, client, T=None, name=None, quick_grid=None, samples=None):
+def _say(progress, text):
+    """One progress line on stderr (``make paper`` shows what it is doing)."""
+    if progress:
+        print(text, file=sys.stderr, flush=True)
+
+
+def _study(doc_or_path, sdir, fmu_dir, client, T=None, name=None, quick_grid=None, samples=None,
+           progress=False):
     if isinstance(doc_or_path, (str, Path)):
         from .study import tomllib
         with open(doc_or_path, "rb") as f:
@@ -110,7 +118,8 @@ def _study(doc_or_path, sdir, fmu_dir, client, T=None, name=None, quick_grid=Non
     if samples is not None and "monte_carlo" in doc:
         doc["monte_carlo"] = {**doc["monte_carlo"], "samples": samples}
     study = parse_study(doc, fmu_dir)
-    summary = run_study(study, sdir / study.name, fmu_dir, client=client, progress=False)
+    _say(progress, f"studies: {study.name}")
+    summary = run_study(study, sdir / study.name, fmu_dir, client=client, progress=progress)
     rows = read_store(sdir / study.name / "store").to_pylist()
     from .study import plan_runs
     wanted = {r.run_id for r in plan_runs(study, fmu_dir)}
@@ -187,7 +196,7 @@ def _status_cell(r):
     if r["status"] == "diverged":
         return f"diverged at {_f(r.get('t_reached'), 4)} s"
     if r["status"] == "lost":
-        return f"lost (final 20 s MAE {_f(r.get('final_mae_20s'))} m)"
+        return f"lost (final {r.get('final_window_s') or 20:g} s MAE {_f(r.get('final_mae_20s'))} m)"
     if r["status"] == "failed":
         return "failed: " + r.get("reason", "")[:80]
     return "converged"
@@ -202,11 +211,12 @@ def _case2_section(series, fig, maps):
            "max abs(v) [m/s] | max abs(u_d) [m/s] | max abs(N) [N.m] |", "|---|---|---|---|---|---|---|---|"]
     for name, res in series.items():
         from .metrics import run_metrics
-        from .store import classify
+        from .metrics import classify
         m = run_metrics(res)
         status, _ = classify(m)
         cell = _status_cell({"status": status, "t_reached": m["t_reached"],
-                             "final_mae_20s": m.get("tracking", {}).get("final_mae_20s")})
+                             "final_mae_20s": m.get("tracking", {}).get("final_mae_20s"),
+                             "final_window_s": m.get("tracking", {}).get("final_window_s")})
         terms = r_d_terms(res)
         md.append(f"| {name} | {cell} | {_f(res.column('r_d')[0])} = {_f(terms[0])} + {_f(terms[1])} "
                   f"+ {_f(terms[2])} | {_f(np.max(np.abs(res.column('r_d'))))} | "
@@ -214,9 +224,8 @@ def _case2_section(series, fig, maps):
                   f"{_f(np.max(np.abs(res.column('u_d'))))} | {_f(np.max(np.abs(res.column('N'))))} |")
     outcome = {}
     for name, res in series.items():
-        from .metrics import run_metrics
-        from .store import classify
-        outcome[name] = classify(run_metrics(res))[0]
+        from .metrics import outcome as run_outcome, run_metrics
+        outcome[name] = run_outcome(run_metrics(res))
     base = series.get("paper setting")
     if base is not None:
         terms = r_d_terms(base)
@@ -508,23 +517,30 @@ def study_sections(out="results", fmu_dir="build", jobs=None, T=None, quick=Fals
     sto = {"ESO (BDSC_ESO)": RunSpec(case=1, method="BDSC_ESO", T=T),
            "STO implicit (Proposed)": RunSpec(case=1, T=T),
            "STO explicit (Proposed)": RunSpec(case=1, T=T, controller={"sto_discretization": 1})}
+    _say(progress, f"studies: {len(c2) + len(c1) + len(sto)} single runs (case 2 mechanism, "
+                   "case 1 residual, STO discretisation)")
     with connect(jobs) as client:
         series = _series(client, fmu_dir, {**{("c2", k): v for k, v in c2.items()},
                                            **{("c1", k): v for k, v in c1.items()},
                                            **{("sto", k): v for k, v in sto.items()}})
-        maps = [_study(STUDIES / f"{n}.toml", sdir, fmu_dir, client, T, quick_grid=quick)[:2]
+        maps = [_study(STUDIES / f"{n}.toml", sdir, fmu_dir, client, T, quick_grid=quick,
+                       progress=progress)[:2]
                 for n in ("case2_gain_map", "case2_o_map")]
-        res1 = _study(STUDIES / "case1_residual.toml", sdir, fmu_dir, client, T, quick_grid=quick)[1]
-        lim = {p: _study(STUDIES / f"limits_realistic_{p}.toml", sdir, fmu_dir, client, T)[:2]
+        res1 = _study(STUDIES / "case1_residual.toml", sdir, fmu_dir, client, T, quick_grid=quick,
+                      progress=progress)[1]
+        lim = {p: _study(STUDIES / f"limits_realistic_{p}.toml", sdir, fmu_dir, client, T,
+                         progress=progress)[:2]
                for p in PRESETS}
         comp = {}
         for preset in PRESETS:
             base = {"cases": [1, 2], "methods": list(METHODS), "presets": [preset]}
             comp[(preset, "paper")] = _study({**base, "fixed": dict(LIMITS[preset])}, sdir, fmu_dir,
-                                             client, T, name=f"comparison_paper_{preset}")[1]
+                                             client, T, name=f"comparison_paper_{preset}",
+                                             progress=progress)[1]
             if tuned:
                 comp[(preset, "tuned")] = _study({**base, "fixed": _fixed_for(tuned, preset, LIMITS[preset])},
-                                                 sdir, fmu_dir, client, T, name=f"comparison_tuned_{preset}")[1]
+                                                 sdir, fmu_dir, client, T, name=f"comparison_tuned_{preset}",
+                                                 progress=progress)[1]
         mc = None
         if tuned:
             mc = _study({"cases": [1, 2], "methods": list(METHODS),
@@ -532,8 +548,9 @@ def study_sections(out="results", fmu_dir="build", jobs=None, T=None, quick=Fals
                          "monte_carlo": {"samples": 2 if quick else 4, "seed": 2026, "parameters": {
                              f"plant.{n}": {"relative": 0.2} for n in
                              ("m1", "m2", "m3", "m4", "m5", "d1", "d2", "d3", "d4", "d5")}}},
-                        sdir, fmu_dir, client, T, name="robustness_mc")[1]
+                        sdir, fmu_dir, client, T, name="robustness_mc", progress=progress)[1]
     wall = time.perf_counter() - t0
+    _say(progress, f"studies: {wall:.0f} s; drawing the study figures and writing the report")
     # figures
     for study, rows in maps:
         study_figures(sdir / study.name / "store", fig, study.name)
