@@ -8,10 +8,7 @@ controller's sampled-data laws (always pass it).
 
 Run after `make fmus`, from any folder:  python examples/controller_alone.py
 The FMU is build/AUVController.fmu next to this script's folder, or in $AUV_FMUS.
-
-The FMU's own messages (why a call failed, e.g. a NaN input) go to its logger:
-add `debug_logging=True, logger=fmpy.fmucontainer.print_log` ... see the README,
-"Seeing an FMU's log".
+Why an FMU refused a call (a NaN input, h = 2 s) is in its log: examples/fmu_log.py.
 """
 import os
 import sys

@@ -1,12 +1,14 @@
 """A gain sweep through FMI parameters: the Proposed law's k1 (surge) and the
 constant o of (7), in one process, the FMUs loaded once and reset between runs.
 
-Run from the repository root after `make fmus`:  python examples/gain_sweep.py
-Set AUV_EXAMPLE_T (seconds) for shorter runs. For many runs on several processes
+Run after `make fmus`, from any folder:  python examples/gain_sweep.py
+Set AUV_EXAMPLE_T (seconds) for shorter runs; the FMUs are found by
+harness.master.find_fmus ($AUV_FMUS, ./build, or build/ of this source tree). For many runs on several processes
 or a cluster, use harness.studies.run_many (see quickstart.py).
 """
 import itertools
 import os
+import sys
 
 from harness.master import CoSimulation, RunSpec
 from harness.metrics import outcome, run_metrics
@@ -17,9 +19,13 @@ O = (0.5, 1.0, 2.0)                                    # o of (7), default 1
 
 
 def main():
+    try:
+        sim = CoSimulation()                           # find_fmus(): loaded once
+    except FileNotFoundError as e:
+        sys.exit(str(e))                               # one line: where it looked, what to do
     print(f"case 1, Proposed, T = {T:g} s")
     print(f"{'k1_u':>6} {'o':>5} {'outcome':>9} {'RMSE |e| [m]':>13} {'TV of X [N]':>12}")
-    with CoSimulation("build") as sim:
+    with sim:
         for k1, o in itertools.product(K1_U, O):
             spec = RunSpec(case=1, method="Proposed", T=T,
                            controller={"Proposed_k1_u": k1, "o": o})   # FMI parameter names

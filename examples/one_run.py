@@ -1,9 +1,12 @@
 """One co-simulation of the three FMUs, its metrics, and its CSV.
 
-Run from the repository root after `make fmus`:  python examples/one_run.py
-Set AUV_EXAMPLE_T (seconds) for a shorter run.
+Run after `make fmus`, from any folder:  python examples/one_run.py
+Set AUV_EXAMPLE_T (seconds) for a shorter run. The FMUs are found by
+harness.master.find_fmus ($AUV_FMUS, ./build, or build/ of this source tree);
+the CSV goes to results/examples/ under the current folder.
 """
 import os
+import sys
 from pathlib import Path
 
 from harness.master import CoSimulation, RunSpec
@@ -17,7 +20,11 @@ def main():
     # case 1 (spiral (44), disturbance (45)) with the NTSMC law; selectors take a name
     # or its number, other FMU parameters go by their FMI names
     spec = RunSpec(case=1, method="NTSMC", T=T, controller={"o": 2.0, "NTSMC_k1_u": 25.0})
-    with CoSimulation("build") as sim:                  # loads the three FMUs from build/
+    try:
+        sim = CoSimulation()                            # loads the three FMUs (find_fmus)
+    except FileNotFoundError as e:
+        sys.exit(str(e))                                # one line: where it looked, what to do
+    with sim:
         res = sim.run(spec)
     m = run_metrics(res)
     tr = m["tracking"]

@@ -2,8 +2,8 @@
 
     python examples/plot_csv.py [RUN.csv] [OUT.png]
 
-Without arguments it plots results/examples/one_run.csv (run examples/one_run.py
-first, or it makes that run itself). `auv-harness plot RUN.csv` draws the
+Without arguments it plots results/examples/one_run.csv under the current folder
+(run examples/one_run.py first, or it makes that run itself). Runs from any folder. `auv-harness plot RUN.csv` draws the
 harness's full figure set of any run instead.
 """
 import csv
@@ -30,7 +30,11 @@ def main():
     path = Path(sys.argv[1]) if len(sys.argv) > 1 else Path("results/examples/one_run.csv")
     png = Path(sys.argv[2]) if len(sys.argv) > 2 else path.with_suffix(".png")
     if not path.exists() and len(sys.argv) == 1:
-        subprocess.run([sys.executable, str(Path(__file__).with_name("one_run.py"))], check=True)
+        ran = subprocess.run([sys.executable, str(Path(__file__).with_name("one_run.py"))])
+        if ran.returncode:
+            sys.exit(ran.returncode)                    # one_run.py said why
+    if not path.is_file():
+        sys.exit(f"{path}: no such file")
     run = read_run(path)
     t = run["time"]
     err = np.sqrt(sum((run[a] - run[a + "_r"]) ** 2 for a in "xyz"))   # |P - P_r| [m]

@@ -1,10 +1,10 @@
 """Quick start (the README's snippet): one run, then a gain study on two worker processes.
 
-Run from the repository root after `make fmus`:  python examples/quickstart.py
+Run after `make fmus`, from any folder:  python examples/quickstart.py
 """
 import os
 
-from harness.master import CoSimulation, RunSpec
+from harness.master import CoSimulation, RunSpec, find_fmus
 from harness.metrics import run_metrics
 from harness.studies import run_many
 
@@ -12,15 +12,19 @@ T = float(os.environ.get("AUV_EXAMPLE_T", "150"))      # end time [s]; the test 
 
 
 def main():
-    with CoSimulation("build") as sim:                  # FMUs loaded once, reset per run
+    fmus = find_fmus()          # $AUV_FMUS, ./build or the source tree's build/ (else one-line error)
+    with CoSimulation(fmus) as sim:                     # FMUs loaded once, reset per run
         res = sim.run(RunSpec(case=1, method="Proposed", T=T))
         print(run_metrics(res)["tracking"]["rmse"], res.column("X")[:5])
 
     # a gain study on two local worker processes (or pass scheduler="tcp://..." for a cluster)
     specs = [RunSpec(case=2, T=T, controller={"Proposed_k1_u": k}) for k in (2, 5, 10, 20)]
-    for m, _ in run_many(specs, "build", jobs=2, progress=False):
+    for m, _ in run_many(specs, fmus, jobs=2, progress=False):
         print(m["controller"], m["status"], m["tracking"]["rmse"])
 
 
 if __name__ == "__main__":      # required: dask's worker processes re-import this script
-    main()
+    try:
+        main()
+    except FileNotFoundError as e:                      # FMUs not built: one line, no traceback
+        raise SystemExit(e)

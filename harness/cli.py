@@ -251,11 +251,15 @@ def cmd_run(args):
     if tr:
         print(f"  RMSE |e| = {tr['rmse']:.4f} m, MAE |e| = {tr['mae']:.4f} m, "
               f"MAE over the final {tr['final_window_s']:g} s = {tr['final_mae_20s']:.4f} m")
-    for c in m.get("estimation", {}).get("convergence", []):
+    conv = m.get("estimation", {}).get("convergence", [])
+    for c in conv:
         when = "the start" if c["t_switch"] == 0 else f"the switch at t = {c['t_switch']:g} s"
         within = f"error within {c['tol']:g} {'N' if c['channel'] == 'u' else 'N.m'}"
         if c["time"] is None:
-            why = "the run stopped first" if c.get("truncated") else "not by the next switch or the end"
+            t_next = min((d["t_switch"] for d in conv if d["t_switch"] > c["t_switch"]),
+                         default=spec.end_time)
+            why = ("the run stopped first" if c.get("truncated")
+                   else f"still outside at t = {t_next:g} s")
             print(f"  estimate {c['channel']} not converged after {when} ({within}: {why})")
         else:
             print(f"  estimate {c['channel']} converged {c['time']:.2f} s after {when} ({within})")

@@ -253,16 +253,15 @@ def find_fmus(fmu_dir=None):
     FileNotFoundError
         One line naming the folders looked at, and how to point at the FMUs.
     """
-    if fmu_dir is not None:
-        folder = Path(fmu_dir)
+    env = os.environ.get(FMUS_ENV)
+    if fmu_dir is not None or env:     # an explicit choice: no fallback behind the user's back
+        folder = Path(fmu_dir if fmu_dir is not None else env)
         missing = [n for n in FMU_NAMES if not (folder / f"{n}.fmu").is_file()]
         if missing:
-            raise FileNotFoundError(f"FMU(s) {', '.join(missing)} not found in {folder}; build them "
-                                    f"with 'make fmus' (or 'auv-harness build --out {folder}')")
+            raise FileNotFoundError(f"FMU(s) {', '.join(missing)} not found in {folder}"
+                                    f"{'' if fmu_dir is not None else f' (from {FMUS_ENV})'}; build "
+                                    f"them with 'make fmus' (or 'auv-harness build --out {folder}')")
         return folder
-    env = os.environ.get(FMUS_ENV)
-    if env:
-        return find_fmus(env)          # an explicit choice: no fallback behind the user's back
     tried = []
     for folder in (Path("build"), Path(__file__).resolve().parents[1] / "build"):
         if _complete(folder):
