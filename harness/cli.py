@@ -140,7 +140,7 @@ def writable_file(path, option="--json"):
     path = Path(path)
     if path.is_dir():
         raise CLIError(f"{option} {str(path)!r} is a folder, not a file name")
-    if not path.parent.is_dir():
+    if not path.parent.exists():
         raise CLIError(f"{option} {str(path)!r}: folder {str(path.parent)!r} does not exist "
                        f"(create it first)")
     writable_dir(path.parent, option=f"{option} {str(path)!r}: folder")

@@ -3,6 +3,7 @@ short closed loops through the built FMUs, the CLI and the paper pipeline."""
 import csv
 import json
 import math
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -189,6 +190,12 @@ def test_paper_pipeline_writes_everything(fmus, tmp_path):
              (13, "metrics"))} <= figs
     assert len(figs) == 30
     assert len(list((tmp_path / "runs").glob("*.csv"))) == 18
+    # no silent stretch after the runs' progress bar: a line per stage and per study
+    assert re.search(r"paper: \d+ runs in \d+ s; drawing the figures of the runs", p.stderr), p.stderr[-3000:]
+    for stage in ("studies: 13 single runs",
+                  "studies: case2_gain_map", "studies: case1_residual",
+                  "drawing the study figures and writing the report"):
+        assert stage in p.stderr, p.stderr[-3000:]
 
 
 def test_estimation_of_a_truncated_run_is_not_called_converged():

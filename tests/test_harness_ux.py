@@ -1,4 +1,4 @@
-"""The harness as a new user meets it (issue 8): the README snippet and the examples
+"""The harness as a new user meets it: the README snippet and the examples
 run as scripts, ``--set`` means what it says, CLI runs never replace files, grids and
 output paths are checked before a run, the master is lean and bit-identical to a
 straightforward loop, memory is bounded, figures mark what diverged or got lost.
@@ -21,9 +21,13 @@ AUV_HARNESS = Path(sys.executable).parent / "auv-harness"
 EXAMPLES = ROOT / "examples"
 
 
-def cli(*args, cwd=ROOT, timeout=300):
+def cli(*args, cwd=ROOT, timeout=300, env=None):
     return subprocess.run([str(AUV_HARNESS), *args], cwd=cwd, text=True, capture_output=True,
-                          timeout=timeout)
+                          timeout=timeout, env=None if env is None else {**CLEAN_ENV, **env})
+
+
+#: The environment without a folder of FMUs chosen by the user.
+CLEAN_ENV = {k: v for k, v in os.environ.items() if k != "AUV_FMUS"}
 
 
 def one_error_line(p, *fragments):
@@ -43,6 +47,14 @@ def workdir(tmp_path, fmus):
     return tmp_path
 
 
+@pytest.fixture
+def elsewhere(tmp_path, fmus):
+    """A fresh folder outside the repository, without FMUs (a user's cwd after a clone)."""
+    folder = tmp_path / "elsewhere"
+    folder.mkdir()
+    return folder
+
+
 # -- 1, 9: README snippet and examples as scripts ---------------------------------
 def _readme_python_blocks():
     return re.findall(r"```python\n(.*?)```", (ROOT / "README.md").read_text(), re.S)
@@ -54,12 +66,12 @@ def test_readme_snippet_is_the_quickstart_example_verbatim():
     assert 'if __name__ == "__main__":' in block
 
 
-def test_readme_snippet_runs_as_a_saved_script(workdir):
+def test_readme_snippet_runs_as_a_saved_script(elsewhere):
     (block,) = _readme_python_blocks()
-    script = workdir / "snippet.py"
+    script = elsewhere / "snippet.py"
     script.write_text(block)
-    p = subprocess.run([sys.executable, str(script)], cwd=workdir, capture_output=True, text=True,
-                       timeout=300, env={**os.environ, "AUV_EXAMPLE_T": "2"})
+    p = subprocess.run([sys.executable, str(script)], cwd=elsewhere, capture_output=True, text=True,
+                       timeout=300, env={**CLEAN_ENV, "AUV_EXAMPLE_T": "2"})
     assert p.returncode == 0, p.stderr[-3000:]
     lines = p.stdout.strip().splitlines()
     # the first print runs once (workers re-importing the script do not run it), then 4 runs
@@ -68,9 +80,12 @@ def test_readme_snippet_runs_as_a_saved_script(workdir):
         f"{{'Proposed_k1_u': {k}}}" for k in (2, 5, 10, 20)]
 
 
-@pytest.mark.parametrize("name", ["one_run", "gain_sweep", "plot_csv", "controller_alone"])
-def test_example_runs_as_a_script(workdir, name):
-    env = {**os.environ, "AUV_EXAMPLE_T": "1"}
+@pytest.mark.parametrize("name", ["one_run", "gain_sweep", "plot_csv", "controller_alone",
+                                  "fmu_log"])
+def test_example_runs_as_a_script(elsewhere, name):
+    """From a folder outside the repository (no build/ there): each finds the built FMUs."""
+    workdir = elsewhere
+    env = {**CLEAN_ENV, "AUV_EXAMPLE_T": "1"}
     p = subprocess.run([sys.executable, str(EXAMPLES / f"{name}.py")], cwd=workdir,
                        capture_output=True, text=True, timeout=300, env=env)
     assert p.returncode == 0, p.stderr[-3000:]
@@ -84,6 +99,11 @@ def test_example_runs_as_a_script(workdir, name):
     elif name == "plot_csv":          # made the run it plots, then read and plotted it
         assert "read results/examples/one_run.csv (100 rows, 45 columns)" in out
         assert (workdir / "results/examples/one_run.png").stat().st_size > 10_000
+    elif name == "fmu_log":           # the FMU's own reasons, not only fmpy's "status 3"
+        nan, h2 = out.splitlines()
+        assert nan.startswith("a NaN input u: fmi2SetReal failed with status 3") and \
+            "input u = nan is not finite" in nan
+        assert "communication step h = 2.0 s is outside [H_MIN, H_MAX] = [1e-06, 1.0] s" in h2
     else:
         assert "101 output rows, h = 0.01 s" in out
         first = out.splitlines()[2].split()
@@ -490,3 +510,191 @@ def test_sensitivity_truncated_runs_not_comparable_and_linear_narrow_axis(captur
     xs = [ln for ln in ax.get_lines() if ln.get_marker() == "X" and len(ln.get_xdata())]
     assert xs and list(xs[0].get_xdata()) == [5.0]
     assert any("diverged (stopped early; RMSE not comparable" in t for t in _legend_texts(fig))
+
+
+# -- a new user's first hour: FMUs found from anywhere, outcome rule, CLI text ---------------
+ALL_EXAMPLES = sorted(p.stem for p in EXAMPLES.glob("*.py"))
+
+
+@pytest.mark.parametrize("name", ALL_EXAMPLES)
+def test_example_without_fmus_says_so_in_one_line(elsewhere, name):
+    empty = elsewhere / "no_fmus_here"
+    empty.mkdir()
+    p = subprocess.run([sys.executable, str(EXAMPLES / f"{name}.py")], cwd=elsewhere,
+                       capture_output=True, text=True, timeout=300,
+                       env={**CLEAN_ENV, "AUV_EXAMPLE_T": "1", "AUV_FMUS": str(empty)})
+    assert p.returncode == 1, (p.stdout, p.stderr)
+    (line,) = p.stderr.strip().splitlines()
+    assert "not found" in line and str(empty) in line and "make fmus" in line, line
+
+
+def _run_line(p):
+    return next(ln for ln in p.stdout.splitlines() if ln.startswith("case "))
+
+
+def test_cli_outside_the_repo_finds_the_installed_source_trees_fmus(elsewhere):
+    p = cli("run", "--T", "1", cwd=elsewhere, env={})
+    assert p.returncode == 0, p.stderr
+    assert list((elsewhere / "results/cli").glob("case1_Proposed_benchmark_T1.csv"))
+
+
+@pytest.mark.parametrize("where", ["before", "after", "env"])
+def test_cli_missing_fmus_one_line_naming_the_folder_and_no_output_folder(elsewhere, where):
+    empty = elsewhere / "empty"
+    empty.mkdir()
+    args, env = ["run", "--T", "1"], {}
+    if where == "before":
+        args = ["--fmus", str(empty)] + args
+    elif where == "after":
+        args = args + ["--fmus", str(empty)]
+    else:
+        env = {"AUV_FMUS": str(empty)}
+    line = one_error_line(cli(*args, cwd=elsewhere, env=env), f"not found in {empty}")
+    assert ("(from AUV_FMUS)" in line) == (where == "env")
+    assert not (elsewhere / "results").exists()          # checked before any output folder
+
+
+def test_fmus_after_the_subcommand_is_used(elsewhere):
+    p = cli("run", "--T", "0.5", "--fmus", str(ROOT / "build"), cwd=elsewhere, env={})
+    assert p.returncode == 0, p.stderr
+
+
+def test_default_fmu_search_says_where_it_looked_and_how_to_point(tmp_path, monkeypatch):
+    import harness.master as hm
+    fake_tree = tmp_path / "site" / "harness"
+    fake_tree.mkdir(parents=True)
+    monkeypatch.setattr(hm, "__file__", str(fake_tree / "master.py"))   # an install without build/
+    monkeypatch.delenv("AUV_FMUS", raising=False)
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(FileNotFoundError) as e:
+        hm.find_fmus()
+    msg = str(e.value)
+    assert str(tmp_path / "build") in msg and str(tmp_path / "site" / "build") in msg
+    assert "--fmus DIR" in msg and "AUV_FMUS=DIR" in msg and "\n" not in msg
+    (tmp_path / "site" / "build").mkdir()
+    for n in hm.FMU_NAMES:                                # found in the source tree's build/
+        (tmp_path / "site" / "build" / f"{n}.fmu").write_bytes(b"")
+    assert hm.find_fmus() == tmp_path / "site" / "build"
+
+
+def test_json_into_a_missing_folder_is_refused_not_created(tmp_path, fmus):
+    target = tmp_path / "nonexistent" / "dir" / "m.json"
+    one_error_line(cli("run", "--T", "1", "--json", str(target)),
+                   f"--json '{target}': folder '{target.parent}' does not exist")
+    assert not (tmp_path / "nonexistent").exists()
+
+
+def test_fmu_warnings_are_printed_whole_and_wrapped(workdir):
+    p = cli("run", "--T", "0.1", "--set", "Proposed_lambda2_u=0.01", cwd=workdir)
+    assert p.returncode == 0, p.stderr
+    lines = p.stdout.splitlines()
+    start = next(i for i, ln in enumerate(lines) if ln.startswith("  controller warning:"))
+    end = next(i for i in range(start + 1, len(lines)) if not lines[i].startswith("    "))
+    text = " ".join(ln.strip() for ln in lines[start:end])
+    assert "(lambda2 + delta_bar)/(lambda2 - delta_bar)" in text
+    assert text.endswith("finite-time convergence of the observer is not guaranteed"), text
+    assert all(len(ln) <= 100 for ln in lines[start:end])
+
+
+def test_estimate_convergence_is_worded_as_a_time_after_the_switch(workdir):
+    p = cli("run", "--case", "1", "--T", "60", cwd=workdir)
+    assert p.returncode == 0, p.stderr
+    for ch, unit in (("u", "N"), ("q", "N.m"), ("r", "N.m")):
+        assert re.search(rf"estimate {ch} converged \d+\.\d\d s after the switch at t = 50 s "
+                         rf"\(error within 0\.5 {re.escape(unit)}\)", p.stdout), p.stdout
+
+
+def test_run_help_shows_what_case_preset_cases_mean_and_their_defaults(fmus):
+    run = cli("run", "--help").stdout
+    flat = " ".join(run.split())
+    assert "Case 1: variable-pitch spiral (44)" in flat and "(default 1)" in flat
+    assert "vehicle model of the controller and the plant (default benchmark)" in flat
+    assert "--fmus DIR" in flat
+    tune = " ".join(cli("tune", "--help").stdout.split())
+    assert "comma-separated cases the objective J averages over (default 1,2)" in tune
+    assert "(default benchmark)" in tune and "(default Proposed)" in tune
+
+
+def test_output_names_encode_the_master():
+    from harness.cli import run_stem
+    from harness.master import RunSpec
+    jacobi = RunSpec(case=1, scheme="jacobi", T=20)
+    names = {run_stem(jacobi), run_stem(jacobi, master="libcosim"), run_stem(RunSpec(case=1, T=20))}
+    assert names == {"case1_Proposed_benchmark_T20_jacobi", "case1_Proposed_benchmark_T20_libcosim",
+                     "case1_Proposed_benchmark_T20"}
+
+
+def _errors_run(T, early, late, h=0.01, status="ok"):
+    """A run whose position error is ``early`` [m] before T/2 and ``late`` after."""
+    from harness.master import COLUMNS, RunResult, RunSpec
+    t = np.round(np.arange(0, T, h), 9)
+    data = np.zeros((len(t), len(COLUMNS)))
+    data[:, 0] = t
+    data[:, COLUMNS.index("x")] = np.where(t < T / 2, early, late)
+    return RunResult(RunSpec(case=1, method="BSMC", T=T, h=h), data, status,
+                     "" if status == "ok" else "stopped")
+
+
+@pytest.mark.parametrize("T,early,late,expected", [
+    (10.0, 5.0, 0.5, "ok"),          # judged on its last 5 s, not on its start-up
+    (10.0, 0.5, 1.5, "lost"),
+    (3.0, 8.0, 0.9, "ok"),           # last 1.5 s
+    (150.0, 5.0, 0.99, "ok"),        # a paper run: the last 20 s (all within 'late')
+    (150.0, 0.1, 1.01, "lost"),
+    (150.0, 0.1, 1.0, "ok"),         # the boundary: lost only when the MAE exceeds 1 m
+    (150.0, 0.1, float("nan"), "lost"),
+])
+def test_one_outcome_rule_everywhere(T, early, late, expected):
+    from harness import figures, metrics, store
+    res = _errors_run(T, early, late)
+    m = metrics.run_metrics(res)
+    assert m["tracking"]["final_window_s"] == min(20.0, T / 2)
+    got = {metrics.outcome(m), store.classify(m)[0], figures.run_outcome(res)}
+    assert got == {expected}
+    if expected == "lost":
+        assert store.classify(m)[1].startswith(f"final {min(20.0, T / 2):g} s MAE")
+    stopped = _errors_run(T, early, late, status="diverged")
+    assert {metrics.outcome(metrics.run_metrics(stopped)), figures.run_outcome(stopped)} == {"diverged"}
+
+
+def test_no_module_but_metrics_compares_with_the_lost_threshold():
+    for path in (ROOT / "harness").glob("*.py"):
+        if path.name != "metrics.py":
+            assert not re.search(r"[<>]=?\s*LOST_MAE|LOST_MAE\s*[<>]", path.read_text()), path
+
+
+def test_short_cli_runs_are_judged_on_their_final_window(workdir):
+    p = cli("run", "--case", "1", "--T", "10", cwd=workdir)
+    assert p.returncode == 0, p.stderr
+    assert _run_line(p).endswith("T = 10 s: ok"), p.stdout
+    assert "MAE over the final 5 s = " in p.stdout
+
+
+def test_smoke_study_converges_and_a_rerun_prints_one_line(tmp_path, fmus):
+    args = ("study", str(ROOT / "studies/smoke.toml"), "--jobs", "1", "--out", str(tmp_path / "s"),
+            "--no-figures")
+    p = cli(*args)
+    assert p.returncode == 0 and "4 run now (4 ok)" in p.stdout, (p.stdout, p.stderr)
+    again = cli(*args)
+    assert again.returncode == 0, again.stderr
+    assert again.stdout.splitlines()[0] == "smoke: all 4 runs already in the store (nothing to run)"
+    assert "0run" not in again.stderr and "0/0" not in again.stderr, again.stderr
+
+
+README_LOG_SNIPPET = re.compile(r"The core of `examples/fmu_log.py`\n\(`fmu` the path of an FMU\):\n\n"
+                                r"((?:    .*\n|\n)+?)\n\S")
+
+
+def test_readme_fmu_log_snippet_prints_the_fmus_reason(fmus, tmp_path):
+    found = README_LOG_SNIPPET.search((ROOT / "README.md").read_text())
+    assert found, "README: the fmu_log snippet"
+    snippet = "\n".join(ln[4:] for ln in found.group(1).splitlines())
+    script = tmp_path / "snippet.py"
+    script.write_text(f"from fmpy import simulate_fmu\nfmu = {str(fmus['AUVController'])!r}\n"
+                      + snippet + "\n")
+    p = subprocess.run([sys.executable, str(script)], cwd=tmp_path, capture_output=True, text=True,
+                       timeout=300)
+    assert p.returncode == 1
+    last = p.stderr.strip().splitlines()[-1]
+    assert last.startswith("RuntimeError: fmi2DoStep failed with status 3 (error). The FMU said: ")
+    assert "communication step h = 2.0 s is outside [H_MIN, H_MAX] = [1e-06, 1.0] s" in last

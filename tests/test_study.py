@@ -175,7 +175,7 @@ def test_study_in_process_stores_every_outcome_and_skips_finished(fmus, tmp_path
     assert rows["NTSMC"]["rmse"] > 0 and rows["NTSMC"]["max_abs_X"] > 0
     assert json.loads(rows["NTSMC"]["spec"])["T"] == 70.0
     p = harness("study", str(study), "--jobs", "1", "--out", str(out), "--no-progress")
-    assert p.returncode == 0 and "2 already in the store, 0 run now" in p.stdout, p.stdout
+    assert p.returncode == 0 and "all 2 runs already in the store (nothing to run)" in p.stdout, p.stdout
     assert len(store_rows(out / "store")) == 2
 
 
