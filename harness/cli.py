@@ -17,8 +17,11 @@ preset, the ``--set`` values and a non-default ``h``/``T``; when that file
 exists it adds ``_2``, ``_3``, ... and never replaces a file. Next to the CSV it
 writes the run's metrics as ``<name>.json`` (``plot`` reads it).
 
-Bad input ends with one line on stderr and exit status 2, checked before the
-run starts (output folders included); a run that diverges exits with status 1.
+The FMUs: ``--fmus DIR`` (before or after the subcommand), else ``$AUV_FMUS``,
+``./build`` or ``build/`` of the installed source tree (:func:`harness.master.find_fmus`),
+found before anything else happens. Bad input ends with one line on stderr and exit
+status 2, checked before the run starts (output folders included; ``--json``'s folder
+must exist); a run that diverges exits with status 1.
 
 Subcommands are registered by the ``add_*`` functions listed in
 :data:`SUBCOMMANDS`; each adds its parser and sets ``func``.
