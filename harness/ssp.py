@@ -1,42 +1,88 @@
 """The closed loop as an SSP 1.0 package (``AUVClosedLoop.ssp``) and its runs in
-fmpy (``fmpy.ssp.simulation.simulate_ssp``) and libcosim
-(``CosimExecution.from_ssp_file``).
+fmpy (``fmpy.ssp.simulation.simulate_ssp``), libcosim
+(``CosimExecution.from_ssp_file``) and ecos (``ecospy.EcosSimulation``, or the
+``ecos`` command line tool shipped with ecospy).
 
-The package holds ``SystemStructure.ssd`` (three components, the connections
-of :data:`harness.osp.CONNECTIONS`, every output and every connected input as a
-connector),
-the three FMUs under ``resources/`` and one parameter set
-``resources/case<N>_<method>.ssv`` per case and method (names relative to the
-system: ``controller.method``, ``plant.x0``, ...). The system binds
-``case1_Proposed.ssv``, and each component carries the same values inline
-(libcosim reads component bindings only); the other sets are alternatives a
-tool selects.
+Typical use::
 
-What each importer does (read from their sources, confirmed by the tests):
+    run_ssp_ecos("build/AUVClosedLoop.ssp", "case1_BSMC", stop_time=5, h=2**-7)
+    # or:  ecos simulate --path build/AUVClosedLoop.ssp --parameterSet case1_BSMC \\
+    #          --stepSize 0.01 --stopTime 5
+
+Every case and method is one named parameter set ``case<N>_<method>``
+(:func:`parameter_set_names`). The package holds
+
+* ``resources/<set>.ssv``: the parameter set, names relative to the system
+  (``controller.method``, ``plant.x0``, ...);
+* ``SystemStructure.ssd`` (the default variant, name ``AUVClosedLoop``):
+  three components, the connections of :data:`harness.osp.CONNECTIONS`, every
+  output and every connected input as a connector; the system binds
+  ``resources/case1_Proposed.ssv``, and each component carries every set
+  inline, one ``ParameterBinding`` per set, ``case1_Proposed`` first;
+* ``<set>.ssd``, one variant per set (SSP 1.0 section 3: further SSD files at
+  the archive root are variants of the system; name ``AUVClosedLoop_<set>``):
+  the same system, the system binding ``resources/<set>.ssv`` and each
+  component carrying that set alone.
+
+Why this layout: no one mechanism of SSP 1.0 reaches all three tools.
+
+* ecos reads ``SystemStructure.ssd`` only, ignores system-level bindings and
+  collects the components' bindings by the ``name`` of their
+  ``ssv:ParameterSet``; ``--parameterSet <set>`` (``init(parameter_set=...)``)
+  applies the set of that name. Without one it applies none (the FMUs' start
+  values), and an unknown name is applied to 0 instances without an error:
+  :func:`run_ssp_ecos` checks the name first.
+* libcosim (libcosimc's ``cosim_ssp_execution_create``) applies each
+  component's first binding and ignores system-level ones; it cannot be given
+  a set name, but it loads any ``.ssd`` file it is given a path to: the
+  variants make a set selectable by its SSD's name (:func:`run_ssp_libcosim`
+  extracts the package and loads ``<set>.ssd``). Loading the ``.ssp`` itself
+  gives ``SystemStructure.ssd`` with its first bindings: ``case1_Proposed``.
+* fmpy reads ``SystemStructure.ssd`` only and applies no binding: it applies
+  the ``parameter_set=`` it is given, system-relative names
+  (:func:`fmpy_parameter_set` finds the set of a name among the ``.ssv``).
+* A tool that applies bindings as SSP 1.0 section 5 says (every binding, a
+  later one over an earlier one, a system's over its components') gets
+  ``case1_Proposed`` from ``SystemStructure.ssd`` (its system binding) and
+  each variant's own set from the variant.
+
+What each importer computes (read from their sources, confirmed by the tests):
 
 * fmpy's ``simulate_ssp`` steps all components from the connector values of
   the previous step (Jacobi), and starts every connector at 0: in the first
   step the controller sees a zero state and reference and the plant a zero
-  command. This is the harness scheme ``jacobi-zero-start``. It applies only
-  the parameter set it is given (``parameter_set=``), and advances time by
-  ``time += step_size`` (at h = 0.01 s: 501 steps for ``stop_time=5``).
+  command. This is the harness scheme ``jacobi-zero-start``. It advances time
+  by ``time += step_size`` (at h = 0.01 s: 501 steps for ``stop_time=5``).
 * libcosim steps Jacobi-style and initialises by iterating in initialization
-  mode (harness scheme ``jacobi``); it applies each component's own
-  parameter bindings (here: case1_Proposed) and ignores the system-level one,
-  so :func:`run_ssp_libcosim` sets the chosen ``.ssv``'s values as initial
-  values (libcosimpy cannot select a parameter set by name).
+  mode (harness scheme ``jacobi``).
+* ecos (``fixed_step_algorithm``) steps every instance from the values of the
+  previous communication point and transfers outputs after the step, and
+  initialises by iterating set/get in initialization mode: also the harness
+  scheme ``jacobi``. Its time is ``t += h`` in doubles. It steps the instances
+  in parallel threads (TBB); its command line tool has ``--noParallel``, the
+  C API used by ecospy has no serial option. ecos 0.7.2 ignores an FMU's
+  ``fmi2Error`` (in ``fmi2ExitInitializationMode`` or ``fmi2DoStep``): a
+  parameter an FMU rejects gives a run of zero outputs, not an error.
 """
+import ctypes
+import os
+import subprocess
+import sys
+import tempfile
 import zipfile
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
-from .cases import CASES, METHODS
+import numpy as np
+
+from .cases import CASES, METHODS, STATE_NAMES
 from .osp import CONNECTIONS, LOOP, _ns_step, _quiet, _types, case_parameters, record
 
-__all__ = ["SSP_NAME", "ssd", "ssv", "write_ssp", "run_ssp_fmpy", "run_ssp_libcosim",
-           "parameter_set_names"]
+__all__ = ["SSP_NAME", "ssd", "ssv", "write_ssp", "parameter_set_names", "fmpy_parameter_set",
+           "run_ssp_fmpy", "run_ssp_libcosim", "run_ssp_ecos", "ecos_command", "ecos_environment"]
 
 SSP_NAME = "AUVClosedLoop.ssp"
+SSD_NAME = "AUVClosedLoop"
 NS = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
       "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
       "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
@@ -49,7 +95,16 @@ def _q(prefix, tag):
 
 
 def parameter_set_names():
-    return [f"case{c}_{m}" for c in CASES for m in METHODS]
+    """The shipped parameter sets, ``case<N>_<method>``, the default first."""
+    names = [f"case{c}_{m}" for c in CASES for m in METHODS]
+    return [DEFAULT_SET] + [n for n in names if n != DEFAULT_SET]
+
+
+def _check_name(name):
+    names = parameter_set_names()
+    if name not in names:
+        raise ValueError(f"parameter set = {name!r} is not in {SSP_NAME}; choose one of "
+                         f"{', '.join(names)}")
 
 
 def _parameter_set(parent, name, values, types, prefix=""):
@@ -77,22 +132,23 @@ def ssv(name, params, types):
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
 
 
-def ssd(mds, default_params=None, types=None, default_set=DEFAULT_SET, stop_time=150.0,
+def ssd(mds, sets=None, types=None, system_set=DEFAULT_SET, name=SSD_NAME, stop_time=150.0,
         step=0.01):
-    """``SystemStructure.ssd`` (bytes); ``mds`` = ``{instance: fmpy ModelDescription}``.
+    """An SSD (bytes); ``mds`` = ``{instance: fmpy ModelDescription}``.
 
-    The system binds ``resources/<default_set>.ssv``; with ``default_params``
-    (``{instance: {variable: value}}``, the same values) each component also
-    carries them inline, unprefixed: libcosim applies component bindings only."""
+    The system binds ``resources/<system_set>.ssv``. ``sets`` (``{set name:
+    {instance: {variable: value}}}``, ordered) gives each component one inline
+    binding per set, in that order, unprefixed: libcosim applies a
+    component's first binding, ecos the one whose ``ssv:ParameterSet`` has
+    the name it is asked for. ``name`` is the SSD's name (unique per variant)."""
     for p, uri in NS.items():
         ET.register_namespace(p, uri)
-    root = ET.Element(_q("ssd", "SystemStructureDescription"), version="1.0",
-                      name="AUVClosedLoop",
+    root = ET.Element(_q("ssd", "SystemStructureDescription"), version="1.0", name=name,
                       description="Trajectory, controller and plant FMUs of the AUV STO-NTSMC project "
-                                  "in a closed loop")
+                                  f"in a closed loop; parameter set {system_set}")
     system = ET.SubElement(root, _q("ssd", "System"), name="closed_loop")
     binds = ET.SubElement(system, _q("ssd", "ParameterBindings"))
-    ET.SubElement(binds, _q("ssd", "ParameterBinding"), source=f"resources/{default_set}.ssv")
+    ET.SubElement(binds, _q("ssd", "ParameterBinding"), source=f"resources/{system_set}.ssv")
     elements = ET.SubElement(system, _q("ssd", "Elements"))
     for inst, model in LOOP.items():
         comp = ET.SubElement(elements, _q("ssd", "Component"), name=inst,
@@ -106,11 +162,12 @@ def ssd(mds, default_params=None, types=None, default_set=DEFAULT_SET, stop_time
             if v.causality == "output" or (v.causality == "input" and v.name in connected):
                 c = ET.SubElement(conns, _q("ssd", "Connector"), name=v.name, kind=v.causality)
                 ET.SubElement(c, _q("ssc", "Real"))
-        if default_params:
-            b = ET.SubElement(ET.SubElement(comp, _q("ssd", "ParameterBindings")),
-                              _q("ssd", "ParameterBinding"))
-            _parameter_set(ET.SubElement(b, _q("ssd", "ParameterValues")), default_set,
-                           default_params[inst], types[inst])
+        if sets:
+            b = ET.SubElement(comp, _q("ssd", "ParameterBindings"))
+            for set_name, params in sets.items():
+                _parameter_set(ET.SubElement(ET.SubElement(b, _q("ssd", "ParameterBinding")),
+                                             _q("ssd", "ParameterValues")),
+                               set_name, params[inst], types[inst])
     connections = ET.SubElement(system, _q("ssd", "Connections"))
     for a, out, b, inp in CONNECTIONS:
         ET.SubElement(connections, _q("ssd", "Connection"), startElement=a, startConnector=out,
@@ -118,7 +175,7 @@ def ssd(mds, default_params=None, types=None, default_set=DEFAULT_SET, stop_time
     exp = ET.SubElement(root, _q("ssd", "DefaultExperiment"), startTime="0.0",
                         stopTime=repr(stop_time))
     # libcosim takes its algorithm from this annotation (and crashes without one
-    # when no step size is passed); libcosim reads the prefixes literally
+    # when no step size is passed); libcosim and ecos read the prefixes literally
     note = ET.SubElement(ET.SubElement(exp, _q("ssd", "Annotations")), _q("ssc", "Annotation"),
                          type="com.opensimulationplatform")
     ET.SubElement(ET.SubElement(note, _q("osp", "Algorithm")), _q("osp", "FixedStepAlgorithm"),
@@ -127,27 +184,51 @@ def ssd(mds, default_params=None, types=None, default_set=DEFAULT_SET, stop_time
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
 
 
+def _case_method(name):
+    case, method = name.split("_", 1)
+    return int(case.removeprefix("case")), method
+
+
 def write_ssp(fmu_dir, target=None):
-    """Write ``<fmu_dir>/AUVClosedLoop.ssp`` (or ``target``) from the built FMUs."""
+    """Write ``<fmu_dir>/AUVClosedLoop.ssp`` (or ``target``) from the built FMUs:
+    ``SystemStructure.ssd`` (every set, the default first), one variant
+    ``<set>.ssd`` and one ``resources/<set>.ssv`` per set, the FMUs."""
     from fmpy import read_model_description
     fmu_dir = Path(fmu_dir)
     target = Path(target) if target else fmu_dir / SSP_NAME
     mds = {i: read_model_description(str(fmu_dir / f"{m}.fmu")) for i, m in LOOP.items()}
     types = _types(fmu_dir)
+    sets = {name: case_parameters(*_case_method(name)) for name in parameter_set_names()}
     with zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as z:
-        z.writestr("SystemStructure.ssd", ssd(mds, case_parameters(1, "Proposed"), types))
+        z.writestr("SystemStructure.ssd", ssd(mds, sets, types))
+        for name, params in sets.items():
+            z.writestr(f"{name}.ssd", ssd(mds, {name: params}, types, system_set=name,
+                                          name=f"{SSD_NAME}_{name}"))
         for model in LOOP.values():
             z.write(fmu_dir / f"{model}.fmu", f"resources/{model}.fmu")
-        for case in CASES:
-            for method in METHODS:
-                name = f"case{case}_{method}"
-                z.writestr(f"resources/{name}.ssv", ssv(name, case_parameters(case, method), types))
+        for name, params in sets.items():
+            z.writestr(f"resources/{name}.ssv", ssv(name, params, types))
     return target
 
 
-def _set_from_ssp(ssp_path, name):
+# ---------------------------------------------------------------------------
+# fmpy
+# ---------------------------------------------------------------------------
+def fmpy_parameter_set(ssp_path, name):
+    """The parameter set called ``name`` (``ssv:ParameterSet name``) among the
+    ``.ssv`` files of the package, as fmpy's ``ParameterSet`` (system-relative
+    names, what ``simulate_ssp(parameter_set=...)`` applies)."""
     from fmpy.ssp.ssd import read_ssv
-    return read_ssv(str(ssp_path), resource=f"resources/{name}.ssv")
+    with zipfile.ZipFile(ssp_path) as z:
+        resources = [n for n in z.namelist() if n.endswith(".ssv")]
+    found = {}
+    for resource in resources:
+        ps = read_ssv(str(ssp_path), resource=resource)
+        found[ps.name] = ps
+    if name not in found:
+        raise ValueError(f"parameter set = {name!r} is not in {ssp_path}; choose one of "
+                         f"{', '.join(sorted(found))}")
+    return found[name]
 
 
 def run_ssp_fmpy(ssp_path, name, stop_time, h):
@@ -156,27 +237,90 @@ def run_ssp_fmpy(ssp_path, name, stop_time, h):
     after the step from ``t_k``)."""
     from fmpy.ssp.simulation import simulate_ssp
     return simulate_ssp(str(ssp_path), stop_time=stop_time, step_size=h,
-                        parameter_set=_set_from_ssp(ssp_path, name))
+                        parameter_set=fmpy_parameter_set(ssp_path, name))
 
 
+# ---------------------------------------------------------------------------
+# libcosim
+# ---------------------------------------------------------------------------
 def run_ssp_libcosim(ssp_path, name, stop_time, h):
-    """The ``.ssp`` in libcosim (``CosimExecution.from_ssp_file``, fixed step
-    ``h``) with the values of parameter set ``name`` as initial values;
-    returns rows of :data:`harness.master.COLUMNS`."""
-    from libcosimpy.CosimEnums import CosimVariableType
+    """The variant ``<name>.ssd`` of the ``.ssp`` in libcosim
+    (``CosimExecution.from_ssp_file`` on the extracted package, fixed step
+    ``h``); returns rows of :data:`harness.master.COLUMNS`. libcosim applies
+    the components' bindings of that SSD: parameter set ``name``."""
     from libcosimpy.CosimExecution import CosimExecution
+    _check_name(name)
     ns = _ns_step(h)
     _quiet()
-    execution = CosimExecution.from_ssp_file(str(ssp_path), step_size=ns)
-    infos = execution.slave_infos()
-    index = {infos[i].name.decode(): infos[i].index for i in range(execution.num_slaves())}
-    refs = {inst: {v.name.decode(): (v.reference, CosimVariableType(v.type).name)
-                   for v in execution.slave_variables(index[inst])} for inst in LOOP}
-    for p in _set_from_ssp(ssp_path, name).parameters:
-        inst, var = p.name.split(".", 1)
-        vr, kind = refs[inst][var]
-        if kind == "REAL":
-            execution.real_initial_value(index[inst], vr, float(p.value))
-        else:
-            execution.integer_initial_value(index[inst], vr, int(p.value))
-    return record(execution, int(round(stop_time / h)), h)
+    with tempfile.TemporaryDirectory(prefix="ssp_") as tmp:
+        with zipfile.ZipFile(ssp_path) as z:
+            if f"{name}.ssd" not in z.namelist():
+                raise ValueError(f"{ssp_path} has no variant {name}.ssd; rebuild it with 'make fmus'")
+            z.extractall(tmp)
+        execution = CosimExecution.from_ssp_file(str(Path(tmp) / f"{name}.ssd"), step_size=ns)
+        data = record(execution, int(round(stop_time / h)), h)
+        del execution
+    return data
+
+
+# ---------------------------------------------------------------------------
+# ecos
+# ---------------------------------------------------------------------------
+def ecos_environment():
+    """``os.environ`` plus what ecospy's binaries need to load: ecospy 0.7.2's
+    ``libecosc.so``, ``ecos`` and ``proxyfmu`` link ``libtbb.so.12`` without
+    shipping it; the ``tbb`` wheel puts it in ``<sys.prefix>/lib``."""
+    env = dict(os.environ)
+    lib = str(Path(sys.prefix) / "lib")
+    env["LD_LIBRARY_PATH"] = os.pathsep.join(p for p in (lib, env.get("LD_LIBRARY_PATH")) if p)
+    return env
+
+
+def _import_ecospy():
+    tbb = Path(sys.prefix) / "lib" / "libtbb.so.12"
+    if tbb.exists():     # found by soname when libecosc.so is loaded next
+        ctypes.CDLL(str(tbb), mode=ctypes.RTLD_GLOBAL)
+    import ecospy
+    return ecospy
+
+
+def ecos_command():
+    """The path of the ``ecos`` command line tool shipped in ecospy (run it with
+    :func:`ecos_environment`)."""
+    import importlib.util
+    spec = importlib.util.find_spec("ecospy")
+    if spec is None:
+        raise ModuleNotFoundError("ecospy is not installed (pip install -e '.[ecos]')")
+    exe = Path(spec.origin).parent / "binaries" / ("ecos.exe" if os.name == "nt" else "ecos")
+    if not exe.exists():
+        raise FileNotFoundError(f"ecospy has no ecos command line tool at {exe}")
+    return exe
+
+
+def run_ssp_ecos(ssp_path, name, stop_time, h):
+    """The ``.ssp`` in ecos (``ecospy.EcosSimulation(ssp_path=...)``, fixed step
+    ``h``) with parameter set ``name`` applied by ecos
+    (``init(parameter_set=name)``); returns rows of
+    :data:`harness.master.COLUMNS` (plant and trajectory outputs at ``t_k``,
+    controller outputs of its step from ``t_k``)."""
+    from .master import CTL_NAMES, REF_NAMES, TRUE_NAMES
+    _check_name(name)
+    ecospy = _import_ecospy()
+    n = int(round(stop_time / h))
+    sim = ecospy.EcosSimulation(ssp_path=str(ssp_path), step_size=h)
+    try:
+        if not sim.init(parameter_set=name):
+            raise RuntimeError(f"ecos could not initialise {ssp_path}: {ecospy.EcosLib.get_last_error()}")
+        get = sim.get_real
+        at_t = [f"plant::{v}" for v in STATE_NAMES + TRUE_NAMES] + [f"trajectory::{v}" for v in REF_NAMES]
+        after = [f"controller::{v}" for v in CTL_NAMES]
+        rows = np.empty((n, 1 + len(at_t) + len(after)))
+        for k in range(n):
+            rows[k, 0] = sim.get_time()
+            rows[k, 1:1 + len(at_t)] = [get(v) for v in at_t]
+            sim.step()
+            rows[k, 1 + len(at_t):] = [get(v) for v in after]
+        sim.terminate()
+    finally:
+        sim.free()
+    return rows
