@@ -1,10 +1,11 @@
-"""The closed loop in OSP (libcosim) and SSP (fmpy, libcosim) form, against the
-harness's own master.
+"""The closed loop in OSP (libcosim) and SSP (fmpy, libcosim, ecos) form, against
+the harness's own master.
 
 Every comparison uses the step h = 2**-7 s (7 812 500 ns): then the
 communication points k*h of the harness, the integer nanoseconds of libcosim
 and fmpy's accumulated ``time += h`` are the same doubles, and the results
-must agree to 1e-9 (they agree bit for bit). With h = 0.01 s the
+must agree to 1e-9 (they agree bit for bit; ecos's ``t += h`` too). The ecos
+command line tool writes its CSV with 6 decimals (time: 6 digits): compared to 1e-6. With h = 0.01 s the
 points differ in the last bit; :func:`test_libcosim_at_h_001_differs_only_by_time_rounding`
 measures what that does.
 
@@ -23,9 +24,10 @@ import pytest
 pytest.importorskip("libcosimpy", reason="libcosimpy is a test dependency (pip install -e '.[test]')")
 
 from harness.cases import CASES, METHODS, STATE_NAMES  # noqa: E402
-from harness.master import CTL_NAMES, REF_NAMES, TRUE_NAMES, CoSimulation, RunSpec  # noqa: E402
+from harness.master import COLUMNS, CTL_NAMES, REF_NAMES, TRUE_NAMES, CoSimulation, RunSpec  # noqa: E402
 from harness.osp import CONNECTIONS, GROUP_CONNECTIONS, LOOP, run_libcosim  # noqa: E402
-from harness.ssp import SSP_NAME, parameter_set_names, run_ssp_fmpy, run_ssp_libcosim  # noqa: E402
+from harness.ssp import (SSP_NAME, ecos_command, ecos_environment, fmpy_parameter_set,  # noqa: E402
+                         parameter_set_names, run_ssp_ecos, run_ssp_fmpy, run_ssp_libcosim)
 
 ROOT = Path(__file__).resolve().parents[1]
 BUILD = ROOT / "build"
@@ -33,6 +35,20 @@ H = 2.0 ** -7
 T = 5.0
 TOL = 1e-9
 OSP_MD = "{https://open-simulation-platform.com/OspModelDescription/1.0.0}"
+SSD_NS = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+          "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues"}
+#: two parameter sets each tool runs by name (T_SETS seconds): same case, other law
+SETS = (("case1_Proposed", 1, "Proposed"), ("case1_BSMC", 1, "BSMC"))
+T_SETS = 2.0
+
+
+def _ecospy():
+    """ecospy's library, or a visible skip when it cannot load here."""
+    try:
+        from harness.ssp import _import_ecospy
+        return _import_ecospy()
+    except (ImportError, OSError) as e:
+        pytest.skip(f"ecos (ecospy) cannot load here: {e}")
 
 
 @pytest.fixture(scope="module")
@@ -173,28 +189,163 @@ def test_cli_master_libcosim(fmus, tmp_path):
 # ---------------------------------------------------------------------------
 # SSP
 # ---------------------------------------------------------------------------
+def _binding_sets(element):
+    """``[(set name, {variable: value string})]`` of an SSD element's inline bindings."""
+    out = []
+    for ps in element.iterfind("ssd:ParameterBindings/ssd:ParameterBinding/ssd:ParameterValues/"
+                               "ssv:ParameterSet", SSD_NS):
+        out.append((ps.get("name"), {p.get("name"): p[0].get("value")
+                                     for p in ps.iterfind("ssv:Parameters/ssv:Parameter", SSD_NS)}))
+    return out
+
+
 def test_ssp_validates_against_ssp10_schemas(fmus):
     import fmpy
     from lxml import etree
     schema_dir = Path(fmpy.__file__).parent / "ssp" / "schema"
     ssd_schema = etree.XMLSchema(file=str(schema_dir / "SystemStructureDescription.xsd"))
     ssv_schema = etree.XMLSchema(file=str(schema_dir / "SystemStructureParameterValues.xsd"))
+    sets = parameter_set_names()
     with zipfile.ZipFile(BUILD / SSP_NAME) as z:
         names = z.namelist()
-        ssd = etree.fromstring(z.read("SystemStructure.ssd"))
-        assert ssd_schema.validate(ssd), ssd_schema.error_log
-        assert ssd.get("version") == "1.0"
-        for name in parameter_set_names():
+        ssds = {n: etree.fromstring(z.read(n)) for n in ["SystemStructure.ssd"] + [f"{s}.ssd" for s in sets]}
+        for n, ssd in ssds.items():
+            assert ssd_schema.validate(ssd), (n, ssd_schema.error_log)
+            assert ssd.get("version") == "1.0"
+        ssvs = {}
+        for name in sets:
             ssv = etree.fromstring(z.read(f"resources/{name}.ssv"))
             assert ssv_schema.validate(ssv), (name, ssv_schema.error_log)
+            assert ssv.get("name") == name
+            ssvs[name] = {p.get("name"): p[0].get("value") for p in ssv.iterfind("ssv:Parameters/ssv:Parameter", SSD_NS)}
         for model in LOOP.values():
             assert z.read(f"resources/{model}.fmu") == fmus[model].read_bytes()
-    assert sorted(n for n in names if n.endswith(".ssv")) == sorted(
-        f"resources/{n}.ssv" for n in parameter_set_names())
-    ns = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription"}
-    conns = {(c.get("startElement"), c.get("startConnector"), c.get("endElement"), c.get("endConnector"))
-             for c in ssd.iterfind(".//ssd:Connection", ns)}
-    assert conns == set(CONNECTIONS)
+    assert sorted(n for n in names if n.endswith(".ssv")) == sorted(f"resources/{n}.ssv" for n in sets)
+    assert sorted(n for n in names if n.endswith(".ssd")) == sorted(ssds)    # all at the root
+    # SSP 1.0 section 3: the root SSDs' names differ
+    assert len({ssd.get("name") for ssd in ssds.values()}) == len(ssds)
+    for n, ssd in ssds.items():
+        conns = {(c.get("startElement"), c.get("startConnector"), c.get("endElement"), c.get("endConnector"))
+                 for c in ssd.iterfind(".//ssd:Connection", SSD_NS)}
+        assert conns == set(CONNECTIONS), n
+        own = "case1_Proposed" if n == "SystemStructure.ssd" else n.removesuffix(".ssd")
+        system = ssd.find("ssd:System", SSD_NS)
+        assert [b.get("source") for b in system.iterfind("ssd:ParameterBindings/ssd:ParameterBinding", SSD_NS)] \
+            == [f"resources/{own}.ssv"]
+        for comp in system.iterfind("ssd:Elements/ssd:Component", SSD_NS):
+            inst = comp.get("name")
+            bound = _binding_sets(comp)
+            # the default SSD: every set, the default first (libcosim applies the first);
+            # a variant: its own set only
+            assert [b[0] for b in bound] == (sets if n == "SystemStructure.ssd" else [own]), (n, inst)
+            for set_name, values in bound:    # the same values as the .ssv, unprefixed
+                assert {f"{inst}.{k}": v for k, v in values.items()} == \
+                    {k: v for k, v in ssvs[set_name].items() if k.startswith(inst + ".")}, (n, inst, set_name)
+    # and the .ssv values are the harness's case parameters
+    assert ssvs["case1_BSMC"]["controller.method"] == str(METHODS["BSMC"])
+    assert float(ssvs["case2_NTSMC"]["plant.x0"]) == CASES[2].x0[0]
+
+
+def test_fmpy_parameter_set_by_name(fmus):
+    ps = fmpy_parameter_set(BUILD / SSP_NAME, "case2_BDSC_ESO")
+    values = {p.name: p.value for p in ps.parameters}
+    assert ps.name == "case2_BDSC_ESO" and values["controller.method"] == str(METHODS["BDSC_ESO"])
+    with pytest.raises(ValueError, match="case3_Proposed"):
+        fmpy_parameter_set(BUILD / SSP_NAME, "case3_Proposed")
+    with pytest.raises(ValueError, match="'case9_BSMC'"):
+        run_ssp_libcosim(BUILD / SSP_NAME, "case9_BSMC", 0.1, H)
+
+
+def _ctl(res):
+    return np.column_stack([res[f"controller.{n}"] for n in CTL_NAMES])
+
+
+def _assert_sets_differ(outputs):
+    """Controller outputs of the SETS (by name) differ: the set was applied."""
+    (a, xa), (b, xb) = outputs.items()
+    assert xa.shape == xb.shape and _diff(xa, xb) > 100.0, (a, b, _diff(xa, xb))
+
+
+def test_fmpy_selects_parameter_sets_by_name(sim):
+    out = {}
+    for name, case, method in SETS:
+        res = run_ssp_fmpy(BUILD / SSP_NAME, name, T_SETS, H)
+        ref = sim.run(RunSpec(case=case, method=method, T=T_SETS, h=H, scheme="jacobi-zero-start"))
+        assert ref.status == "ok" and _diff(_ctl(res), ref.columns(CTL_NAMES)) <= TOL, name
+        out[name] = _ctl(res)
+    _assert_sets_differ(out)
+
+
+def test_libcosim_selects_parameter_sets_by_name(sim):
+    """libcosim loads the variant ``<set>.ssd`` of the package."""
+    out = {}
+    for name, case, method in SETS:
+        data = run_ssp_libcosim(BUILD / SSP_NAME, name, T_SETS, H)
+        ref = sim.run(RunSpec(case=case, method=method, T=T_SETS, h=H, scheme="jacobi"))
+        assert ref.status == "ok" and _diff(data, ref.data) <= TOL, name
+        out[name] = data[:, COLUMNS.index("X"):]
+    _assert_sets_differ(out)
+
+
+def test_ecos_selects_parameter_sets_by_name(sim):
+    """ecos (ecospy, parallel stepping) applies the set named in ``init``; it is
+    the harness's ``jacobi`` scheme bit for bit."""
+    _ecospy()
+    out = {}
+    for name, case, method in SETS:
+        data = run_ssp_ecos(BUILD / SSP_NAME, name, T_SETS, H)
+        ref = sim.run(RunSpec(case=case, method=method, T=T_SETS, h=H, scheme="jacobi"))
+        assert ref.status == "ok" and _diff(data, ref.data) <= TOL, name
+        out[name] = data[:, COLUMNS.index("X"):]
+    _assert_sets_differ(out)
+    # ... and it is not the Gauss-Seidel scheme
+    gs = sim.run(RunSpec(case=1, method="BSMC", T=T_SETS, h=H))
+    assert _diff(out["case1_BSMC"], gs.columns(CTL_NAMES)) > 1.0
+    with pytest.raises(ValueError, match="'case1_PID'"):
+        run_ssp_ecos(BUILD / SSP_NAME, "case1_PID", 0.1, H)
+
+
+@pytest.mark.parametrize("case,method", [(1, "NTSMC"), (2, "BDSC_ESO")])
+def test_ssp_in_ecos_equals_harness_jacobi(sim, case, method):
+    _ecospy()
+    data = run_ssp_ecos(BUILD / SSP_NAME, f"case{case}_{method}", T, H)
+    ref = sim.run(RunSpec(case=case, method=method, T=T, h=H, scheme="jacobi"))
+    assert ref.status == "ok"
+    assert _diff(data, ref.data) <= TOL
+
+
+def _ecos_cli(tmp_path, *args):
+    exe = ecos_command()
+    r = subprocess.run([str(exe), "simulate", "--path", str(BUILD / SSP_NAME), "--stepSize", repr(H),
+                        *args], capture_output=True, text=True, cwd=tmp_path, env=ecos_environment(),
+                       timeout=600)
+    assert r.returncode == 0, r.stdout + r.stderr
+    with open(tmp_path / "AUVClosedLoop.csv") as f:
+        header = [h.strip() for h in f.readline().split(",")]
+    data = np.loadtxt(tmp_path / "AUVClosedLoop.csv", delimiter=",", skiprows=1)
+    return r, header, data
+
+
+@pytest.mark.parametrize("parallel", [True, False], ids=["parallel", "noParallel"])
+def test_ecos_command_line_parameter_set(sim, tmp_path, parallel):
+    """``ecos simulate --parameterSet <set>``: its CSV (row 0 after
+    initialisation, row k after step k; values with 6 decimals, time with 6
+    digits) against the harness."""
+    _ecospy()
+    for name, case, method in SETS:
+        r, header, data = _ecos_cli(tmp_path, "--stopTime", repr(T_SETS), "--parameterSet", name,
+                                    "-l", "debug", *([] if parallel else ["--noParallel"]))
+        assert f"Parameterset '{name}' applied to 3 instances" in r.stdout + r.stderr
+        ref = sim.run(RunSpec(case=case, method=method, T=T_SETS, h=H, scheme="jacobi"))
+        n = len(ref.data)
+        assert data.shape[0] == n + 1
+        col = {h: i for i, h in enumerate(header)}
+        assert _diff(data[:n, col["time"]], ref.time) <= 1e-5      # written with 6 digits
+        plant = data[:n, [col[f"plant::{v}[REAL]"] for v in STATE_NAMES]]
+        ctl = data[1:, [col[f"controller::{v}[REAL]"] for v in CTL_NAMES]]
+        assert _diff(plant, ref.columns(STATE_NAMES)) <= 1e-6, name
+        assert _diff(ctl, ref.columns(CTL_NAMES)) <= 1e-6, name
+        assert data[0, col["controller::method[INT]"]] == METHODS[method]
 
 
 @pytest.mark.parametrize("case,method", [(1, "Proposed"), (2, "BSMC")])
