@@ -6,8 +6,9 @@ fmpy (``fmpy.ssp.simulation.simulate_ssp``), libcosim
 Typical use::
 
     run_ssp_ecos("build/AUVClosedLoop.ssp", "case1_BSMC", stop_time=5, h=2**-7)
-    # or:  ecos simulate --path build/AUVClosedLoop.ssp --parameterSet case1_BSMC \\
-    #          --stepSize 0.01 --stopTime 5
+    # or ecos's own command line tool (python -m harness.ssp ARGS runs ecos ARGS):
+    #   python -m harness.ssp simulate --path build/AUVClosedLoop.ssp \\
+    #       --parameterSet case1_BSMC --stepSize 0.01 --stopTime 5
 
 Every case and method is one named parameter set ``case<N>_<method>``
 (:func:`parameter_set_names`). The package holds
@@ -284,9 +285,30 @@ def _import_ecospy():
     return ecospy
 
 
+def _elf_interpreter(path):
+    """The program interpreter (``PT_INTERP``, the dynamic loader) of a 64-bit
+    little-endian ELF executable, or None."""
+    import struct
+    with open(path, "rb") as f:
+        head = f.read(64)
+        if head[:6] != b"\x7fELF\x02\x01":
+            return None
+        phoff, = struct.unpack_from("<Q", head, 0x20)
+        phentsize, phnum = struct.unpack_from("<HH", head, 0x36)
+        for i in range(phnum):
+            f.seek(phoff + i * phentsize)
+            p_type, _, p_offset, _, _, p_filesz = struct.unpack("<IIQQQQ", f.read(40))
+            if p_type == 3:                             # PT_INTERP
+                f.seek(p_offset)
+                return f.read(p_filesz).rstrip(b"\0").decode()
+    return None
+
+
 def ecos_command():
-    """The path of the ``ecos`` command line tool shipped in ecospy (run it with
-    :func:`ecos_environment`)."""
+    """The command (argument list) that starts the ``ecos`` command line tool
+    shipped in ecospy; run it with :func:`ecos_environment`. ecospy 0.7.2's
+    wheel installs the binary without its executable bit: then it is started
+    through its dynamic loader, leaving the installed package as it is."""
     import importlib.util
     spec = importlib.util.find_spec("ecospy")
     if spec is None:
@@ -294,7 +316,12 @@ def ecos_command():
     exe = Path(spec.origin).parent / "binaries" / ("ecos.exe" if os.name == "nt" else "ecos")
     if not exe.exists():
         raise FileNotFoundError(f"ecospy has no ecos command line tool at {exe}")
-    return exe
+    if os.access(exe, os.X_OK):
+        return [str(exe)]
+    loader = _elf_interpreter(exe)
+    if loader is None or not os.access(loader, os.X_OK):
+        raise PermissionError(f"{exe} is not executable and has no usable ELF loader ({loader})")
+    return [loader, str(exe)]
 
 
 def run_ssp_ecos(ssp_path, name, stop_time, h):
@@ -324,3 +351,10 @@ def run_ssp_ecos(ssp_path, name, stop_time, h):
     finally:
         sim.free()
     return rows
+
+
+if __name__ == "__main__":
+    # python -m harness.ssp simulate --path build/AUVClosedLoop.ssp --parameterSet case1_BSMC ...
+    # runs ecospy's ecos command line tool with the arguments given
+    cmd = ecos_command()
+    os.execve(cmd[0], cmd + sys.argv[1:], ecos_environment())

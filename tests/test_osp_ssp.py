@@ -314,11 +314,34 @@ def test_ssp_in_ecos_equals_harness_jacobi(sim, case, method):
     assert _diff(data, ref.data) <= TOL
 
 
-def _ecos_cli(tmp_path, *args):
-    exe = ecos_command()
-    r = subprocess.run([str(exe), "simulate", "--path", str(BUILD / SSP_NAME), "--stepSize", repr(H),
-                        *args], capture_output=True, text=True, cwd=tmp_path, env=ecos_environment(),
-                       timeout=600)
+def test_ecos_ignores_an_fmu_error(fmus):
+    """What the README and harness/ssp.py say of ecos 0.7.2: the controller
+    rejects k_x = -1 in fmi2ExitInitializationMode (fmi2Error), ecos's init
+    reports success and the steps give zero outputs."""
+    ecospy = _ecospy()
+    X = {}
+    for k_x in (-1.0, 1.0):
+        ss = ecospy.EcosSimulationStructure()
+        ss.add_model("controller", str(fmus["AUVController"]))
+        ss.add_parameter_set("p", {"controller::k_x": k_x})
+        sim = ecospy.EcosSimulation(structure=ss, step_size=H)
+        try:
+            assert sim.init(parameter_set="p") is True
+            sim.step(3)
+            assert sim.get_real("controller::k_x") == k_x
+            X[k_x] = [sim.get_real(f"controller::{n}") for n in ("X", "M", "N")]
+        finally:
+            sim.free()
+    assert X[-1.0] == [0.0, 0.0, 0.0]
+    assert X[1.0][0] > 100.0           # the same controller with a valid k_x does compute
+
+
+def _ecos_cli(tmp_path, *args, via_harness=False):
+    """ecos's command line tool: directly, or as ``python -m harness.ssp`` (README)."""
+    cmd = [sys.executable, "-m", "harness.ssp"] if via_harness else ecos_command()
+    r = subprocess.run([*cmd, "simulate", "--path", str(BUILD / SSP_NAME), "--stepSize", repr(H),
+                        *args], capture_output=True, text=True, cwd=tmp_path,
+                       env=None if via_harness else ecos_environment(), timeout=600)
     assert r.returncode == 0, r.stdout + r.stderr
     with open(tmp_path / "AUVClosedLoop.csv") as f:
         header = [h.strip() for h in f.readline().split(",")]
@@ -328,13 +351,15 @@ def _ecos_cli(tmp_path, *args):
 
 @pytest.mark.parametrize("parallel", [True, False], ids=["parallel", "noParallel"])
 def test_ecos_command_line_parameter_set(sim, tmp_path, parallel):
-    """``ecos simulate --parameterSet <set>``: its CSV (row 0 after
+    """``ecos simulate --parameterSet <set>`` (``--noParallel`` through
+    ``python -m harness.ssp``, as the README shows it): its CSV (row 0 after
     initialisation, row k after step k; values with 6 decimals, time with 6
     digits) against the harness."""
     _ecospy()
     for name, case, method in SETS:
         r, header, data = _ecos_cli(tmp_path, "--stopTime", repr(T_SETS), "--parameterSet", name,
-                                    "-l", "debug", *([] if parallel else ["--noParallel"]))
+                                    "-l", "debug", *([] if parallel else ["--noParallel"]),
+                                    via_harness=not parallel)
         assert f"Parameterset '{name}' applied to 3 instances" in r.stdout + r.stderr
         ref = sim.run(RunSpec(case=case, method=method, T=T_SETS, h=H, scheme="jacobi"))
         n = len(ref.data)
