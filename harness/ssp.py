@@ -63,8 +63,12 @@ What each importer computes (read from their sources, confirmed by the tests):
   in parallel threads (TBB); its command line tool has ``--noParallel``, the
   C API used by ecospy has no serial option. ecos 0.7.2 ignores an FMU's
   ``fmi2Error`` (in ``fmi2ExitInitializationMode`` or ``fmi2DoStep``): a
-  parameter an FMU rejects gives a run of zero outputs, not an error.
+  parameter an FMU rejects gives a run of zero outputs, not an error. It
+  leaves the folder it unpacks an ``.ssp`` into (``ecos_ssp_<uuid>``, 1 MB) in
+  the temporary directory: :func:`run_ssp_ecos` and ``python -m harness.ssp``
+  give it a ``TMPDIR`` of their own and remove it.
 """
+import contextlib
 import ctypes
 import os
 import subprocess
@@ -277,6 +281,23 @@ def ecos_environment():
     return env
 
 
+@contextlib.contextmanager
+def _ecos_scratch():
+    """A temporary directory that is ``TMPDIR`` while ecos runs, removed after:
+    ecos 0.7.2 leaves the ``ecos_ssp_<uuid>`` folder it unpacks an ``.ssp`` into
+    in the temporary directory (about 1 MB a run)."""
+    with tempfile.TemporaryDirectory(prefix="ecos_") as tmp:   # Python's own tempdir is fixed first
+        old = os.environ.get("TMPDIR")
+        os.environ["TMPDIR"] = tmp
+        try:
+            yield tmp
+        finally:
+            if old is None:
+                del os.environ["TMPDIR"]
+            else:
+                os.environ["TMPDIR"] = old
+
+
 def _import_ecospy():
     tbb = Path(sys.prefix) / "lib" / "libtbb.so.12"
     if tbb.exists():     # found by soname when libecosc.so is loaded next
@@ -334,27 +355,37 @@ def run_ssp_ecos(ssp_path, name, stop_time, h):
     _check_name(name)
     ecospy = _import_ecospy()
     n = int(round(stop_time / h))
-    sim = ecospy.EcosSimulation(ssp_path=str(ssp_path), step_size=h)
-    try:
-        if not sim.init(parameter_set=name):
-            raise RuntimeError(f"ecos could not initialise {ssp_path}: {ecospy.EcosLib.get_last_error()}")
-        get = sim.get_real
-        at_t = [f"plant::{v}" for v in STATE_NAMES + TRUE_NAMES] + [f"trajectory::{v}" for v in REF_NAMES]
-        after = [f"controller::{v}" for v in CTL_NAMES]
-        rows = np.empty((n, 1 + len(at_t) + len(after)))
-        for k in range(n):
-            rows[k, 0] = sim.get_time()
-            rows[k, 1:1 + len(at_t)] = [get(v) for v in at_t]
-            sim.step()
-            rows[k, 1 + len(at_t):] = [get(v) for v in after]
-        sim.terminate()
-    finally:
-        sim.free()
+    with _ecos_scratch():
+        sim = ecospy.EcosSimulation(ssp_path=str(ssp_path), step_size=h)
+        try:
+            if not sim.init(parameter_set=name):
+                raise RuntimeError(f"ecos could not initialise {ssp_path}: "
+                                   f"{ecospy.EcosLib.get_last_error()}")
+            get = sim.get_real
+            at_t = [f"plant::{v}" for v in STATE_NAMES + TRUE_NAMES] + \
+                [f"trajectory::{v}" for v in REF_NAMES]
+            after = [f"controller::{v}" for v in CTL_NAMES]
+            rows = np.empty((n, 1 + len(at_t) + len(after)))
+            for k in range(n):
+                rows[k, 0] = sim.get_time()
+                rows[k, 1:1 + len(at_t)] = [get(v) for v in at_t]
+                sim.step()
+                rows[k, 1 + len(at_t):] = [get(v) for v in after]
+            sim.terminate()
+        finally:
+            sim.free()
     return rows
+
+
+def main(argv=None):
+    """``python -m harness.ssp ARGS``: ecospy's ``ecos ARGS`` (its exit status),
+    with :func:`ecos_environment` and a temporary directory of its own."""
+    cmd = ecos_command()
+    with tempfile.TemporaryDirectory(prefix="ecos_") as tmp:
+        env = {**ecos_environment(), "TMPDIR": tmp}
+        return subprocess.run(cmd + list(sys.argv[1:] if argv is None else argv), env=env).returncode
 
 
 if __name__ == "__main__":
     # python -m harness.ssp simulate --path build/AUVClosedLoop.ssp --parameterSet case1_BSMC ...
-    # runs ecospy's ecos command line tool with the arguments given
-    cmd = ecos_command()
-    os.execve(cmd[0], cmd + sys.argv[1:], ecos_environment())
+    sys.exit(main())

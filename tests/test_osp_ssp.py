@@ -339,10 +339,15 @@ def test_ecos_ignores_an_fmu_error(fmus):
 def _ecos_cli(tmp_path, *args, via_harness=False):
     """ecos's command line tool: directly, or as ``python -m harness.ssp`` (README)."""
     cmd = [sys.executable, "-m", "harness.ssp"] if via_harness else ecos_command()
+    scratch = tmp_path / "scratch"
+    scratch.mkdir(exist_ok=True)
     r = subprocess.run([*cmd, "simulate", "--path", str(BUILD / SSP_NAME), "--stepSize", repr(H),
                         *args], capture_output=True, text=True, cwd=tmp_path,
-                       env=None if via_harness else ecos_environment(), timeout=600)
+                       env=None if via_harness else {**ecos_environment(), "TMPDIR": str(scratch)},
+                       timeout=600)
     assert r.returncode == 0, r.stdout + r.stderr
+    if not via_harness:     # ecos 0.7.2 leaves the unpacked .ssp behind (harness.ssp cleans up)
+        assert any(scratch.glob("ecos_ssp_*/SystemStructure.ssd"))
     with open(tmp_path / "AUVClosedLoop.csv") as f:
         header = [h.strip() for h in f.readline().split(",")]
     data = np.loadtxt(tmp_path / "AUVClosedLoop.csv", delimiter=",", skiprows=1)
