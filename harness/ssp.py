@@ -32,7 +32,8 @@ Why this layout: no one mechanism of SSP 1.0 reaches all three tools.
   ``ssv:ParameterSet``; ``--parameterSet <set>`` (``init(parameter_set=...)``)
   applies the set of that name. Without one it applies none (the FMUs' start
   values), and an unknown name is applied to 0 instances without an error:
-  :func:`run_ssp_ecos` checks the name first.
+  :func:`run_ssp_ecos` and ``python -m harness.ssp`` check the name first
+  (:func:`ecos_parameter_sets`).
 * libcosim (libcosimc's ``cosim_ssp_execution_create``) applies each
   component's first binding and ignores system-level ones; it cannot be given
   a set name, but it loads any ``.ssd`` file it is given a path to: the
@@ -84,7 +85,8 @@ from .cases import CASES, METHODS, STATE_NAMES
 from .osp import CONNECTIONS, LOOP, _ns_step, _quiet, _types, case_parameters, record
 
 __all__ = ["SSP_NAME", "ssd", "ssv", "write_ssp", "parameter_set_names", "fmpy_parameter_set",
-           "run_ssp_fmpy", "run_ssp_libcosim", "run_ssp_ecos", "ecos_command", "ecos_environment"]
+           "run_ssp_fmpy", "run_ssp_libcosim", "run_ssp_ecos", "ecos_parameter_sets", "ecos_command",
+           "ecos_environment"]
 
 SSP_NAME = "AUVClosedLoop.ssp"
 SSD_NAME = "AUVClosedLoop"
@@ -352,7 +354,10 @@ def run_ssp_ecos(ssp_path, name, stop_time, h):
     :data:`harness.master.COLUMNS` (plant and trajectory outputs at ``t_k``,
     controller outputs of its step from ``t_k``)."""
     from .master import CTL_NAMES, REF_NAMES, TRUE_NAMES
-    _check_name(name)
+    names = ecos_parameter_sets(ssp_path)
+    if name not in names:       # ecos would apply it to no instance and run on
+        raise ValueError(f"parameter set = {name!r} is not in {ssp_path}; choose one of "
+                         f"{', '.join(names) or '(none)'}")
     ecospy = _import_ecospy()
     n = int(round(stop_time / h))
     with _ecos_scratch():
@@ -377,13 +382,55 @@ def run_ssp_ecos(ssp_path, name, stop_time, h):
     return rows
 
 
+def ecos_parameter_sets(ssp_path):
+    """The parameter set names ecos finds in an ``.ssp`` (or SSP folder): the
+    ``ssv:ParameterSet`` names of the component bindings of its
+    ``SystemStructure.ssd``, in order of first appearance."""
+    path = Path(ssp_path)
+    if path.is_dir():
+        xml = (path / "SystemStructure.ssd").read_bytes()
+    else:
+        with zipfile.ZipFile(path) as z:
+            xml = z.read("SystemStructure.ssd")
+    root = ET.fromstring(xml)
+    names = []
+    for ps in root.iterfind("ssd:System/ssd:Elements/ssd:Component/ssd:ParameterBindings/"
+                            "ssd:ParameterBinding/ssd:ParameterValues/ssv:ParameterSet", NS):
+        if ps.get("name") not in names:
+            names.append(ps.get("name"))
+    return names
+
+
+def _option(args, flag):
+    for i, a in enumerate(args):
+        if a == flag and i + 1 < len(args):
+            return args[i + 1]
+        if a.startswith(flag + "="):
+            return a.split("=", 1)[1]
+    return None
+
+
 def main(argv=None):
     """``python -m harness.ssp ARGS``: ecospy's ``ecos ARGS`` (its exit status),
-    with :func:`ecos_environment` and a temporary directory of its own."""
-    cmd = ecos_command()
+    with :func:`ecos_environment` and a temporary directory of its own. A
+    ``--parameterSet`` the package does not have is an error here (ecos would
+    apply it to no instance and run on)."""
+    args = list(sys.argv[1:] if argv is None else argv)
+    try:
+        cmd = ecos_command()
+        name, path = _option(args, "--parameterSet"), _option(args, "--path")
+        if name is not None and path is not None and Path(path).exists() and \
+                (Path(path).is_dir() or path.endswith(".ssp")):
+            names = ecos_parameter_sets(path)
+            if name not in names:
+                raise ValueError(f"--parameterSet = {name!r} is not in {path}; choose one of "
+                                 f"{', '.join(names) or '(none)'}")
+    except (ImportError, OSError, ValueError, KeyError, zipfile.BadZipFile, ET.ParseError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     with tempfile.TemporaryDirectory(prefix="ecos_") as tmp:
         env = {**ecos_environment(), "TMPDIR": tmp}
-        return subprocess.run(cmd + list(sys.argv[1:] if argv is None else argv), env=env).returncode
+        return subprocess.run(cmd + args, env=env).returncode
 
 
 if __name__ == "__main__":

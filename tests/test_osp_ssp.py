@@ -26,8 +26,9 @@ pytest.importorskip("libcosimpy", reason="libcosimpy is a test dependency (pip i
 from harness.cases import CASES, METHODS, STATE_NAMES  # noqa: E402
 from harness.master import COLUMNS, CTL_NAMES, REF_NAMES, TRUE_NAMES, CoSimulation, RunSpec  # noqa: E402
 from harness.osp import CONNECTIONS, GROUP_CONNECTIONS, LOOP, run_libcosim  # noqa: E402
-from harness.ssp import (SSP_NAME, ecos_command, ecos_environment, fmpy_parameter_set,  # noqa: E402
-                         parameter_set_names, run_ssp_ecos, run_ssp_fmpy, run_ssp_libcosim)
+from harness.ssp import (SSP_NAME, ecos_command, ecos_environment, ecos_parameter_sets,  # noqa: E402
+                         fmpy_parameter_set, parameter_set_names, run_ssp_ecos, run_ssp_fmpy,
+                         run_ssp_libcosim)
 
 ROOT = Path(__file__).resolve().parents[1]
 BUILD = ROOT / "build"
@@ -301,8 +302,24 @@ def test_ecos_selects_parameter_sets_by_name(sim):
     # ... and it is not the Gauss-Seidel scheme
     gs = sim.run(RunSpec(case=1, method="BSMC", T=T_SETS, h=H))
     assert _diff(out["case1_BSMC"], gs.columns(CTL_NAMES)) > 1.0
+    assert ecos_parameter_sets(BUILD / SSP_NAME) == parameter_set_names()
     with pytest.raises(ValueError, match="'case1_PID'"):
         run_ssp_ecos(BUILD / SSP_NAME, "case1_PID", 0.1, H)
+
+
+def test_ecos_command_line_rejects_unknown_parameter_set(tmp_path):
+    """ecos itself runs on with a set it does not have ("applied to 0
+    instances", exit 0); ``python -m harness.ssp`` stops with one line."""
+    _ecospy()
+    r = subprocess.run([sys.executable, "-m", "harness.ssp", "simulate", "--path", str(BUILD / SSP_NAME),
+                        "--stepSize", "0.01", "--stopTime", "0.1", "--parameterSet", "case3_BSMC"],
+                       capture_output=True, text=True, cwd=tmp_path)
+    assert r.returncode == 2 and "'case3_BSMC'" in r.stderr and "case1_BSMC" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and not (tmp_path / "AUVClosedLoop.csv").exists()
+    r, header, data = _ecos_cli(tmp_path, "--stopTime", "0.1", "--parameterSet", "case3_BSMC",
+                                "-l", "debug")
+    assert "Parameterset 'case3_BSMC' applied to 0 instances" in r.stdout + r.stderr
+    assert data.shape[0] == 13          # ecos ran (12 steps of 2^-7 s, and the initial row)
 
 
 @pytest.mark.parametrize("case,method", [(1, "NTSMC"), (2, "BDSC_ESO")])
