@@ -1,6 +1,7 @@
 """Self-checking FMUs: each FMU's reference result (``extra/org.fmi-standard.fmi-ls-ref/``,
-recorded by build_fmu.py, see harness/refresults.py), replayed through fmpy,
-and the external-dependencies note."""
+recorded by build_fmu.py, see harness/refresults.py), replayed through fmpy and checked
+against the pinned golden traces of tests/golden/ (not against a fresh run of the same
+build), and the external-dependencies note."""
 import sys
 import zipfile
 from pathlib import Path
@@ -12,7 +13,9 @@ import pytest
 from fmpy import read_model_description, simulate_fmu
 from fmpy.util import read_csv
 
-from harness.master import CTL_NAMES, CoSimulation, RunSpec
+from harness import golden
+from harness.cases import STATE_NAMES
+from harness.master import CTL_NAMES
 from harness.refresults import LS_REF, MODELS, STEP, STOP_TIME
 
 FMI_LS = "{http://fmi-standard.org/fmi-ls-manifest}"
@@ -96,23 +99,75 @@ def test_reference_result_replays_in_fmpy(fmus, tmp_path, model):
     assert any(np.ptp(ref[n]) > 0.1 for n in outputs)
 
 
-def test_controller_reference_is_the_closed_loop(fmus, tmp_path):
-    """The controller's reference output, replayed from the recorded inputs,
-    reproduces the closed loop it was recorded from (row k+1 of fmpy = the
-    command of the loop's step from t_k). Not bit for bit: fmpy's simulate_fmu
-    steps with h_k = (k+1)*0.01 - k*0.01, which differs from 0.01 in the last
-    bits (the harness passes h itself); the law turns that into at most ~2e-10
-    over 10 s (measured 1.97e-10 N in X, M, N)."""
+def _golden_rows(name, t_max):
+    """Rows of golden trace ``name`` (tests/golden/) with ``t < t_max``: (steps k, trace)."""
+    g = golden.read(golden.GOLDEN_DIR / f"{name}.csv")
+    keep = g.column("time") < t_max - 1e-9
+    return g.header["k"][keep], g.data[keep], g.columns
+
+
+def test_controller_inputs_are_the_golden_closed_loop(fmus, tmp_path):
+    """``AUVController_in.csv`` at the golden's sampled steps equals the pinned case-1
+    Proposed trace (measured state at t_k), bit for bit."""
+    signals = read_csv(str(_manifest(_extract(fmus["AUVController"], tmp_path))["input"]))
+    k, rows, cols = _golden_rows("case1_Proposed", STOP_TIME)
+    assert len(signals) == round(STOP_TIME / STEP) and len(k) == 100
+    for n in ("time",) + STATE_NAMES:
+        assert np.array_equal(signals[n][k], rows[:, cols.index(n)]), n
+
+
+def test_plant_reference_matches_golden(fmus, tmp_path):
+    """``AUVPlant_in.csv`` carries the golden case-1 Proposed command and
+    ``AUVPlant_out.csv`` equals the pinned plant reference, bit for bit."""
+    files = _manifest(_extract(fmus["AUVPlant"], tmp_path))
+    signals = read_csv(str(files["input"]))
+    k, rows, cols = _golden_rows("case1_Proposed", STOP_TIME)
+    for n in ("time", "X", "M", "N"):
+        assert np.array_equal(signals[n][k], rows[:, cols.index(n)]), n
+    ref = read_csv(str(files["result"]))
+    g = golden.read(golden.GOLDEN_DIR / f"{golden.PLANT_REFERENCE}.csv")
+    assert g.header["k"][-1] == len(ref) - 1
+    for n in g.columns:
+        assert np.array_equal(ref[n][g.header["k"]], g.column(n)), n
+
+
+def test_controller_reference_output_is_the_golden_closed_loop(fmus, tmp_path):
+    """``AUVController_out.csv`` (fmpy.simulate_fmu replaying the recorded inputs)
+    against the pinned case-1 Proposed trace: row k+1 of fmpy is the command of the
+    loop's step from t_k, row 0 the output of initialization mode (= tau_0, which the
+    first doStep recomputes). Bit for bit up to the first step where fmpy's step
+    h_k = t_{k+1} - t_k differs from 0.01 in the last bits (the harness passes h
+    itself); after it within 1e-8 (the law turns the step jitter into ~2e-10 N over
+    10 s)."""
     ref = read_csv(str(_manifest(_extract(fmus["AUVController"], tmp_path))["result"]))
-    with CoSimulation(Path(fmus["AUVController"]).parent) as sim:
-        loop = sim.run(RunSpec(case=1, method="Proposed", T=STOP_TIME, h=STEP))
-    got = np.column_stack([ref[n] for n in CTL_NAMES])[1:]
-    diff = float(np.max(np.abs(got - loop.columns(CTL_NAMES))))
-    print(f"controller reference vs closed loop: max abs difference {diff:.3g}")
-    assert diff <= 1e-8
-    first = int(np.argmax(np.max(np.abs(got - loop.columns(CTL_NAMES)), axis=1) > 0))
+    k, rows, cols = _golden_rows("case1_Proposed", STOP_TIME)
+    names = [n for n in CTL_NAMES if n in cols]
+    assert names == ["X", "M", "N", "tau_du_hat", "tau_dq_hat", "tau_dr_hat"]
+    want = rows[:, [cols.index(n) for n in names]]
+    got = np.column_stack([ref[n] for n in names])
+    assert np.array_equal(got[0], want[0])                 # initialization mode: tau_0
+    diff = np.max(np.abs(got[k + 1] - want), axis=1)
     h = np.diff(ref["time"])
-    assert first > 0 and h[first] != STEP     # the first differing step is one with h_k != h
+    jitter = int(np.argmax(h != STEP))                     # doStep index of the first h_k != h
+    assert jitter > 0 and h[jitter] != STEP
+    exact = k < jitter
+    assert exact.any() and np.all(diff[exact] == 0.0), diff[exact].max()
+    print(f"controller reference vs golden: max abs difference {diff.max():.3g} "
+          f"(exact before step {jitter})")
+    assert diff.max() <= 1e-8
+    assert np.ptp(want[:, 0]) > 100.0                       # the command moves
+
+
+def test_trajectory_reference_is_eq_44(fmus, tmp_path):
+    """``ReferenceTrajectory_out.csv`` against eq. (44) of the paper, typed here."""
+    ref = read_csv(str(_manifest(_extract(fmus["ReferenceTrajectory"], tmp_path))["result"]))
+    t = ref["time"]
+    want = {"x_r": 40 * np.sin(0.05 * t), "y_r": 40 * np.cos(0.05 * t), "z_r": 10 * np.sin(0.1 * t),
+            "xd_r": 2 * np.cos(0.05 * t), "yd_r": -2 * np.sin(0.05 * t), "zd_r": np.cos(0.1 * t),
+            "xdd_r": -0.1 * np.sin(0.05 * t), "ydd_r": -0.1 * np.cos(0.05 * t),
+            "zdd_r": -0.1 * np.sin(0.1 * t)}
+    for n, w in want.items():
+        assert np.max(np.abs(ref[n] - w)) <= 1e-12, n
 
 
 @pytest.mark.parametrize("model", MODELS)
