@@ -1,4 +1,4 @@
-"""In-process cost of the FMU run-time code (issue 6, item 5): median over repeats.
+"""In-process cost of the FMU run-time code: median over repeats.
 
     .venv/bin/python benchmarks/perf_bench.py [--repeats 9] [--n 3000]
 

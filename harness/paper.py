@@ -118,7 +118,7 @@ def paper(out="results", fmu_dir="build", jobs=None, T=None, quick=False, progre
                                 "implicit": series["benchmark"][(case, "Proposed")]},
                                fig / f"sto_discretization_case{case}.png")
     path = out / "REPORT.md"
-    from .study_report import study_sections          # issue 9: the studies section
+    from .study_report import study_sections          # the report's studies section
     text = report(main, studies, meta) + study_sections(out, fmu_dir, jobs, T, quick, progress)
     path.write_text(text, encoding="utf-8")
     return path

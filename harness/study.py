@@ -211,7 +211,7 @@ def _value(which, short, var, value, key):
 
 def _check_physical(which, short, value, where):
     """Reject values an FMU would refuse at initialisation, before any run starts
-    (a failed initialisation can leave a PythonFMU instance unusable, issue 6).
+    (a failed initialisation could leave a PythonFMU instance unusable).
 
     The FMUs' rules: masses and inertias > 0, damping and ``W_GML`` >= 0; in the
     controller the exponents ``<method>_p``, ``<method>_q`` lie in (0, 1), limits

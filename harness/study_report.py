@@ -1,4 +1,4 @@
-"""The studies section of ``make paper``'s REPORT.md (issue 9).
+"""The studies section of ``make paper``'s REPORT.md.
 
 :func:`study_sections` runs the studies that explain the reproduction's main
 findings, on one dask LocalCluster, stores them under ``results/studies/``

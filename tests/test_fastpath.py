@@ -2,7 +2,7 @@
 readable composition of the laws they write out.
 
 ``Controller`` and ``Plant.step`` inline the one-line laws of kinematic.py,
-dsc.py, observers.py, laws.py and vehicle.py for speed (issue 6). The
+dsc.py, observers.py, laws.py and vehicle.py for speed. The
 readable compositions below call those functions exactly as the code did
 before the speed-up; every output, every state and every error message must be
 identical: floats are compared by ``repr`` (exact, including the sign of zero),

@@ -1,4 +1,4 @@
-"""Explicit tests of the FMI boundary (issue 6, items 2-7 of the findings), each
+"""Explicit tests of the FMI boundary (the failure modes found in the PythonFMU build), each
 in a fresh interpreter through fmpy: unusual unzip folders, wrong GUID and
 interface type, the same FMU simulated several times in one process, bad
 step sizes, a poisoning step, a parameter that would hang, and the memory of
@@ -75,7 +75,7 @@ def test_wrong_guid_and_model_exchange_return_null_with_message(fmus, name):
 
 def test_simulate_fmu_repeatedly_in_one_process(fmus):
     """fmpy.simulate_fmu of each FMU 5 times in one process: every run
-    works and gives identical results (issue 6, finding 2)."""
+    works and gives identical results."""
     r = run_script(r'''
     import numpy as np
     from fmpy import simulate_fmu

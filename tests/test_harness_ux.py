@@ -1,4 +1,4 @@
-"""The harness as a new user meets it (issue 8): the README snippet and the examples
+"""The harness as a new user meets it: the README snippet and the examples
 run as scripts, ``--set`` means what it says, CLI runs never replace files, grids and
 output paths are checked before a run, the master is lean and bit-identical to a
 straightforward loop, memory is bounded, figures mark what diverged or got lost.

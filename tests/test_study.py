@@ -1,4 +1,4 @@
-"""Study files, run ids, the Parquet store and dask execution (issue 9).
+"""Study files, run ids, the Parquet store and dask execution.
 
 FMUs run in subprocesses only (the CLI, a dask scheduler and workers started
 as separate processes on 127.0.0.1); parsing and planning run here.
@@ -182,7 +182,7 @@ def test_study_in_process_stores_every_outcome_and_skips_finished(fmus, tmp_path
 def test_failed_run_is_stored_with_its_reason(fmus, tmp_path):
     """A run an FMU rejects at initialisation becomes a 'failed' row, not a crash. The
     invalid value bypasses the study file's checks on purpose; it is the process's
-    last run (issue 6: a failed PythonFMU instance may not be reusable)."""
+    last run (a failed instance of the former PythonFMU build was not reusable)."""
     code = textwrap.dedent(f"""
         import json
         from harness.execute import run_specs
@@ -197,9 +197,9 @@ def test_failed_run_is_stored_with_its_reason(fmus, tmp_path):
 
 
 def test_run_after_a_failed_run_in_the_same_worker(fmus, tmp_path):
-    """The same worker process runs a good spec after an FMU rejected one. Passes once
-    the native FMI layer (issue 6) lands; with PythonFMU the failed instance can be
-    corrupted, and the harness reloads the FMUs after a failure."""
+    """The same worker process runs a good spec after an FMU rejected one. Passes with
+    the native FMI layer (fmu_src/fmi2); with the former PythonFMU build the failed instance
+    could be corrupted, and the harness reloads the FMUs after a failure."""
     code = textwrap.dedent("""
         import json
         from harness.execute import run_specs

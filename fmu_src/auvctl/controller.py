@@ -200,7 +200,7 @@ class Controller:
     #   4. dynamic-level law and force tau = M (a - f0), limited;
     #   5. (step only, after the outputs proved finite) advance filters and
     #      observers to t_k + h with tau held.
-    # For speed (issue 6: the FMU calls this every communication step) the
+    # For speed (the FMU calls this every communication step) the
     # laws of kinematic.py, dsc.py, observers.py, laws.py and the drift of
     # auvmodel.vehicle are written out here, operation for operation, with
     # shared sines/cosines and per-h constants computed once. The functions
