@@ -222,12 +222,9 @@ def compare(new, golden):
     if new.columns != golden.columns:
         problems.append(f"{name}: columns {new.columns} differ from golden {golden.columns}")
         return problems
-    kn, kg = new.header["k"], golden.header["k"]
-    common = min(len(kn), len(kg))
-    if not np.array_equal(kn[:common], kg[:common]):
-        problems.append(f"{name}: sampled steps differ")
-        return problems
-    a, b = new.data[:common], golden.data[:common]
+    # the steps sampled in both (a run that stops at another step has another last row)
+    kg, i_new, i_old = np.intersect1d(new.header["k"], golden.header["k"], return_indices=True)
+    a, b = new.data[i_new], golden.data[i_old]
     diff = np.abs(a - b)
     same = (a == b) | (np.isnan(a) & np.isnan(b))
     if not same.all():
@@ -235,8 +232,9 @@ def compare(new, golden):
         worst = np.unravel_index(np.nanargmax(np.where(same, 0.0, diff)), diff.shape)
         problems.append(
             f"{name}: first difference at step k = {kg[r]} (t = {b[r, 0]:.6g} s), column "
-            f"{golden.columns[c]}: {a[r, c]!r} against golden {b[r, c]!r}; largest "
-            f"|difference| {diff[worst]:.3g} in {golden.columns[worst[1]]} at t = {b[worst[0], 0]:.6g} s")
+            f"{golden.columns[c]}: {float(a[r, c])!r} against golden {float(b[r, c])!r}; largest "
+            f"|difference| {diff[worst]:.3g} in {golden.columns[worst[1]]} at "
+            f"t = {b[worst[0], 0]:.6g} s")
     elif new.header.get("sha256_all_steps") != golden.header.get("sha256_all_steps"):
         problems.append(f"{name}: the sampled rows are equal but the digest of all steps differs "
                         "(a difference between the sampled steps)")

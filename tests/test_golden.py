@@ -88,6 +88,11 @@ def test_compare_fails_on_one_ulp_a_different_step_count_and_hidden_steps():
     early = parse(text)
     early.header["steps_computed"] = 181
     assert any("steps_computed 181" in p for p in compare(early, ref))
+    shorter = parse(text)              # diverges 80 steps earlier, equal until then
+    shorter.data, shorter.header["k"] = shorter.data[:100], shorter.header["k"][:100]
+    shorter.header["steps_computed"] = 100
+    problems = compare(shorter, ref)
+    assert len(problems) == 1 and "steps_computed 100, golden 182" in problems[0]
     hidden = parse(text)
     hidden.header["sha256_all_steps"] = "0" * 64
     assert any("between the sampled steps" in p for p in compare(hidden, ref))
@@ -117,3 +122,32 @@ def test_check_mode_exits_non_zero_on_a_changed_law(fmus, tmp_path):
     assert "case1_BSMC: first difference at step k = 500" in proc.stderr
     assert "column X" in proc.stderr
     assert golden.COLUMNS[11] == "X"
+
+
+def test_a_changed_gain_fails_exactly_the_runs_that_use_it(tmp_path):
+    """Build the FMUs from a copy of the sources whose Proposed_k1 default is 5.0000001
+    instead of 5: ``--check`` fails for the Proposed runs (and the plant reference, which
+    is driven by the Proposed loop) and for nothing else."""
+    import shutil
+    from pathlib import Path
+    root = Path(__file__).resolve().parents[1]
+    src = tmp_path / "src"
+    for d in ("fmu_src", "plant", "harness"):
+        shutil.copytree(root / d, src / d, ignore=shutil.ignore_patterns("__pycache__"))
+    for f in ("build_fmu.py", "LICENSE", "pyproject.toml"):
+        shutil.copy(root / f, src / f)
+    params = src / "fmu_src" / "auvctl" / "params.py"
+    text = params.read_text()
+    old = '_channels("Proposed_k1", 5.0,'
+    assert text.count(old) == 1
+    params.write_text(text.replace(old, '_channels("Proposed_k1", 5.0000001,'))
+    build = subprocess.run([sys.executable, str(src / "build_fmu.py"), "--out", str(src / "build")],
+                           cwd=src, capture_output=True, text=True, timeout=600)
+    assert build.returncode == 0, build.stderr[-3000:]
+    proc = subprocess.run([sys.executable, "-m", "harness.golden", "--check",
+                           "--fmus", str(src / "build")], capture_output=True, text=True,
+                          timeout=600)
+    assert proc.returncode == 1
+    failed = {line.split(":")[0] for line in proc.stderr.splitlines() if line}
+    assert failed == {"case1_Proposed", "case2_Proposed", "case1_Proposed_jacobi",
+                      PLANT_REFERENCE}, proc.stderr
