@@ -11,7 +11,7 @@ from fmpy import read_model_description
 from auvctl import params as ctl
 from auvmodel.vehicle import PRESETS, VEHICLE_PARAMETER_NAMES
 from auvplant import interface as pi
-from harness.cases import CASES
+from harness.cases import CASES, PRESETS as HARNESS_PRESETS
 
 ROOT = Path(__file__).resolve().parents[1]
 SPEC = ROOT / "docs" / "SPEC.md"
@@ -103,6 +103,9 @@ def test_spec_presets_and_cases_tables():
     presets = {c[0].strip("`"): [float(x) for x in c[1:]] for c in _block("vehicle presets")}
     assert presets == {k: [getattr(p, n) for n in VEHICLE_PARAMETER_NAMES]
                        for k, p in PRESETS.items()}
+    # what the harness hands to plant and controller is the documented preset
+    assert {k: [v[n] for n in VEHICLE_PARAMETER_NAMES] for k, v in HARNESS_PRESETS.items()} \
+        == presets
     cases = {int(c[0]): c for c in _block("cases")}
     assert sorted(cases) == sorted(CASES)
     for n, case in CASES.items():
