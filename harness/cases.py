@@ -1,29 +1,62 @@
 """The paper's simulation cases (SPEC section 5), methods and vehicle presets,
-as plain data the master turns into FMU parameters."""
-from dataclasses import dataclass, field
+as plain data the master turns into FMU parameters.
 
-__all__ = ["Case", "CASES", "METHODS", "METHOD_LABELS", "PRESETS", "SELECTORS", "SWITCH_TIMES",
-           "STATE_NAMES", "method_name", "run_name", "selector_value"]
+Every model fact here is read from the FMU-side packages, never typed again:
+selector names and values from :data:`auvctl.params.SELECTORS`,
+:data:`auvplant.interface.SCENARIO_CHOICES` and
+:data:`auvplant.interface.SHAPE_CHOICES`; vehicle presets from
+:data:`auvmodel.vehicle.PRESETS`; the state names from
+:data:`auvmodel.vehicle.STATE_NAMES`; the cases' initial states from
+:data:`auvplant.interface.CASE_INITIAL_STATES`; the disturbance switching
+instants from :data:`auvplant.disturbances.SCENARIOS`; parameter rules from the
+FMUs' own checks (:data:`PARAMETER_CHECKS`). ``tests/test_consistency.py``
+checks the built FMUs, their documentation, the README, the CLI and the study
+files against these tables.
+"""
+from dataclasses import asdict, dataclass, field
 
-STATE_NAMES = ("x", "y", "z", "theta", "psi", "u", "v", "w", "q", "r")
+from auvctl import params as _ctl
+from auvmodel import vehicle as _vehicle
+from auvplant import interface as _plant
+from auvplant.disturbances import SCENARIOS as _SCENARIOS
 
-#: Controller ``method`` enumeration values (SPEC section 3).
-METHODS = {"BSMC": 1, "BDSC_ESO": 2, "NTSMC": 3, "Proposed": 4}
+__all__ = ["Case", "CASES", "CHANNELS", "METHODS", "METHOD_LABELS", "PARAMETER_CHECKS", "PRESETS",
+           "SELECTORS", "SWITCH_TIMES", "STATE_NAMES", "method_name", "parameter_problem",
+           "run_name", "selector_value"]
+
+STATE_NAMES = _vehicle.STATE_NAMES
+#: Controller channels (surge, pitch, yaw) of the per-channel gains and estimates.
+CHANNELS = _ctl.CHANNELS
+
+#: Controller ``method`` values (SPEC section 3): name -> FMI Integer value.
+METHODS = dict(_ctl.METHODS)
 METHOD_LABELS = {"BSMC": "Method 1 (BSMC)", "BDSC_ESO": "Method 2 (BDSC-ESO)",
                  "NTSMC": "Method 3 (NTSMC)", "Proposed": "Method 4 (Proposed)"}
 
-#: Value names of every selector parameter, per FMU (SPEC sections 3 and 6). The FMUs
-#: type a selector as an FMI Integer (or, in older builds, an Enumeration); the names
-#: are a convenience of the harness, so they live here and work with both.
+
+def _names(choices):
+    return {name: value for value, name, _ in choices}
+
+
+#: Value names of every selector parameter, per FMU (SPEC sections 3 and 6): the FMUs'
+#: own choice tables, as ``{fmu: {selector: {name: value}}}``. Selectors are FMI Integers.
 SELECTORS = {
-    "controller": {
-        "method": METHODS,
-        "sto_discretization": {"explicit": 1, "implicit": 2},
-        "yaw_reference_term": {"derivative": 1, "paper_literal": 2},
-    },
-    "plant": {"scenario": {"none": 0, "case1": 1, "case2": 2}},
-    "trajectory": {"shape": {"spiral_44": 1, "helix_46": 2}},
+    "controller": {name: _names(choices) for name, choices in _ctl.SELECTORS.items()},
+    "plant": {"scenario": _names(_plant.SCENARIO_CHOICES)},
+    "trajectory": {"shape": _names(_plant.SHAPE_CHOICES)},
 }
+
+#: The rule an FMU applies to one parameter value: ``check(name, value)`` returns the
+#: FMU's own message for a bad value, None for a good one (or a name it has no rule for).
+PARAMETER_CHECKS = {"controller": _ctl.parameter_problem,
+                    "plant": _plant.plant_parameter_problem,
+                    "trajectory": _plant.trajectory_parameter_problem}
+
+
+def parameter_problem(fmu, name, value):
+    """What ``fmu`` (``controller``, ``plant``, ``trajectory``) says about ``name = value``
+    at initialisation (None if it accepts it); see :data:`PARAMETER_CHECKS`."""
+    return PARAMETER_CHECKS[fmu](name, value)
 
 
 def selector_value(fmu, name, value):
@@ -62,17 +95,12 @@ def method_name(value):
     return next(n for n, v in METHODS.items() if v == number)
 
 
-#: Vehicle presets (SPEC section 1); the same names go to the plant and to the
-#: controller model. ``remus100``: Prestero (2001), see plant/REMUS100.md.
-PRESETS = {
-    "benchmark": dict(m1=215.0, m2=265.0, m3=265.0, m4=80.0, m5=80.0, d1=70.0, d2=100.0,
-                      d3=100.0, d4=50.0, d5=50.0, W_GML=36.26),
-    "remus100": dict(m1=31.41, m2=65.98, m3=65.98, m4=8.33, m5=8.33, d1=2.43, d2=42.9,
-                     d3=42.9, d4=3.0, d5=3.0, W_GML=5.86),
-}
+#: Vehicle presets (SPEC section 1), :data:`auvmodel.vehicle.PRESETS` as ``{name: {m1: ...}}``;
+#: the same values go to the plant and to the controller model.
+PRESETS = {name: asdict(p) for name, p in _vehicle.PRESETS.items()}
 
-#: Disturbance switching instants of both scenarios [s].
-SWITCH_TIMES = (50.0, 100.0)
+#: Disturbance switching instants of both scenarios [s] (the plant's breakpoints).
+SWITCH_TIMES = _SCENARIOS[1].breakpoints
 
 
 @dataclass(frozen=True)
@@ -90,11 +118,14 @@ class Case:
         return {**{n + "0": v for n, v in zip(STATE_NAMES, self.x0)}, "scenario": self.scenario}
 
 
+_SHAPE, _SCENARIO = SELECTORS["trajectory"]["shape"], SELECTORS["plant"]["scenario"]
 CASES = {
     1: Case(1, "Case 1: variable-pitch spiral (44), small disturbance (45) on 50-100 s",
-            shape=1, scenario=1, x0=(-5.0, 45.0, 3.0, 0.0, 0.0, 0.15, 0.0, 0.0, 0.0, 0.0)),
+            shape=_SHAPE["spiral_44"], scenario=_SCENARIO["case1"], x0=_plant.CASE_INITIAL_STATES[1],
+            switches=_SCENARIOS[_SCENARIO["case1"]].breakpoints),
     2: Case(2, "Case 2: helix (46), persistent multi-frequency disturbance (47)",
-            shape=2, scenario=2, x0=(45.0, 5.0, 0.0, 0.0, 0.0, 0.5, 0.2, 0.2, 0.0, 0.0)),
+            shape=_SHAPE["helix_46"], scenario=_SCENARIO["case2"], x0=_plant.CASE_INITIAL_STATES[2],
+            switches=_SCENARIOS[_SCENARIO["case2"]].breakpoints),
 }
 
 

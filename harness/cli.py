@@ -56,8 +56,7 @@ class _Parser(argparse.ArgumentParser):
 def parse_set(items, fmu_dir):
     """``["NAME=VALUE", ...]`` -> ``{"controller": {...}, "plant": {...}, "trajectory": {...}}``,
     checked against the FMUs' model descriptions. Selectors (``method``, ``shape``, ...)
-    take a name from :data:`harness.cases.SELECTORS` or its number, whether the model
-    description types them as Integer or Enumeration."""
+    take a name from :data:`harness.cases.SELECTORS` or its number (they are FMI Integers)."""
     from fmpy import read_model_description
     out = {k: {} for k in PREFIXES}
     mds = {}
@@ -90,18 +89,6 @@ def _parse_value(fmu, var, text):
             return selector_value(fmu, var.name, text)
         except ValueError as e:
             raise CLIError(str(e)) from None
-    if var.type == "Enumeration":
-        items = {i.name: int(i.value) for i in var.declaredType.items}
-        if text in items:
-            return items[text]
-        try:
-            value = int(text)
-        except ValueError:
-            value = None
-        if value not in items.values():
-            raise CLIError(f"bad value {text!r} for {var.name}: choose one of "
-                           + ", ".join(f"{n} ({v})" for n, v in items.items()))
-        return value
     try:
         value = int(text) if var.type == "Integer" else float(text)
     except ValueError:

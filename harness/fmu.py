@@ -2,7 +2,7 @@
 
 :class:`Slave` loads an FMU once (extracted to a temporary folder), keeps the
 value references by name, sets variables by name with the right FMI type
-(Real, or Integer for enumerations and integers), collects the FMU's log
+(Real or Integer), collects the FMU's log
 messages, and can be reset and reused across runs.
 
 This module imports fmpy only, never the project's ``auvctl``/``auvplant``
@@ -70,7 +70,7 @@ class Slave:
         self.name = name or self.md.modelName
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
         self.vars = {v.name: v for v in self.md.modelVariables}
-        self._int = {v.name for v in self.md.modelVariables if v.type in ("Integer", "Enumeration")}
+        self._int = {v.name for v in self.md.modelVariables if v.type == "Integer"}
         self.messages = []
         self._callbacks = fmi2CallbackFunctions()
         self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log)

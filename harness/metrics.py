@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from .cases import CASES
+from .cases import CASES, CHANNELS
 
 __all__ = ["tracking", "estimation", "control", "convergence_time", "run_metrics",
            "reduction", "outcome", "LOST_MAE", "LOST_WINDOW"]
@@ -17,7 +17,6 @@ AXES = ("x", "y", "z")
 #: ``LOST_WINDOW`` seconds exceeds ``LOST_MAE`` [m].
 LOST_MAE = 1.0
 LOST_WINDOW = 20.0
-CHANNELS = ("u", "q", "r")
 
 
 def tracking(P, P_r):

@@ -50,7 +50,7 @@ import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .cases import CASES, METHODS, PRESETS
+from .cases import CASES, METHODS, PRESETS, SELECTORS, parameter_problem
 from .master import RunSpec
 
 if sys.version_info >= (3, 11):
@@ -63,14 +63,10 @@ __all__ = ["StudyError", "Study", "Run", "load_study", "parse_study", "plan_runs
 
 FMU_FILES = {"controller": "AUVController", "plant": "AUVPlant", "trajectory": "ReferenceTrajectory"}
 
-#: Names of selector values (the FMUs type selectors Integer or Enumeration; numbers work too).
-SELECTOR_NAMES = {
-    ("controller", "method"): dict(METHODS),
-    ("controller", "sto_discretization"): {"explicit": 1, "implicit": 2},
-    ("controller", "yaw_reference_term"): {"derivative": 1, "literal": 2},
-    ("plant", "scenario"): {"none": 0, "case1": 1, "case2": 2},
-    ("trajectory", "shape"): {"spiral": 1, "helix": 2},
-}
+#: Names of selector values (:data:`harness.cases.SELECTORS`, the FMUs' own tables; the FMUs
+#: type selectors FMI Integer, so numbers work too).
+SELECTOR_NAMES = {(fmu, name): names for fmu, table in SELECTORS.items()
+                  for name, names in table.items()}
 
 #: Plant inputs a study may hold constant (additive disturbance [N, N.m]).
 PLANT_INPUTS = ("tau_du_ext", "tau_dv_ext", "tau_dw_ext", "tau_dq_ext", "tau_dr_ext")
@@ -183,10 +179,8 @@ def resolve_name(name, fmu_dir, key="parameter"):
 
 def _value(which, short, var, value, key):
     """Check and convert one value for ``var`` (numbers; selector names)."""
-    if var.type in ("Integer", "Enumeration"):
-        names = dict(SELECTOR_NAMES.get((which, short), {}))
-        if var.type == "Enumeration" and var.declaredType is not None:
-            names.update({i.name: int(i.value) for i in var.declaredType.items})
+    if var.type == "Integer":
+        names = SELECTOR_NAMES.get((which, short), {})
         if isinstance(value, str):
             if value not in names:
                 raise StudyError(f"{key}: bad value {value!r} for {short}; choose one of "
@@ -210,32 +204,12 @@ def _value(which, short, var, value, key):
 
 
 def _check_physical(which, short, value, where):
-    """Reject values an FMU would refuse at initialisation, before any run starts
-    (a failed initialisation can leave a PythonFMU instance unusable, issue 6).
-
-    The FMUs' rules: masses and inertias > 0, damping and ``W_GML`` >= 0; in the
-    controller the exponents ``<method>_p``, ``<method>_q`` lie in (0, 1), limits
-    ``X_max M_max N_max`` and ``delta_bar`` are >= 0, every other gain, ``o`` and
-    filter constant is > 0; the plant's ``n_substeps`` >= 1.
-    """
-    if not isinstance(value, float):
-        if which == "plant" and short == "n_substeps" and value < 1:
-            raise StudyError(f"{where}: n_substeps = {value!r} must be >= 1")
-        return
-    if short in ("m1", "m2", "m3", "m4", "m5"):
-        ok, rule = value > 0, "> 0 (mass or inertia)"
-    elif short in ("d1", "d2", "d3", "d4", "d5", "W_GML"):
-        ok, rule = value >= 0, ">= 0"
-    elif which != "controller":
-        return
-    elif short in ("NTSMC_p", "NTSMC_q", "Proposed_p", "Proposed_q"):
-        ok, rule = 0 < value < 1, "in the open interval (0, 1)"
-    elif short in ("X_max", "M_max", "N_max", "delta_bar"):
-        ok, rule = value >= 0, ">= 0"
-    else:
-        ok, rule = value > 0, "> 0"
-    if not ok:
-        raise StudyError(f"{where}: {short} = {value!r} must be {rule}")
+    """Reject values an FMU would refuse at initialisation, before any run starts (a
+    failed initialisation costs a run and, with some hosts, the FMU instance): the
+    FMU's own rule and message (:func:`harness.cases.parameter_problem`)."""
+    problem = parameter_problem(which, short, value)
+    if problem:
+        raise StudyError(f"{where}: {problem}")
 
 
 def qualified(which, short):

@@ -13,36 +13,13 @@ from dataclasses import asdict
 import math
 
 from fmislave import Model, StepRejected, TableSlave
-from auvplant.disturbances import SCENARIOS
-from auvplant.interface import (MAX_SUBSTEPS, PLANT_INPUTS, PLANT_OUTPUTS, PLANT_PARAMETERS,
-                                SCENARIO_CHOICES, STATE_NAMES, PlantParams)
+from auvplant.interface import (PLANT_INPUTS, PLANT_OUTPUTS, PLANT_PARAMETERS, STATE_NAMES,
+                                PlantParams, validate_plant_params, vehicle_of)
 from auvplant.plant import Plant
-from auvmodel.vehicle import VEHICLE_PARAMETER_NAMES, VehicleParams, validate_vehicle
 
 #: Largest Runge-Kutta step h / n_substeps [s] (well inside RK4's stability
 #: region for both vehicle presets, whose fastest linear mode is ~0.65 1/s).
 H_MAX_SUBSTEP = 1.0
-
-
-def validate_plant_params(p):
-    """Readable problems with plant parameters ``p`` (empty list if valid)."""
-    problems = validate_vehicle(vehicle_of(p))
-    for n in STATE_NAMES:
-        x = getattr(p, n + "0")
-        if not math.isfinite(x):
-            problems.append(f"{n}0 = {x!r} is not a finite number")
-    if math.isfinite(p.theta0) and not abs(p.theta0) < 0.5 * math.pi:
-        problems.append(f"theta0 = {p.theta0!r} must satisfy |theta0| < pi/2 (eq. (2))")
-    if p.scenario not in SCENARIOS:
-        allowed = ", ".join(f"{value}={name}" for value, name, _ in SCENARIO_CHOICES)
-        problems.append(f"scenario = {p.scenario!r} is not one of {allowed}")
-    if not 1 <= p.n_substeps <= MAX_SUBSTEPS:
-        problems.append(f"n_substeps = {p.n_substeps!r} must lie in 1..{MAX_SUBSTEPS}")
-    return problems
-
-
-def vehicle_of(p):
-    return VehicleParams(**{n: getattr(p, n) for n in VEHICLE_PARAMETER_NAMES})
 
 
 def _plant(p, state, t):

@@ -8,16 +8,9 @@ Outputs at a communication point ``t`` are the reference at ``t``; after
 from dataclasses import asdict
 
 from fmislave import Model, TableSlave
-from auvplant.interface import SHAPE_CHOICES, TRAJECTORY_OUTPUTS, TRAJECTORY_PARAMETERS, TrajectoryParams
+from auvplant.interface import (TRAJECTORY_OUTPUTS, TRAJECTORY_PARAMETERS, TrajectoryParams,
+                                validate_trajectory_params)
 from auvplant.trajectories import SHAPES
-
-
-def validate_trajectory_params(p):
-    """Readable problems with the trajectory parameters (empty list if valid)."""
-    if p.shape not in SHAPES:
-        allowed = ", ".join(f"{value}={name}" for value, name, _ in SHAPE_CHOICES)
-        return [f"shape = {p.shape!r} is not one of {allowed}"]
-    return []
 
 
 def initial_outputs(inputs, params, t0=0.0):

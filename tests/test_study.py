@@ -51,7 +51,7 @@ def write(tmp_path, text, name="s.toml"):
     ({"grid": {"o": [1.0, "a"]}}, "grid.o[1]: bad value 'a'"),
     ({"grid": {"o": [-1.0]}}, "grid.o[0]: o = -1.0 must be > 0"),
     ({"grid": {"plant.m1": [0.0]}}, "grid.plant.m1[0]: m1 = 0.0 must be > 0"),
-    ({"grid": {"Proposed_p": [1.5]}}, "Proposed_p = 1.5 must be in the open interval (0, 1)"),
+    ({"grid": {"Proposed_p": [1.5]}}, "grid.Proposed_p[0]: Proposed_p = 1.5 must lie in the open interval (0, 1)"),
     ({"grid": {"sto_discretization": ["fast"]}}, "bad value 'fast' for sto_discretization"),
     ({"fixed": {"X_max": -1}}, "fixed.X_max: X_max = -1.0 must be >= 0"),
     ({"fixed": {"o": 1.0}, "grid": {"o": [2.0]}}, "grid.o: o is set twice"),

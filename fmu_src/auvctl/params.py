@@ -8,14 +8,15 @@ takes units, bounds, selector values and documentation from them.
 """
 import math
 
-from fmislave.variables import Variable, params_class
-from auvmodel.vehicle import VEHICLE_DOC, VEHICLE_PARAMETER_NAMES, VehicleParams, validate_vehicle
+from fmislave.variables import Variable, params_class, selector
+from auvmodel.vehicle import (VEHICLE_DOC, VEHICLE_PARAMETER_NAMES, VehicleParams, validate_vehicle,
+                              vehicle_problem)
 
 from .observers import levant_condition
 
 __all__ = ["Variable", "SELECTORS", "METHODS", "PARAMETERS", "INPUTS",
            "OUTPUTS", "INPUT_NAMES", "OUTPUT_NAMES", "ControllerParams",
-           "validate_params", "levant_warnings", "method_gains", "CHANNELS"]
+           "validate_params", "parameter_problem", "levant_warnings", "method_gains", "CHANNELS"]
 
 #: The selectors (FMI Integer parameters, SPEC section 6): name -> ((value, item, meaning), ...).
 SELECTORS = {
@@ -48,12 +49,10 @@ def _gain(name, value, unit, what, variability="tunable"):
 
 
 PARAMETERS = (
-    Variable("method", 4, "", "control method (SPEC 3): 1 = BSMC, 2 = BDSC_ESO, 3 = NTSMC, "
-             "4 = Proposed", "fixed", "integer", 1, 4, SELECTORS["method"]),
-    Variable("sto_discretization", 2, "", "super-twisting observer discretisation (SPEC 4): "
-             "1 = explicit, 2 = implicit", "fixed", "integer", 1, 2, SELECTORS["sto_discretization"]),
-    Variable("yaw_reference_term", 1, "", "reading of psi_r'/cos(theta_r) in (7) (SPEC 2): "
-             "1 = derivative d psi_r/dt, 2 = paper_literal", "fixed", "integer", 1, 2,
+    selector("method", 4, "control method (SPEC 3)", SELECTORS["method"]),
+    selector("sto_discretization", 2, "super-twisting observer discretisation (SPEC 4)",
+             SELECTORS["sto_discretization"]),
+    selector("yaw_reference_term", 1, "reading of psi_r'/cos(theta_r) in (7) (SPEC 2)",
              SELECTORS["yaw_reference_term"]),
     _gain("k_x", 0.6, "1/s", "surge position gain of (7)"),
     _gain("k_y", 0.5, "m/s", "sway-error gain of (7)"),
@@ -152,37 +151,48 @@ _EXPONENTS = {"NTSMC_p", "NTSMC_q", "Proposed_p", "Proposed_q"}
 _NON_NEGATIVE = {"X_max", "M_max", "N_max", "delta_bar"}
 
 
-def validate_params(params):
-    """Check every parameter; return a list of readable problems (empty if valid).
+_BY_NAME = {v.name: v for v in PARAMETERS}
+
+
+def parameter_problem(name, value):
+    """The problem with one parameter ``name = value`` (None if valid, or if
+    ``name`` is not a controller parameter); the message names both.
 
     Rules: selectors take one of their values; exponents ``p, q`` lie in
-    (0, 1); ``delta_bar`` and actuator limits are >= 0; the vehicle model is
-    valid (:func:`auvmodel.vehicle.validate_vehicle`); every other gain and
-    time constant is finite and > 0. Each message names the parameter and
-    its value.
+    (0, 1); ``delta_bar`` and actuator limits are >= 0; the vehicle model
+    follows :func:`auvmodel.vehicle.vehicle_problem`; every other gain and
+    time constant is finite and > 0.
     """
-    problems = []
-    for v in PARAMETERS:
-        name, value = v.name, getattr(params, v.name)
-        if v.kind != "real":
-            if value not in _SELECTOR_VALUES[name]:
-                allowed = ", ".join(f"{i}={n}" for i, n, _ in SELECTORS[name])
-                problems.append(f"{name} = {value!r} is not one of {allowed}")
-            continue
-        if name in VEHICLE_PARAMETER_NAMES:
-            continue
-        if not (isinstance(value, (int, float)) and math.isfinite(value)):
-            problems.append(f"{name} = {value!r} is not a finite number")
-        elif name in _EXPONENTS:
-            if not 0.0 < value < 1.0:
-                problems.append(f"{name} = {value!r} must lie in the open interval (0, 1)")
-        elif name in _NON_NEGATIVE:
-            if value < 0.0:
-                problems.append(f"{name} = {value!r} must be >= 0")
-        elif value <= 0.0:
-            problems.append(f"{name} = {value!r} must be > 0")
-    problems += validate_vehicle(params.vehicle)
-    return problems
+    v = _BY_NAME.get(name)
+    if v is None:
+        return None
+    if v.kind != "real":
+        if value not in _SELECTOR_VALUES[name]:
+            allowed = ", ".join(f"{i}={n}" for i, n, _ in SELECTORS[name])
+            return f"{name} = {value!r} is not one of {allowed}"
+        return None
+    if name in VEHICLE_PARAMETER_NAMES:
+        return vehicle_problem(name, value)
+    if not (isinstance(value, (int, float)) and math.isfinite(value)):
+        return f"{name} = {value!r} is not a finite number"
+    if name in _EXPONENTS:
+        if not 0.0 < value < 1.0:
+            return f"{name} = {value!r} must lie in the open interval (0, 1)"
+    elif name in _NON_NEGATIVE:
+        if value < 0.0:
+            return f"{name} = {value!r} must be >= 0"
+    elif value <= 0.0:
+        return f"{name} = {value!r} must be > 0"
+    return None
+
+
+def validate_params(params):
+    """Check every parameter; return a list of readable problems (empty if valid):
+    :func:`parameter_problem` of each, the vehicle model's last
+    (:func:`auvmodel.vehicle.validate_vehicle`)."""
+    problems = [parameter_problem(v.name, getattr(params, v.name)) for v in PARAMETERS
+                if v.name not in VEHICLE_PARAMETER_NAMES]
+    return [m for m in problems if m] + validate_vehicle(params.vehicle)
 
 
 def levant_warnings(params):

@@ -20,7 +20,7 @@ import math
 
 __all__ = ["VehicleParams", "PRESETS", "VEHICLE_PARAMETER_NAMES", "VEHICLE_DOC", "STATE_NAMES",
            "STATE_UNITS", "STATE_DOC", "drift",
-           "derivatives", "kinematics", "validate_vehicle"]
+           "derivatives", "kinematics", "validate_vehicle", "vehicle_problem"]
 
 
 @dataclass(frozen=True)
@@ -85,22 +85,24 @@ PRESETS = {
 }
 
 
-def validate_vehicle(p):
-    """Return a list of readable problems with vehicle parameters ``p``.
+def vehicle_problem(name, value):
+    """The problem with one vehicle parameter ``name = value`` (None if valid):
+    masses and inertias ``m1..m5`` finite and > 0, damping ``d1..d5`` and
+    ``W_GML`` finite and >= 0. The message names the parameter and its value."""
+    if not (isinstance(value, (int, float)) and math.isfinite(value)):
+        return f"{name} = {value!r} is not a finite number"
+    if name.startswith("m") and value <= 0.0:
+        return f"{name} = {value!r} must be > 0 (mass or inertia)"
+    if value < 0.0:
+        return f"{name} = {value!r} must be >= 0"
+    return None
 
-    Masses and inertias must be finite and positive; damping and ``W_GML``
-    finite and non-negative.
-    """
-    problems = []
-    for name in VEHICLE_PARAMETER_NAMES:
-        value = getattr(p, name)
-        if not (isinstance(value, (int, float)) and math.isfinite(value)):
-            problems.append(f"{name} = {value!r} is not a finite number")
-        elif name.startswith("m") and value <= 0.0:
-            problems.append(f"{name} = {value!r} must be > 0 (mass or inertia)")
-        elif value < 0.0:
-            problems.append(f"{name} = {value!r} must be >= 0")
-    return problems
+
+def validate_vehicle(p):
+    """Return a list of readable problems with vehicle parameters ``p``
+    (:func:`vehicle_problem` of each)."""
+    problems = (vehicle_problem(name, getattr(p, name)) for name in VEHICLE_PARAMETER_NAMES)
+    return [m for m in problems if m]
 
 
 def kinematics(theta, psi, u, v, w, q, r):

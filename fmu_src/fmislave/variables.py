@@ -8,7 +8,7 @@ the same tables.
 from collections import namedtuple
 from dataclasses import field, make_dataclass
 
-__all__ = ["Variable", "params_class", "choices_text"]
+__all__ = ["Variable", "params_class", "choices_text", "selector"]
 
 #: One interface variable.
 #:
@@ -27,6 +27,16 @@ def choices_text(v):
     if not v.choices:
         return ""
     return ", ".join(f"{value} = {name} ({meaning})" for value, name, meaning in v.choices)
+
+
+def selector(name, start, what, choices, variability="fixed"):
+    """A selector: an FMI Integer parameter whose bounds and the value list of its
+    description come from ``choices`` (``((value, name, meaning), ...)``), so they
+    cannot disagree."""
+    values = [value for value, _, _ in choices]
+    return Variable(name, start, "", f"{what}: " + ", ".join(f"{value} = {item}" for value, item, _
+                                                             in choices),
+                    variability, "integer", min(values), max(values), choices)
 
 
 def params_class(name, parameters, doc="", namespace=None):

@@ -1,18 +1,28 @@
 """Interface tables of the plant and reference-trajectory FMUs (SPEC section 6),
 written in the :data:`fmislave.variables.Variable` record every FMU's table uses.
 
-The FMU slaves register their variables from these tables; ``build_fmu.py``
-takes units, bounds, selector values and documentation from them.
+The FMU slaves register their variables from these tables and check their
+parameters with the rules here (:func:`validate_plant_params`,
+:func:`validate_trajectory_params`); ``build_fmu.py`` takes units, bounds,
+selector values and documentation from them.
 """
-from fmislave.variables import Variable, params_class
+import math
+
+from fmislave.variables import Variable, params_class, selector
 
 from auvmodel.vehicle import (STATE_NAMES, STATE_DOC, STATE_UNITS, VEHICLE_DOC,  # noqa: F401
-                             VehicleParams)
+                             VEHICLE_PARAMETER_NAMES, VehicleParams, validate_vehicle,
+                             vehicle_problem)
+
+from .disturbances import SCENARIOS
+from .trajectories import SHAPES
 
 __all__ = ["Variable", "SCENARIO_CHOICES", "MAX_SUBSTEPS", "PLANT_PARAMETERS", "PLANT_INPUTS",
            "PLANT_OUTPUTS", "SHAPE_CHOICES", "TRAJECTORY_PARAMETERS",
            "TRAJECTORY_OUTPUTS", "STATE_NAMES", "VEHICLE_DOC", "CASE_INITIAL_STATES",
-           "params_class", "PlantParams", "TrajectoryParams"]
+           "params_class", "PlantParams", "TrajectoryParams", "plant_parameter_problem",
+           "trajectory_parameter_problem", "validate_plant_params", "validate_trajectory_params",
+           "vehicle_of"]
 
 #: Initial states of SPEC section 5 (case -> state in STATE_NAMES order).
 CASE_INITIAL_STATES = {
@@ -32,8 +42,7 @@ PLANT_PARAMETERS = (
       for n, (unit, what) in VEHICLE_DOC.items()),
     *(Variable(n + "0", float(x0), unit, "initial " + doc, "fixed")
       for n, x0, unit, doc in zip(STATE_NAMES, CASE_INITIAL_STATES[1], STATE_UNITS, STATE_DOC)),
-    Variable("scenario", 0, "", "disturbance scenario (selects the disturbance only): "
-             "0 = none, 1 = case 1 eq. (45), 2 = case 2 eq. (47)", "fixed", "integer", 0, 2,
+    selector("scenario", 0, "disturbance scenario (selects the disturbance only)",
              SCENARIO_CHOICES),
     Variable("n_substeps", 1, "", "Runge-Kutta-4 steps per communication step", "fixed",
              "integer", 1, MAX_SUBSTEPS),
@@ -64,8 +73,7 @@ SHAPE_CHOICES = ((1, "spiral_44", "variable-pitch spiral, eq. (44)"),
                  (2, "helix_46", "helix, eq. (46)"))
 
 TRAJECTORY_PARAMETERS = (
-    Variable("shape", 1, "", "reference trajectory: 1 = spiral eq. (44), 2 = helix eq. (46)",
-             "fixed", "integer", 1, 2, SHAPE_CHOICES),
+    selector("shape", 1, "reference trajectory", SHAPE_CHOICES),
 )
 
 TRAJECTORY_OUTPUTS = (
@@ -84,3 +92,64 @@ PlantParams = params_class("PlantParams", PLANT_PARAMETERS,
                            "Parameters of AUVPlant.fmu (see PLANT_PARAMETERS).")
 TrajectoryParams = params_class("TrajectoryParams", TRAJECTORY_PARAMETERS,
                                 "Parameters of ReferenceTrajectory.fmu.")
+
+
+_INITIAL_STATE = {n + "0" for n in STATE_NAMES}
+
+
+def plant_parameter_problem(name, value):
+    """The problem with one plant parameter ``name = value`` (None if valid, or if
+    ``name`` is not a plant parameter); the message names both.
+
+    Rules: the vehicle follows :func:`auvmodel.vehicle.vehicle_problem`; the
+    initial state is finite, with ``|theta0| < pi/2`` (eq. (2)); ``scenario`` is
+    one of :data:`SCENARIO_CHOICES`; ``1 <= n_substeps <=`` :data:`MAX_SUBSTEPS`.
+    """
+    if name in VEHICLE_PARAMETER_NAMES:
+        return vehicle_problem(name, value)
+    if name in _INITIAL_STATE:
+        if not math.isfinite(value):
+            return f"{name} = {value!r} is not a finite number"
+        if name == "theta0" and not abs(value) < 0.5 * math.pi:
+            return f"theta0 = {value!r} must satisfy |theta0| < pi/2 (eq. (2))"
+    elif name == "scenario":
+        if value not in SCENARIOS:
+            allowed = ", ".join(f"{v}={n}" for v, n, _ in SCENARIO_CHOICES)
+            return f"scenario = {value!r} is not one of {allowed}"
+    elif name == "n_substeps":
+        if not 1 <= value <= MAX_SUBSTEPS:
+            return f"n_substeps = {value!r} must lie in 1..{MAX_SUBSTEPS}"
+    return None
+
+
+def vehicle_of(p):
+    """The plant's vehicle as :class:`auvmodel.vehicle.VehicleParams`."""
+    return VehicleParams(**{n: getattr(p, n) for n in VEHICLE_PARAMETER_NAMES})
+
+
+def validate_plant_params(p):
+    """Readable problems with plant parameters ``p`` (empty list if valid): the
+    vehicle's first, then :func:`plant_parameter_problem` of the others."""
+    problems = validate_vehicle(vehicle_of(p))
+    for v in PLANT_PARAMETERS:
+        if v.name not in VEHICLE_PARAMETER_NAMES:
+            m = plant_parameter_problem(v.name, getattr(p, v.name))
+            if m:
+                problems.append(m)
+    return problems
+
+
+def trajectory_parameter_problem(name, value):
+    """The problem with one trajectory parameter (None if valid or not a parameter):
+    ``shape`` is one of :data:`SHAPE_CHOICES`."""
+    if name == "shape" and value not in SHAPES:
+        allowed = ", ".join(f"{v}={n}" for v, n, _ in SHAPE_CHOICES)
+        return f"shape = {value!r} is not one of {allowed}"
+    return None
+
+
+def validate_trajectory_params(p):
+    """Readable problems with the trajectory parameters (empty list if valid)."""
+    problems = (trajectory_parameter_problem(v.name, getattr(p, v.name))
+                for v in TRAJECTORY_PARAMETERS)
+    return [m for m in problems if m]
