@@ -545,12 +545,28 @@ def interface_table(spec):
             f"<ul>{selectors}</ul>")
 
 
+def presets_table(spec):
+    """The vehicle presets (:data:`auvmodel.vehicle.PRESETS`) as an HTML table, for an
+    FMU with vehicle parameters ('' otherwise)."""
+    from auvmodel.vehicle import PRESETS, VEHICLE_DOC
+    names = [n for n in VEHICLE_DOC if n in {v.name for v in spec.parameters}]
+    if not names:
+        return ""
+    head = "".join(f"<th>{n} [{html.escape(VEHICLE_DOC[n][0])}]</th>" for n in names)
+    rows = "".join(f"<tr><td><code>{preset}</code></td>"
+                   + "".join(f"<td>{getattr(p, n)!r}</td>" for n in names) + "</tr>"
+                   for preset, p in PRESETS.items())
+    return (f"<h3>Vehicle presets</h3><p>The start values are <code>benchmark</code>; the harness "
+            f"sets a preset by these parameters.</p><table border='1' cellspacing='0' cellpadding='3'>"
+            f"<tr><th>preset</th>{head}</tr>{rows}</table>")
+
+
 def documentation(spec):
     body = spec.doc.read_text(encoding="utf-8")
     pyver = f"{sys.version_info[0]}.{sys.version_info[1]}"
     return ("<!DOCTYPE html><html><head><meta charset='utf-8'>"
             f"<title>{spec.name}</title></head><body>"
-            f"{body}{interface_table(spec)}"
+            f"{body}{interface_table(spec)}{presets_table(spec)}"
             + HOST_HTML.format(name=spec.name, pyver=pyver, libpython=html.escape(_libpython()),
                                home=html.escape(sys.base_prefix))
             + "</body></html>")

@@ -10,14 +10,20 @@ arrive, so a killed worker (dask reruns its tasks elsewhere) or an interrupted
 client (rerun the study: finished ids are skipped) loses nothing and stores
 nothing twice. A run that diverges, or fails (an FMU error, or a worker that
 died on it repeatedly), is stored with its reason.
+
+Each row records the GUIDs of the FMUs that made it (:data:`harness.store.GUID_COLUMNS`).
+A rerun with other FMUs (rebuilt from changed sources) recomputes the runs stored by
+another build, and a rerun retries ``failed`` rows; the new rows supersede the old
+ones (:func:`harness.store.store_state`), and :func:`run_study` says so in one line.
 """
 import contextlib
 import json
 import os
+import sys
 import time
 from pathlib import Path
 
-from .store import Store, classify, finished_ids, flat_metrics
+from .store import GUID_COLUMNS, Store, classify, flat_metrics, fmu_guids, store_state
 from .study import canonical_spec, plan_runs
 
 __all__ = ["evaluate", "connect", "run_study", "run_specs", "study_dir"]
@@ -41,9 +47,21 @@ def evaluate(spec, fmu_dir):
     return status, reason, flat_metrics(m)
 
 
+def _loaded_guids(fmu_dir):
+    """GUIDs of the FMUs this process's cached simulation loaded ({} if none is loaded)."""
+    from . import studies
+    sim = studies._SIMS.get(str(Path(fmu_dir).resolve()))
+    if sim is None:
+        return {}
+    slaves = {"AUVController": sim.ctl, "AUVPlant": sim.plant, "ReferenceTrajectory": sim.traj}
+    return {col: slaves[name].md.guid for name, col in GUID_COLUMNS.items()}
+
+
 def _task(spec, fmu_dir):
+    guids = _loaded_guids(fmu_dir)      # before evaluate: an FMU error drops the simulation
     status, reason, flat = evaluate(spec, fmu_dir)
-    return {"status": status, "reason": reason, "worker_pid": os.getpid(), **flat}
+    guids = guids or _loaded_guids(fmu_dir)
+    return {"status": status, "reason": reason, "worker_pid": os.getpid(), **flat, **guids}
 
 
 def study_dir(study, out=None):
@@ -118,7 +136,9 @@ def _param_columns(values):
 
 def run_study(study, out=None, fmu_dir="build", jobs=None, scheduler=None, progress=True,
               client=None, batch=32, interval=2.0):
-    """Run every run of ``study`` not yet in the store ``<out>/store``.
+    """Run every run of ``study`` not yet in the store ``<out>/store`` for these FMUs:
+    runs stored by another FMU build (other GUIDs) and ``failed`` runs are run again,
+    with one line on stderr saying how many.
 
     Parameters
     ----------
@@ -135,14 +155,24 @@ def run_study(study, out=None, fmu_dir="build", jobs=None, scheduler=None, progr
     Returns
     -------
     dict
-        ``planned``, ``skipped``, ``ran``, ``wall_time_s``, ``runs_per_s``, ``store``,
-        and ``status`` counts of the runs made now.
+        ``planned``, ``skipped``, ``ran``, ``recomputed_other_build`` (runs stored by
+        FMUs with other GUIDs, run again), ``retried_failed`` (``failed`` rows run
+        again), ``wall_time_s``, ``runs_per_s``, ``store``, and ``status`` counts of
+        the runs made now.
     """
     out = study_dir(study, out)
     runs = plan_runs(study, fmu_dir)
     store_path = out / "store"
-    done_ids = finished_ids(store_path)
-    todo = [r for r in runs if r.run_id not in done_ids]
+    guids = fmu_guids(fmu_dir)
+    state = store_state(store_path, guids)
+    todo = [r for r in runs if r.run_id not in state["done"]]
+    planned = {r.run_id for r in runs}
+    rebuilt, failed = planned & state["other_build"], planned & state["failed"]
+    if rebuilt or failed:
+        parts = ([f"{len(rebuilt)} stored by other FMU builds (their GUIDs differ from "
+                  f"{fmu_dir}'s)"] if rebuilt else []) + ([f"{len(failed)} failed"] if failed else [])
+        print(f"{study.name}: recomputing {' and '.join(parts)} of {len(runs)} planned runs; "
+              "the new rows supersede the old", file=sys.stderr)
     out.mkdir(parents=True, exist_ok=True)
     (out / "study.json").write_text(json.dumps(
         {"name": study.name, "description": study.description, "cases": study.cases,
@@ -157,6 +187,7 @@ def run_study(study, out=None, fmu_dir="build", jobs=None, scheduler=None, progr
         r = by_id[rid]
         s = r.spec
         counts[row["status"]] = counts.get(row["status"], 0) + 1
+        row = {**guids, **row}    # the worker's own GUIDs when it reported them
         store.add({"run_id": rid, "study": study.name, "status": row.pop("status"),
                    "reason": row.pop("reason"), "case": s.case, "method": s.method,
                    "preset": s.preset, "h": s.h, "T": s.end_time, "sample": r.sample,
@@ -178,5 +209,6 @@ def run_study(study, out=None, fmu_dir="build", jobs=None, scheduler=None, progr
     wall = time.perf_counter() - t0
     ran = sum(counts.values())
     return {"planned": len(runs), "skipped": len(runs) - len(todo), "ran": ran,
+            "recomputed_other_build": len(rebuilt), "retried_failed": len(failed),
             "wall_time_s": wall, "runs_per_s": ran / wall if wall > 0 and ran else 0.0,
             "store": str(store_path), "status": counts}

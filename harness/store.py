@@ -2,15 +2,23 @@
 
 The store is a folder of Parquet part files (``part-*.parquet``), one per
 flushed batch, each written to a temporary name and renamed into place, so an
-interrupted study never leaves a half-written part behind. Reading concatenates
-the parts (:func:`read_store`); a study skips the run ids already there
-(:func:`finished_ids`). The client is the only writer, and it writes each id of
-a study at most once.
+interrupted study never leaves a half-written part behind. Part names sort in
+the order they were written. Reading concatenates the parts and keeps the
+newest row of each run id (:func:`read_store`).
+
+Every row remembers the FMU build that made it: the GUIDs of the three FMUs
+(columns :data:`GUID_COLUMNS`, from their ``modelDescription.xml``; the GUID is
+a hash of everything an FMU carries). A study reruns only what is not done
+(:func:`store_state`): a run is done when its newest row was made by the
+current FMUs and did not fail; a row of another build, or a ``failed`` row (an
+FMU error, or a worker that died on it repeatedly), is run again and the new
+row supersedes it. The client is the only writer.
 
 Columns: ``run_id``, ``study``, ``status`` (``ok``, ``lost``, ``diverged`` or
 ``failed``), ``reason``, ``case``, ``method``, ``preset``, ``h``, ``T``,
 ``sample``, ``spec`` (the canonical run spec, JSON), ``values`` (the varied
-values, JSON), one column ``p:<name>`` per varied parameter, and the metrics of
+values, JSON), one column ``p:<name>`` per varied parameter, the FMU GUIDs
+``guid_controller``, ``guid_plant``, ``guid_trajectory``, and the metrics of
 SPEC section 7 flattened (see :func:`flat_metrics`).
 """
 import json
@@ -20,7 +28,12 @@ import time
 import uuid
 from pathlib import Path
 
-__all__ = ["Store", "read_store", "finished_ids", "flat_metrics", "LOST_MAE"]
+__all__ = ["Store", "read_store", "finished_ids", "store_state", "fmu_guids", "flat_metrics",
+           "GUID_COLUMNS", "LOST_MAE"]
+
+#: Store column of each FMU's GUID, by FMU file name.
+GUID_COLUMNS = {"AUVController": "guid_controller", "AUVPlant": "guid_plant",
+                "ReferenceTrajectory": "guid_trajectory"}
 
 #: A run that finishes with its mean error over the last 20 s above this [m] is 'lost'.
 LOST_MAE = 1.0
@@ -61,26 +74,66 @@ def _parts(path):
     return sorted(Path(path).glob("part-*.parquet"))
 
 
+def fmu_guids(fmu_dir):
+    """``{guid column: GUID}`` of the three FMUs in ``fmu_dir`` (their modelDescription.xml)."""
+    from fmpy import read_model_description
+    return {col: read_model_description(str(Path(fmu_dir) / f"{name}.fmu")).guid
+            for name, col in GUID_COLUMNS.items()}
+
+
+def _newest(table):
+    """``table`` with only the last row of each run id (parts are read in write order)."""
+    ids = table.column("run_id").to_pylist()
+    last = {rid: i for i, rid in enumerate(ids)}
+    if len(last) == len(ids):
+        return table
+    return table.take(sorted(last.values()))
+
+
 def read_store(path, columns=None):
-    """All rows of the store at ``path`` as a ``pyarrow.Table`` (None if there are none)."""
+    """The rows of the store at ``path`` as a ``pyarrow.Table``, the newest row of each
+    run id (None if there are none)."""
     import pyarrow as pa
     import pyarrow.parquet as pq
     tables = [pq.read_table(p) for p in _parts(path)]
     if not tables:
         return None
-    table = pa.concat_tables(tables, promote_options="permissive")
+    table = _newest(pa.concat_tables(tables, promote_options="permissive"))
     if columns is not None:
         table = table.select([c for c in columns if c in table.column_names])
     return table
 
 
-def finished_ids(path):
-    """Run ids already in the store at ``path`` (a set)."""
-    import pyarrow.parquet as pq
-    ids = set()
-    for p in _parts(path):
-        ids.update(pq.read_table(p, columns=["run_id"]).column("run_id").to_pylist())
-    return ids
+def store_state(path, guids=None):
+    """What a rerun has to do with the store at ``path``, for the FMUs ``guids``
+    (``{guid column: GUID}``, see :func:`fmu_guids`; None: any build).
+
+    Returns
+    -------
+    dict
+        ``done`` (run ids whose newest row the current build made and that did not
+        fail), ``other_build`` (ids whose newest row another build made, or a store
+        written before builds were recorded) and ``failed`` (ids whose newest row
+        failed), as sets.
+    """
+    table = read_store(path, ["run_id", "status", *GUID_COLUMNS.values()])
+    out = {"done": set(), "other_build": set(), "failed": set()}
+    if table is None:
+        return out
+    rows = table.to_pylist()
+    for r in rows:
+        if guids is not None and any(r.get(c) != g for c, g in guids.items()):
+            out["other_build"].add(r["run_id"])
+        elif r.get("status") == "failed":
+            out["failed"].add(r["run_id"])
+        else:
+            out["done"].add(r["run_id"])
+    return out
+
+
+def finished_ids(path, guids=None):
+    """Run ids a rerun skips (a set): ``store_state(path, guids)["done"]``."""
+    return store_state(path, guids)["done"]
 
 
 class Store:
@@ -131,7 +184,10 @@ class Store:
             else:
                 cols[k] = pa.array([None if v is None else str(v) for v in vals], pa.string())
         table = pa.table(cols)
-        name = f"part-{time.strftime('%Y%m%dT%H%M%S')}-{uuid.uuid4().hex[:8]}.parquet"
+        # sortable in write order: the second, then nanoseconds, then a random tail
+        now = time.time_ns()
+        name = (f"part-{time.strftime('%Y%m%dT%H%M%S', time.localtime(now // 10**9))}-"
+                f"{now % 10**9:09d}-{uuid.uuid4().hex[:8]}.parquet")
         tmp = self.path / f".{name}.tmp"
         pq.write_table(table, tmp)
         os.replace(tmp, self.path / name)

@@ -30,7 +30,7 @@ import numpy as np
 
 from .cases import METHODS, PRESETS
 from .master import RunSpec
-from .store import Store, read_store
+from .store import Store, fmu_guids, read_store, store_state
 from .study import canonical_spec, run_id
 
 __all__ = ["objective", "DEFAULT_GAINS", "LIMITS", "REALISTIC_LIMITS", "W_TV", "tune", "expand_gain",
@@ -106,6 +106,7 @@ class _Evaluator:
         self.method, self.preset, self.names, self.cases = method, preset, names, cases
         self.limits, self.T, self.fmu_dir, self.client = limits, T, fmu_dir, client
         self.store, self.cache, self.log, self.progress = store, cache, log, progress
+        self.guids = fmu_guids(fmu_dir)
         self.evaluations = 0
 
     def spec(self, x, case):
@@ -125,7 +126,7 @@ class _Evaluator:
             full = {"run_id": rid, "study": f"tune_{self.method}_{self.preset}",
                     "case": s.case, "method": s.method, "preset": s.preset, "h": s.h,
                     "T": s.end_time, "sample": -1, "spec": canonical_spec(s),
-                    "values": json.dumps(dict(s.controller), sort_keys=True), **row}
+                    "values": json.dumps(dict(s.controller), sort_keys=True), **self.guids, **row}
             self.cache[rid] = full
             self.store.add(full)
 
@@ -184,9 +185,11 @@ def tune(method, preset="benchmark", gains=None, cases=(1, 2), limits=None, T=No
     out = Path(out or Path("results") / "tune" / f"{method}_{preset}")
     store = Store(out / "store", batch=64, interval=5.0)
     cache = {}
+    guids = fmu_guids(fmu_dir)
     old = read_store(out / "store")
-    if old is not None:
-        cache = {r["run_id"]: r for r in old.to_pylist()}
+    if old is not None:        # rows of these FMUs that did not fail (harness.store.store_state)
+        done = store_state(out / "store", guids)["done"]
+        cache = {r["run_id"]: r for r in old.to_pylist() if r["run_id"] in done}
     names = list(gains)
     log = []
     ev = _Evaluator(method, preset, names, tuple(cases), limits, T, fmu_dir, client, store, cache,

@@ -179,6 +179,73 @@ def test_study_in_process_stores_every_outcome_and_skips_finished(fmus, tmp_path
     assert len(store_rows(out / "store")) == 2
 
 
+def _rewrite_store(path, **changes):
+    """Rewrite every row of the store at ``path`` with ``changes`` (column -> value), as an
+    older build or a run whose worker died would have left it; returns the rows before."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+    parts = sorted(Path(path).glob("part-*.parquet"))
+    before = []
+    for part in parts:
+        t = pq.read_table(part)
+        before += t.to_pylist()
+        for col, value in changes.items():
+            t = t.set_column(t.column_names.index(col), col, pa.array([value] * t.num_rows))
+        pq.write_table(t, part)
+    return before
+
+
+SMALL = """
+    name = "build"
+    cases = [1]
+    methods = ["Proposed", "NTSMC"]
+    T = 1.0
+    """
+
+
+def test_rerun_with_other_fmu_build_recomputes_its_rows(fmus, tmp_path):
+    """A stored row remembers the GUIDs of the FMUs that made it; a rerun with FMUs of
+    another build recomputes those runs (one line says so) instead of mixing them in."""
+    from fmpy import read_model_description
+    guid = read_model_description(str(fmus["AUVController"])).guid
+    study, out = write(tmp_path, SMALL), tmp_path / "build"
+    args = ("study", str(study), "--jobs", "1", "--out", str(out), "--no-progress", "--no-figures")
+    p = harness(*args)
+    assert p.returncode == 0, p.stderr
+    first = store_rows(out / "store")
+    assert [r["guid_controller"] for r in first] == [guid, guid]
+    assert {r["guid_plant"] for r in first} == {read_model_description(str(fmus["AUVPlant"])).guid}
+    _rewrite_store(out / "store", guid_controller="{00000000-0000-0000-0000-000000000000}")
+    p = harness(*args)
+    assert p.returncode == 0, p.stderr
+    assert "build: recomputing 2 stored by other FMU builds" in p.stderr, p.stderr
+    assert "0 already in the store, 2 run now" in p.stdout, p.stdout
+    rows = store_rows(out / "store")             # the newest row of each run id
+    assert sorted(r["run_id"] for r in rows) == sorted(r["run_id"] for r in first)
+    assert [r["guid_controller"] for r in rows] == [guid, guid]
+    assert [r["rmse"] for r in rows] == [r["rmse"] for r in first]    # same FMUs really
+    p = harness(*args)                           # now everything is of this build
+    assert "2 already in the store, 0 run now" in p.stdout and "recomputing" not in p.stderr
+
+
+def test_failed_row_is_retried_on_a_rerun(fmus, tmp_path):
+    """A row marked failed (here as after repeated worker deaths) is run again; the new
+    row supersedes it."""
+    study, out = write(tmp_path, SMALL), tmp_path / "build"
+    args = ("study", str(study), "--jobs", "1", "--out", str(out), "--no-progress", "--no-figures")
+    assert harness(*args).returncode == 0
+    _rewrite_store(out / "store", status="failed",
+                   reason="KilledWorker: attempted to run task 'run-x' on 4 different workers")
+    assert {r["status"] for r in store_rows(out / "store")} == {"failed"}
+    p = harness(*args)
+    assert p.returncode == 0, p.stderr
+    assert "build: recomputing 2 failed of 2 planned runs" in p.stderr, p.stderr
+    assert "0 already in the store, 2 run now" in p.stdout, p.stdout
+    rows = store_rows(out / "store")
+    assert len(rows) == 2 and all(r["status"] != "failed" and not r["reason"].startswith("Killed")
+                                  for r in rows), rows
+
+
 def test_failed_run_is_stored_with_its_reason(fmus, tmp_path):
     """A run an FMU rejects at initialisation becomes a 'failed' row, not a crash. The
     invalid value bypasses the study file's checks on purpose; it is the process's
