@@ -123,8 +123,11 @@ with CoSimulation('build') as sim:
     gs2 = sim.run(RunSpec(case=1, method='NTSMC', T=2.0))   # instances reset and reused
     origin = {n.split('.')[1]: m.__file__ for n, m in list(sys.modules.items())
               if n.startswith('_auvfmu_') and n.count('.') == 1}
-    assert not {'auvctl', 'auvmodel', 'auvplant', 'fmislave'} & set(sys.modules)
-    print(json.dumps({'origin': origin, 'unzip': str(sim.ctl.unzip_directory),
+    # the harness reads its model facts from the installed auvctl, ... (harness.cases);
+    # the FMUs' code is their own bundled copy all the same
+    host = {n: sys.modules[n].__file__ for n in ('auvctl', 'auvmodel', 'auvplant', 'fmislave')
+            if n in sys.modules}
+    print(json.dumps({'origin': origin, 'host': host, 'unzip': str(sim.ctl.unzip_directory),
                       'same': bool((gs.data == gs2.data).all()),
                       'diff': float(abs(gs.data - ja.data).max()),
                       'x_gs': gs.column('x').tolist()[-1], 'x_ja': ja.column('x').tolist()[-1]}))
@@ -133,6 +136,7 @@ with CoSimulation('build') as sim:
     assert p.returncode == 0, p.stderr
     r = json.loads(p.stdout)
     assert r["origin"]["auvctl"].startswith(r["unzip"])
+    assert all(not f.startswith(r["unzip"]) for f in r["host"].values()), r["host"]
     assert r["same"]                        # reset makes reruns identical
     assert 0 < r["diff"] and abs(r["x_gs"] - r["x_ja"]) < 1.0   # one step of delay: close, not equal
 
