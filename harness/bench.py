@@ -26,9 +26,17 @@ from pathlib import Path
 
 __all__ = ["law_costs", "fmu_costs", "whole_case", "bench"]
 
-STATE0 = (-5.0, 45.0, 3.0, 0.0, 0.0, 0.15, 0.0, 0.0, 0.0, 0.0)
-REF0 = (0.0, 40.0, 0.0, 2.0, 0.0, 1.0, 0.0, -0.1, 0.0)
-SHAPES = {"AUVController": (19, 20), "AUVPlant": (8, 15), "ReferenceTrajectory": (0, 9)}
+from auvctl import params as _ctl
+from auvplant import interface as _plant
+from auvplant.trajectories import spiral_44 as _spiral_44
+
+#: Case 1's initial state and the reference (44) at t = 0.
+STATE0 = _plant.CASE_INITIAL_STATES[1]
+REF0 = tuple(_spiral_44(0.0))
+#: (inputs, outputs) of each FMU.
+SHAPES = {"AUVController": (len(_ctl.INPUTS), len(_ctl.OUTPUTS)),
+          "AUVPlant": (len(_plant.PLANT_INPUTS), len(_plant.PLANT_OUTPUTS)),
+          "ReferenceTrajectory": (0, len(_plant.TRAJECTORY_OUTPUTS))}
 
 
 def _stats(samples):
@@ -52,7 +60,7 @@ def law_costs(n=2000, repeats=7):
     from auvplant.plant import Plant
     from auvplant.trajectories import spiral_44
     out = {}
-    for method in (1, 2, 3, 4):
+    for method in _ctl.METHODS.values():
         ctl = Controller(ControllerParams(method=method))
         meas, ref = list(STATE0), list(REF0)
         out[f"Controller.step (method {method})"] = _per_call(lambda: ctl.step(meas, ref, 0.01), n, repeats)
@@ -77,7 +85,7 @@ def fmu_costs(fmu_dir, names=tuple(SHAPES), prefix="", n=2000, repeats=7):
         s = Slave(Path(fmu_dir) / f"{prefix}{name}.fmu", "bench")
         try:
             s.setup(0.0)
-            u = (fmi2Real * max(1, n_in))(*((STATE0 + REF0)[:n_in] if n_in == 19 else [1.0] * n_in))
+            u = (fmi2Real * max(1, n_in))(*((STATE0 + REF0) if n_in == len(STATE0 + REF0) else [1.0] * n_in))
             s.initialize()
             dll, c = s.fmu.dll, s.fmu.component
             vin = (fmi2ValueReference * max(1, n_in))(*range(n_in))

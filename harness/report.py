@@ -6,7 +6,7 @@ the runs, and every verdict from a stated criterion.
 import math
 import statistics
 
-from .cases import METHOD_LABELS
+from .cases import CHANNELS, METHOD_LABELS
 from .metrics import outcome, reduction
 
 __all__ = ["metrics_table", "claims", "report"]
@@ -59,7 +59,7 @@ def metrics_table(runs):
         by = {}
         for c in est["convergence"]:
             by.setdefault(c["t_switch"], {})[c["channel"]] = c["time"]
-        conv = "; ".join(f"{ts:g} s: " + ", ".join(_f(d.get(ch), 3) for ch in "uqr")
+        conv = "; ".join(f"{ts:g} s: " + ", ".join(_f(d.get(ch), 3) for ch in CHANNELS)
                          for ts, d in sorted(by.items()))
         lines.append(f"| {case} | {method} | {_f(est['rmse_u'])} | {_f(est['rmse_q'])} | "
                      f"{_f(est['rmse_r'])} | {conv} |")
@@ -256,7 +256,7 @@ def report(main, studies, meta):
                 conv = [c["time"] for c in est.get("convergence", []) if c["t_switch"] > 0]
                 fin = [c for c in conv if c is not None]
                 out.append(f"| {case} | {disc} | {_status(m)} | {_f(m['tracking']['rmse'])} | "
-                           + " / ".join(_f(est.get(f'rmse_{c}'), 3) for c in "uqr") + " | "
+                           + " / ".join(_f(est.get(f'rmse_{c}'), 3) for c in CHANNELS) + " | "
                            + " / ".join(_f(x, 3) for x in est.get("estimate_total_variation", []))
                            + f" | {_f(max(fin) if fin else None, 3)}"
                            + (f" ({len(conv) - len(fin)} n/c)" if len(fin) < len(conv) else "") + " |")

@@ -59,7 +59,7 @@ def _short(name):
     parts = name.split("+")
     if len(parts) == 1:
         return name
-    from .cases import METHODS
+    from .cases import CHANNELS, METHODS
     gains, methods, channels = set(), [], []
     for part in parts:
         rest = part
@@ -69,7 +69,7 @@ def _short(name):
                 methods.append(m)
                 break
         gain, _, ch = rest.rpartition("_")
-        if gain and ch in ("u", "q", "r"):
+        if gain and ch in CHANNELS:
             gains.add(gain)
             channels.append(ch)
         else:

@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .cases import METHODS, PRESETS
+from .cases import CHANNELS, METHODS, PRESETS
 from .master import RunSpec
 from .store import Store, fmu_guids, read_store, store_state
 from .study import canonical_spec, run_id
@@ -77,7 +77,7 @@ def expand_gain(method, name):
     """FMI controller parameter names a gain name sets: ``"k1"`` ->
     ``[<method>_k1_u, <method>_k1_q, <method>_k1_r]``; a full name -> ``[name]``."""
     if name in _GROUPS:
-        return [f"{method}_{name}_{c}" for c in "uqr"]
+        return [f"{method}_{name}_{c}" for c in CHANNELS]
     return [name]
 
 

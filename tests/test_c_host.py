@@ -36,7 +36,7 @@ STEP = 0.01
 TOL = 1e-12
 TIMEOUT = 60
 
-#: parameters per case: FMI Integer (enumerations) and Real values, by name
+#: parameters per case: FMI Integer (selectors) and Real values, by name
 CASES = {
     "Proposed": {"integer": {"method": 4, "sto_discretization": 2},
                  "real": {"k_x": 0.65, "Proposed_k1_u": 5.5, "Proposed_lambda2_r": 5.5}},
@@ -153,7 +153,7 @@ def parameter_values(interface, case):
     params = interface["params"]
     ints, reals = [], []
     for name, value in CASES[case]["integer"].items():
-        assert params[name].type in ("Integer", "Enumeration"), (name, params[name].type)
+        assert params[name].type == "Integer", (name, params[name].type)
         ints.append((params[name].valueReference, value))
     for name, value in CASES[case]["real"].items():
         assert params[name].type == "Real", (name, params[name].type)
