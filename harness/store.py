@@ -77,8 +77,13 @@ def _parts(path):
 def fmu_guids(fmu_dir):
     """``{guid column: GUID}`` of the three FMUs in ``fmu_dir`` (their modelDescription.xml)."""
     from fmpy import read_model_description
-    return {col: read_model_description(str(Path(fmu_dir) / f"{name}.fmu")).guid
-            for name, col in GUID_COLUMNS.items()}
+    out = {}
+    for name, col in GUID_COLUMNS.items():
+        path = Path(fmu_dir) / f"{name}.fmu"
+        if not path.is_file():
+            raise FileNotFoundError(f"{path} not found; build the FMUs with 'make fmus'")
+        out[col] = read_model_description(str(path)).guid
+    return out
 
 
 def _newest(table):
