@@ -50,6 +50,8 @@ import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from auvplant import interface as _plant_if
+
 from .cases import CASES, METHODS, PRESETS, SELECTORS, parameter_problem
 from .master import RunSpec
 
@@ -68,8 +70,8 @@ FMU_FILES = {"controller": "AUVController", "plant": "AUVPlant", "trajectory": "
 SELECTOR_NAMES = {(fmu, name): names for fmu, table in SELECTORS.items()
                   for name, names in table.items()}
 
-#: Plant inputs a study may hold constant (additive disturbance [N, N.m]).
-PLANT_INPUTS = ("tau_du_ext", "tau_dv_ext", "tau_dw_ext", "tau_dq_ext", "tau_dr_ext")
+#: Plant inputs a study may hold constant (the additive disturbances ``tau_*_ext`` [N, N.m]).
+PLANT_INPUTS = tuple(v.name for v in _plant_if.PLANT_INPUTS if v.name.endswith("_ext"))
 
 TOP_KEYS = {"name", "description", "cases", "methods", "presets", "h", "T", "scheme", "fixed",
             "grid", "monte_carlo", "metric"}

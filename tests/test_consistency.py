@@ -305,6 +305,17 @@ def test_study_files_accept_the_tables_names(fmus):
             key = v.name if who == "controller" else f"{who}.{v.name}"
             value = v.start if v.kind == "integer" else float(v.start)
             assert parse_study({"fixed": {key: value}}, BUILD).fixed == {key: value}, key
+    # the plant's additive disturbance inputs may be held constant; other inputs and outputs not
+    for v in plant_if.PLANT_INPUTS:
+        doc = {"fixed": {f"plant.{v.name}": 1.0}}
+        if v.name.endswith("_ext"):
+            assert parse_study(doc, BUILD).fixed == {f"plant.{v.name}": 1.0}
+        else:
+            with pytest.raises(StudyError, match="input, not a parameter"):
+                parse_study(doc, BUILD)
+    for v in ctl.OUTPUTS[:3] + ctl.INPUTS[:3]:
+        with pytest.raises(StudyError, match="not a parameter"):
+            parse_study({"fixed": {v.name: 1.0}}, BUILD)
 
 
 @pytest.mark.parametrize("name,value", [("k_x", "-1"), ("Proposed_p", "1.5"), ("X_max", "-2"),
