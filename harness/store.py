@@ -100,7 +100,14 @@ def read_store(path, columns=None):
     run id (None if there are none)."""
     import pyarrow as pa
     import pyarrow.parquet as pq
-    tables = [pq.read_table(p) for p in _parts(path)]
+    tables = []
+    for p in _parts(path):
+        if columns is None:
+            tables.append(pq.read_table(p))
+        else:                        # only the columns asked for (and run_id) that the part has
+            have = set(pq.ParquetFile(p).schema_arrow.names)
+            tables.append(pq.read_table(p, columns=[c for c in dict.fromkeys(["run_id", *columns])
+                                                    if c in have]))
     if not tables:
         return None
     table = _newest(pa.concat_tables(tables, promote_options="permissive"))

@@ -228,6 +228,27 @@ def test_rerun_with_other_fmu_build_recomputes_its_rows(fmus, tmp_path):
     assert "2 already in the store, 0 run now" in p.stdout and "recomputing" not in p.stderr
 
 
+def test_store_state_sorts_rows_by_build_and_status(tmp_path):
+    """The newest row of a run id decides; rows without GUIDs (a store written before builds
+    were recorded) count as another build."""
+    from harness.store import Store, read_store, store_state
+    ours = {"guid_controller": "{c}", "guid_plant": "{p}", "guid_trajectory": "{t}"}
+    old = Store(tmp_path / "s", batch=100)
+    for rid in ("a", "b", "c", "d"):
+        old.add({"run_id": rid, "status": "ok", "rmse": 1.0})          # no GUID columns
+    old.close()
+    new = Store(tmp_path / "s", batch=100)
+    new.add({"run_id": "a", "status": "ok", "rmse": 2.0, **ours})
+    new.add({"run_id": "b", "status": "failed", "rmse": None, **ours})
+    new.add({"run_id": "c", "status": "lost", "rmse": 3.0, **ours, "guid_plant": "{other}"})
+    new.close()
+    state = store_state(tmp_path / "s", ours)
+    assert state == {"done": {"a"}, "failed": {"b"}, "other_build": {"c", "d"}}
+    rows = {r["run_id"]: r for r in read_store(tmp_path / "s").to_pylist()}
+    assert len(rows) == 4 and rows["a"]["rmse"] == 2.0 and rows["d"]["guid_controller"] is None
+    assert store_state(tmp_path / "s")["done"] == {"a", "c", "d"}      # any build
+
+
 def test_failed_row_is_retried_on_a_rerun(fmus, tmp_path):
     """A row marked failed (here as after repeated worker deaths) is run again; the new
     row supersedes it."""
