@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from .cases import CASES
+from .cases import CASES, CHANNELS
 
 __all__ = ["tracking", "estimation", "control", "convergence_time", "run_metrics",
            "reduction", "outcome", "classify", "final_window", "final_mae", "LOST_MAE",
@@ -21,7 +21,6 @@ AXES = ("x", "y", "z")
 #: half of a run shorter than ``2 * LOST_WINDOW`` (:func:`final_window`).
 LOST_MAE = 1.0
 LOST_WINDOW = 20.0
-CHANNELS = ("u", "q", "r")
 
 
 def tracking(P, P_r):
