@@ -38,6 +38,8 @@ C_SOURCE = HERE / "c_host" / "thread_host.c"
 PY_WORKER = HERE / "thread_worker.py"
 FMI_HEADERS = os.path.join(os.path.dirname(fmpy.__file__), "c-code")
 REPEATS = int(os.environ.get("AUV_THREAD_REPEATS", "20"))
+#: valgrind suppressions (a false report inside the dynamic loader, see the file)
+SUPPRESSIONS = HERE / "valgrind.supp"
 TIMEOUT = 120
 
 
@@ -163,7 +165,8 @@ def test_c_host_threads_under_valgrind(fmus, copies, thread_exe, tmp_path):
               for m in ("AUVController", "AUVPlant", "ReferenceTrajectory")]
     config = tmp_path / "threads.cfg"
     config.write_text("\n".join(blocks) + "\n")
-    r = subprocess.run(["valgrind", "--error-exitcode=99", str(thread_exe), str(config),
+    r = subprocess.run(["valgrind", "--error-exitcode=99", f"--suppressions={SUPPRESSIONS}",
+                        str(thread_exe), str(config),
                         "parallel"], capture_output=True, text=True, timeout=900,
                        env=clean_env(PYTHONMALLOC="malloc"))
     summary = re.findall(r"ERROR SUMMARY: (\d+) errors", r.stderr)

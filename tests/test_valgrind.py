@@ -5,7 +5,8 @@ initialise, 10 steps, terminate, free, dlclose, exit.
 
 ``PYTHONMALLOC=malloc`` makes CPython use the system allocator, which
 valgrind tracks (pymalloc's arenas give false "uninitialised value" reports).
-No suppression file is needed: the run must end with "ERROR SUMMARY: 0
+One suppression (tests/valgrind.supp: a false report inside the dynamic loader
+when it expands $ORIGIN) is used: the run must end with "ERROR SUMMARY: 0
 errors" (valgrind's exit code 99 would mean errors) and no invalid read or
 write. Skipped only when valgrind is not installed.
 """
@@ -14,6 +15,7 @@ import re
 import shutil
 import subprocess
 import zipfile
+from pathlib import Path
 
 import pytest
 from fmpy import read_model_description
@@ -21,6 +23,8 @@ from fmpy import read_model_description
 from test_c_host import C_SOURCE, FMI_HEADERS, clean_env, parse_c_output, sequence
 
 N_STEPS = 10
+#: a false report inside the dynamic loader ($ORIGIN expansion), see the file
+SUPPRESSIONS = Path(__file__).with_name("valgrind.supp")
 TIMEOUT = 900        # valgrind runs CPython ~30x slower; the machine is shared
 
 pytestmark = pytest.mark.skipif(shutil.which("valgrind") is None,
@@ -55,7 +59,8 @@ def test_c_host_under_valgrind(fmus, tmp_path):
                              + [" ".join(repr(float(x)) for x in (t, h, *u))
                                 for t, h, u in steps]) + "\n")
     lib = fmu_dir / "binaries" / "linux64" / f"{md.coSimulation.modelIdentifier}.so"
-    cmd = ["valgrind", "--error-exitcode=99", "--track-origins=no", str(exe), str(lib), md.guid,
+    cmd = ["valgrind", "--error-exitcode=99", "--track-origins=no",
+           f"--suppressions={SUPPRESSIONS}", str(exe), str(lib), md.guid,
            (fmu_dir / "resources").resolve().as_uri(), str(cfg), str(inp)]
     env = clean_env(PYTHONMALLOC="malloc")
     assert "LD_PRELOAD" not in env
@@ -126,7 +131,8 @@ def test_hostile_batch_under_valgrind(fmus, tmp_path):
            "foreign": hh.foreign_blobs(fmus, "AUVController")}
     env = dict(os.environ, PYTHONMALLOC="malloc")
     env.pop("PYTHONPATH", None)
-    r = subprocess.run(["valgrind", "--num-callers=40", sys.executable, hh.__file__, "--worker"],
+    r = subprocess.run(["valgrind", "--num-callers=40", f"--suppressions={SUPPRESSIONS}",
+                        sys.executable, hh.__file__, "--worker"],
                        input=json.dumps(job), capture_output=True, text=True, timeout=1800,
                        env=env)
     assert r.returncode == 0, r.stderr[-4000:]
