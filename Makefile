@@ -4,7 +4,10 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 FMUS   := build/AUVController.fmu build/AUVPlant.fmu build/ReferenceTrajectory.fmu
-FMU_SOURCES := build_fmu.py LICENSE harness/osp.py harness/ssp.py harness/refresults.py harness/cases.py harness/master.py $(shell find fmu_src plant -name '*.py' -o -name '*.html' -o -name '*.c' -o -name '*.h')
+# the build (build_fmu.py, fmubuild/) reads only these; the step after it (reference
+# results, OSP/SSP packages) is the harness's and does not rebuild the FMUs
+FMU_SOURCES := build_fmu.py LICENSE $(wildcard fmubuild/*.py) $(shell find fmu_src plant -name '*.py' -o -name '*.html' -o -name '*.c' -o -name '*.h' -o -name '*.md')
+POSTBUILD_SOURCES := $(wildcard harness/cosim/*.py) harness/cases.py harness/metrics.py
 
 .PHONY: all setup fmus test paper bench clean
 
@@ -21,7 +24,11 @@ build/.fmus: $(STAMP) $(FMU_SOURCES)
 	$(PY) build_fmu.py --out build
 	touch $@
 
-fmus: build/.fmus
+build/.postbuild: build/.fmus $(POSTBUILD_SOURCES)
+	$(PY) -m harness.cosim.postbuild build
+	touch $@
+
+fmus: build/.postbuild
 
 test: fmus
 	$(PY) -m pytest -q

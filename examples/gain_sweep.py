@@ -3,15 +3,14 @@ constant o of (7), in one process, the FMUs loaded once and reset between runs.
 
 Run after `make fmus`, from any folder:  python examples/gain_sweep.py
 Set AUV_EXAMPLE_T (seconds) for shorter runs; the FMUs are found by
-harness.master.find_fmus ($AUV_FMUS, ./build, or build/ of this source tree). For many runs on several processes
-or a cluster, use harness.studies.run_many (see quickstart.py).
+harness.cosim.master.find_fmus ($AUV_FMUS, ./build, or build/ of this source tree). For many runs on several processes
+or a cluster, use harness.run_many (see quickstart.py).
 """
 import itertools
 import os
 import sys
 
-from harness.master import CoSimulation, RunSpec
-from harness.metrics import outcome, run_metrics
+from harness import CoSimulation, RunSpec, outcome, run_metrics
 
 T = float(os.environ.get("AUV_EXAMPLE_T", "150"))      # end time [s]
 K1_U = (2.0, 5.0, 10.0)                                # Proposed_k1_u, paper value 5

@@ -2,15 +2,14 @@
 
 Run after `make fmus`, from any folder:  python examples/one_run.py
 Set AUV_EXAMPLE_T (seconds) for a shorter run. The FMUs are found by
-harness.master.find_fmus ($AUV_FMUS, ./build, or build/ of this source tree);
+harness.cosim.master.find_fmus ($AUV_FMUS, ./build, or build/ of this source tree);
 the CSV goes to results/examples/ under the current folder.
 """
 import os
 import sys
 from pathlib import Path
 
-from harness.master import CoSimulation, RunSpec
-from harness.metrics import outcome, run_metrics
+from harness import CoSimulation, RunSpec, outcome, run_metrics
 
 T = float(os.environ.get("AUV_EXAMPLE_T", "150"))      # end time [s]
 OUT = Path("results/examples")

@@ -4,9 +4,7 @@ Run after `make fmus`, from any folder:  python examples/quickstart.py
 """
 import os
 
-from harness.master import CoSimulation, RunSpec, find_fmus
-from harness.metrics import run_metrics
-from harness.studies import run_many
+from harness import CoSimulation, RunSpec, find_fmus, run_metrics, run_many
 
 T = float(os.environ.get("AUV_EXAMPLE_T", "150"))      # end time [s]; the test suite sets 3
 

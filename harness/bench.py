@@ -7,7 +7,7 @@ Four figures, each the median and the spread (min-max) over repeats:
 2. each FMU through the FMI boundary: ``fmi2SetReal`` (inputs) +
    ``fmi2DoStep`` + ``fmi2GetReal`` (outputs) with preallocated ctypes arrays;
 3. the floor: the same loop on trivial FMUs with the same interfaces and a
-   model that does nothing (``build_fmu.py --floor``, built into a temporary
+   model that does nothing (``python -m fmubuild --floor``, built into a temporary
    folder), i.e. the cost of the boundary itself;
 4. one whole 150 s case (case 1, Proposed, h = 0.01 s) through the harness's
    master and the three FMUs.
@@ -78,7 +78,7 @@ def law_costs(n=2000, repeats=7):
 def fmu_costs(fmu_dir, names=tuple(SHAPES), prefix="", n=2000, repeats=7):
     """Cost [us] of set + doStep + get per FMU of ``fmu_dir`` (``prefix`` + name)."""
     from fmpy.fmi2 import fmi2Real, fmi2ValueReference
-    from .fmu import Slave
+    from .cosim.fmu import Slave
     out = {}
     for name in names:
         n_in, n_out = SHAPES[name]
@@ -109,7 +109,7 @@ def fmu_costs(fmu_dir, names=tuple(SHAPES), prefix="", n=2000, repeats=7):
 
 def whole_case(fmu_dir, repeats=3):
     """Wall time [s] of case 1, Proposed, 150 s at h = 0.01 s through the master."""
-    from .master import CoSimulation, RunSpec
+    from .cosim.master import CoSimulation, RunSpec
     wall, cpu = [], []
     with CoSimulation(fmu_dir) as sim:
         for _ in range(repeats):
@@ -121,8 +121,7 @@ def whole_case(fmu_dir, repeats=3):
 
 
 def _floor_fmus(folder):
-    import build_fmu
-    r = subprocess.run([sys.executable, build_fmu.__file__, "--floor", "--out", str(folder)],
+    r = subprocess.run([sys.executable, "-m", "fmubuild", "--floor", "--out", str(folder)],
                        capture_output=True, text=True)
     if r.returncode != 0:
         raise RuntimeError(f"building the floor FMUs failed:\n{r.stderr}")

@@ -1,7 +1,7 @@
 """Command line: ``auv-harness {run,paper,plot,bench}`` (or ``python -m harness ...``).
 
     auv-harness run --case 1 --method Proposed [--set NAME=VALUE ...] [--h 0.01] [--T 150]
-    auv-harness run --master libcosim ...      (OSP's libcosim, Jacobi; harness/osp.py)
+    auv-harness run --master libcosim ...      (OSP's libcosim, Jacobi; harness/cosim/osp.py)
     auv-harness paper [--jobs N] [--quick]
     auv-harness plot RUN.csv [--out DIR]
     auv-harness bench
@@ -18,7 +18,7 @@ exists it adds ``_2``, ``_3``, ... and never replaces a file. Next to the CSV it
 writes the run's metrics as ``<name>.json`` (``plot`` reads it).
 
 The FMUs: ``--fmus DIR`` (before or after the subcommand), else ``$AUV_FMUS``,
-``./build`` or ``build/`` of the installed source tree (:func:`harness.master.find_fmus`),
+``./build`` or ``build/`` of the installed source tree (:func:`harness.cosim.master.find_fmus`),
 found before anything else happens. Bad input ends with one line on stderr and exit
 status 2, checked before the run starts (output folders included; ``--json``'s folder
 must exist); a run that diverges exits with status 1.
@@ -191,8 +191,8 @@ def claim_path(folder, stem, suffix=".csv"):
 
 # -- run ---------------------------------------------------------------------
 def cmd_run(args):
-    from .fmu import FMUError
-    from .master import CoSimulation, RunSpec
+    from .cosim.fmu import FMUError
+    from .cosim.master import CoSimulation, RunSpec
     from .metrics import outcome, run_metrics
     sets = parse_set(args.set, args.fmus)
     method = args.method
@@ -219,7 +219,7 @@ def cmd_run(args):
                    dynamic_ncols=True, file=sys.stderr)
     try:
         if args.master == "libcosim":
-            from .osp import run_libcosim
+            from .cosim.osp import run_libcosim
             res = run_libcosim(spec, args.fmus)
         else:
             with CoSimulation(args.fmus) as sim:
@@ -281,7 +281,7 @@ def add_run(sub):
     r.add_argument("--scheme", default=None, choices=["gauss-seidel", "jacobi", "jacobi-zero-start"],
                    help="default: gauss-seidel (fmpy master), jacobi (libcosim)")
     r.add_argument("--master", default="fmpy", choices=["fmpy", "libcosim"],
-                   help="fmpy: the harness's own master; libcosim: OSP's (harness/osp.py)")
+                   help="fmpy: the harness's own master; libcosim: OSP's (harness/cosim/osp.py)")
     r.add_argument("--out", default=RUN_OUT,
                    help=f"folder of the CSV (default {RUN_OUT}; an existing file is never replaced)")
     r.add_argument("--tag", default="", help="suffix of the CSV name")
@@ -292,7 +292,7 @@ def add_run(sub):
 # -- paper -------------------------------------------------------------------
 def cmd_paper(args):
     writable_dir(args.out)
-    from .paper import paper
+    from .paper.pipeline import paper
     t0 = time.perf_counter()
     path = paper(out=args.out, fmu_dir=args.fmus, jobs=args.jobs, T=args.T, quick=args.quick)
     print(f"wrote {path} and {Path(args.out) / 'figures'} in {time.perf_counter() - t0:.0f} s")
@@ -311,7 +311,7 @@ def add_paper(sub):
 # -- plot --------------------------------------------------------------------
 def cmd_plot(args):
     from . import figures
-    from .master import read_csv
+    from .cosim.master import read_csv
     for csv in args.csv:
         if not Path(csv).is_file():
             raise CLIError(f"RUN.csv {csv!r}: no such file")
@@ -340,12 +340,20 @@ def add_plot(sub):
 
 # -- build -------------------------------------------------------------------
 def cmd_build(args):
-    import build_fmu
-    return build_fmu.main(["--out", args.out or args.fmus or "build"])
+    import fmubuild
+    from .cosim.postbuild import postbuild
+    out = args.out or args.fmus or "build"
+    try:
+        fmubuild.build(out)
+    except fmubuild.BuildError as e:
+        raise CLIError(f"building the FMUs failed: {e}") from None
+    postbuild(out)
+    return 0
 
 
 def add_build(sub):
-    bd = sub.add_parser("build", help="build the three FMUs (from this source tree or the installed package)")
+    bd = sub.add_parser("build", help="build the three FMUs (from this source tree or the installed "
+                                      "package), their reference results and the OSP/SSP packages")
     bd.add_argument("--out", default=None, help="output folder (default: the --fmus folder, build)")
     bd.set_defaults(func=cmd_build)
 
@@ -353,7 +361,7 @@ def add_build(sub):
 # -- bench -------------------------------------------------------------------
 def cmd_bench(args):
     from .bench import bench
-    from .master import CoSimulation, RunSpec
+    from .cosim.master import CoSimulation, RunSpec
     bench(args.fmus, n=args.steps, repeats=args.repeats)
     with CoSimulation(args.fmus) as sim:
         spec = RunSpec(case=1, method="Proposed", T=args.steps * 0.01)
@@ -390,8 +398,8 @@ def build_parser():
     sub = p.add_subparsers(dest="cmd", required=True)
     for add in SUBCOMMANDS:
         add(sub)
-    from .study_cli import register
-    register(sub)                     # study, tune (harness/study_cli.py)
+    from .studies.cli import register
+    register(sub)                     # study, tune (harness/studies/cli.py)
     for sp in sub.choices.values():   # --fmus also after the subcommand
         sp.add_argument("--fmus", default=argparse.SUPPRESS, metavar="DIR", help=FMUS_HELP)
     return p
@@ -406,7 +414,7 @@ def main(argv=None):
         if getattr(args, "steps", None) is not None and args.steps < 1:
             raise CLIError(f"--steps must be >= 1, got {args.steps!r}")
         if args.cmd in NEEDS_FMUS:
-            from .master import find_fmus
+            from .cosim.master import find_fmus
             try:
                 args.fmus = str(find_fmus(args.fmus))
             except FileNotFoundError as e:

@@ -192,7 +192,7 @@ def outcome(m):
 
 
 def run_metrics(result):
-    """All metrics of one :class:`harness.master.RunResult` as a JSON-ready dict."""
+    """All metrics of one :class:`harness.cosim.master.RunResult` as a JSON-ready dict."""
     spec, t = result.spec, result.time
     case = CASES[spec.case]
     t_end = spec.end_time

@@ -1,4 +1,4 @@
-"""Shared fixtures: the built FMUs (rebuilt when a source is newer)."""
+"""Shared fixtures: the built FMUs (rebuilt when a source is newer, by the Makefile's rules)."""
 import subprocess
 import sys
 from pathlib import Path
@@ -10,20 +10,11 @@ BUILD = ROOT / "build"
 FMU_NAMES = ("AUVController", "AUVPlant", "ReferenceTrajectory")
 
 
-def _sources():
-    yield ROOT / "build_fmu.py"
-    yield from (ROOT / "harness" / f for f in ("osp.py", "ssp.py", "refresults.py", "cases.py",
-                                               "master.py"))
-    for folder in (ROOT / "fmu_src", ROOT / "plant"):
-        yield from (p for p in folder.rglob("*") if p.suffix in (".py", ".html", ".c", ".h"))
-
-
 @pytest.fixture(scope="session")
 def fmus():
-    """Paths of the three FMUs as built from the current sources."""
-    paths = {n: BUILD / f"{n}.fmu" for n in FMU_NAMES}
-    newest = max(p.stat().st_mtime for p in _sources() if p.exists())
-    if any(not p.exists() or p.stat().st_mtime < newest for p in paths.values()):
-        subprocess.run([sys.executable, str(ROOT / "build_fmu.py"), "--out", str(BUILD)],
-                       check=True, cwd=ROOT)
-    return paths
+    """Paths of the three FMUs as built from the current sources (``make fmus``: the
+    build, then the harness's step after it)."""
+    r = subprocess.run(["make", "-s", "fmus", f"PY={sys.executable}", "STAMP="], cwd=ROOT,
+                       capture_output=True, text=True)
+    assert r.returncode == 0, f"make fmus failed:\n{r.stdout[-2000:]}\n{r.stderr[-3000:]}"
+    return {n: BUILD / f"{n}.fmu" for n in FMU_NAMES}

@@ -1,7 +1,7 @@
 """A Python model of the project's FMI 2.0 co-simulation layer, used as the
 oracle of the hostile-host tests (``tests/hostile_host.py``).
 
-It mirrors what ``fmu_src/fmi2/fmi2_layer.c`` implements, in the style of the
+It mirrors what ``fmu_src/runtime/fmi2/fmi2_layer.c`` implements, in the style of the
 Modelica Reference-FMUs' state machine: each function has a mask of the
 states it is allowed in (``MASK`` below, the same masks as the C file); a call
 outside its mask is ``fmi2Error`` and changes nothing; invalid arguments are

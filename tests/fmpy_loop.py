@@ -6,7 +6,7 @@ fmpy installed.
 
 ``fmus`` and ``params`` are keyed ``controller``, ``plant``, ``trajectory``;
 ``params`` holds ``{"real": {name: value}, "integer": {name: value}}`` per FMU.
-The loop is the harness's Gauss-Seidel scheme (harness/master.py): in
+The loop is the harness's Gauss-Seidel scheme (harness/cosim/master.py): in
 initialization mode the controller gets the plant's state and the reference,
 the plant the controller's initial command; then per step ``t_k = k h``:
 controller inputs from plant and trajectory outputs at ``t_k``, controller

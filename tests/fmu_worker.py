@@ -17,7 +17,7 @@ import os
 import sys
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
-from harness.fmu import FMUError, Slave  # noqa: E402  (imports fmpy only)
+from harness.cosim.fmu import FMUError, Slave  # noqa: E402  (imports fmpy only)
 
 
 def outputs_of(s):

@@ -215,7 +215,7 @@ args = json.load(open(sys.argv[1]))
 project = args["project_root"]
 # the source folders must not be on sys.path (the editable install's finder comes
 # after the path entries the FMU inserts; the origin check below confirms it)
-for src in ("fmu_src", "plant"):
+for src in ("fmu_src/controller", "fmu_src/model", "fmu_src/runtime", "plant"):
     assert not any(p and p.rstrip("/").endswith(project.rstrip("/") + "/" + src) for p in sys.path), sys.path
 for pkg in ("auvctl", "auvmodel", "auvplant", "AUVController"):
     assert pkg not in sys.modules, pkg

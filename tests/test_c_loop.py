@@ -4,7 +4,7 @@
 without ``LD_PRELOAD`` and without PYTHONPATH: each FMU's FMI layer loads
 libpython itself. It drives the three FMUs for 10 s of a paper case with
 Gauss-Seidel stepping and must exit 0, print every step and equal
-:class:`harness.master.CoSimulation` (``gauss-seidel``) to 1e-12. Value
+:class:`harness.cosim.master.CoSimulation` (``gauss-seidel``) to 1e-12. Value
 references, GUIDs and the parameter values come from the model descriptions
 and from the harness (:meth:`CoSimulation.parameters`).
 """
@@ -19,9 +19,9 @@ import numpy as np
 import pytest
 from fmpy import read_model_description
 
-from harness.master import CTL_NAMES, REF_NAMES, TRUE_NAMES, CoSimulation, RunSpec
+from harness.cosim.master import CTL_NAMES, REF_NAMES, TRUE_NAMES, CoSimulation, RunSpec
 from harness.cases import STATE_NAMES
-from harness.osp import CONNECTIONS, LOOP
+from harness.cosim.osp import CONNECTIONS, LOOP
 
 HERE = Path(__file__).resolve().parent
 C_SOURCE = HERE / "c_host" / "loop_host.c"

@@ -73,7 +73,8 @@ def test_selector_tables_match_what_the_models_implement():
 
 # -- the harness reads the source ------------------------------------------------------------
 def test_harness_tables_are_the_fmu_tables():
-    from harness import cases, study
+    from harness import cases
+    from harness.studies import study
     for (who, name), choices in SELECTOR_TABLES.items():
         expected = {n: v for v, n, _ in choices}
         assert cases.SELECTORS[who][name] == expected, (who, name)
@@ -283,7 +284,7 @@ def test_cli_choices_are_the_tables():
 
 
 def test_study_files_accept_the_tables_names(fmus):
-    from harness.study import StudyError, parse_study
+    from harness.studies.study import StudyError, parse_study
     for (who, name), choices in SELECTOR_TABLES.items():
         if name == "method":
             continue                      # methods go in the top-level key
@@ -324,7 +325,7 @@ def test_study_files_accept_the_tables_names(fmus):
 def test_study_refuses_what_the_built_fmu_refuses_in_its_words(fmus, tmp_path, name, value):
     """The study's check of a parameter value is the FMU's own rule: its message is the one
     the built FMU logs when it rejects the value at initialisation."""
-    from harness.study import StudyError, parse_study
+    from harness.studies.study import StudyError, parse_study
     p = subprocess.run([sys.executable, "-m", "harness", "run", "--T", "0.01", "--set",
                         f"{name}={value}", "--out", str(tmp_path)], cwd=ROOT, text=True,
                        capture_output=True, timeout=120)

@@ -1,4 +1,4 @@
-"""Endurance of the project's FMI layer (fmu_src/fmi2), each in a fresh
+"""Endurance of the project's FMI layer (fmu_src/runtime/fmi2), each in a fresh
 interpreter through the FMUs' raw fmi2* functions:
 
 * a 1-hour simulated closed loop (ReferenceTrajectory -> AUVController ->

@@ -178,7 +178,7 @@ def test_a_foreign_copy_of_a_bundled_package_is_never_run(fmus, tmp_path):
     """In one interpreter, a different auvmodel imported first (a source tree, an
     older build) neither blocks the FMU nor gets run by it."""
     import shutil
-    src = Path(__file__).resolve().parents[1] / "fmu_src" / "auvmodel"
+    src = Path(__file__).resolve().parents[1] / "fmu_src" / "model" / "auvmodel"
     other = tmp_path / "other"
     shutil.copytree(src, other / "auvmodel")
     with open(other / "auvmodel" / "vehicle.py", "a") as f:
@@ -216,7 +216,7 @@ def test_wrong_fmi_type_is_refused(fmus):
     code = r"""
 import json, sys
 sys.path.insert(0, sys.argv[2])
-from harness.fmu import Slave
+from harness.cosim.fmu import Slave
 from fmpy.fmi2 import fmi2Real, fmi2Integer, fmi2ValueReference
 s = Slave(sys.argv[1])
 s.setup(0.0)

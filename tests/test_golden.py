@@ -1,18 +1,19 @@
-"""Regression against the pinned golden traces of ``tests/golden/`` (harness/golden.py).
+"""Regression against the pinned golden traces of ``tests/golden/`` (harness/cosim/golden.py).
 
-The golden files were written once from the reviewed code (``python -m harness.golden
+The golden files were written once from the reviewed code (``python -m harness.cosim.golden
 --write``); every build must reproduce them bit for bit (tolerance 0): same outcome,
 same number of steps (a diverging run diverges at the same step), equal values at every
 sampled step and an equal digest over all steps. The new traces are simulated in a fresh
 interpreter from the built FMUs."""
+import os
 import subprocess
 import sys
 
 import numpy as np
 import pytest
 
-from harness import golden
-from harness.golden import GOLDEN_DIR, PLANT_REFERENCE, RUNS, compare, parse, read
+from harness.cosim import golden
+from harness.cosim.golden import GOLDEN_DIR, PLANT_REFERENCE, RUNS, compare, parse, read
 
 NAMES = [r.name for r in RUNS] + [PLANT_REFERENCE]
 
@@ -21,7 +22,7 @@ NAMES = [r.name for r in RUNS] + [PLANT_REFERENCE]
 def fresh(fmus, tmp_path_factory):
     """The golden files as the current build produces them (one fresh process, ~5 s)."""
     out = tmp_path_factory.mktemp("golden_new")
-    proc = subprocess.run([sys.executable, "-m", "harness.golden", "--write", "--dir", str(out),
+    proc = subprocess.run([sys.executable, "-m", "harness.cosim.golden", "--write", "--dir", str(out),
                            "--fmus", str(fmus["AUVController"].parent)],
                           capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr[-3000:]
@@ -115,7 +116,7 @@ def test_check_mode_exits_non_zero_on_a_changed_law(fmus, tmp_path):
     cells[12] = repr(float(cells[12]) * (1 + 1e-12))      # column X at t = 5 s
     lines[k] = ",".join(cells)
     path.write_text("\n".join(lines) + "\n")
-    proc = subprocess.run([sys.executable, "-m", "harness.golden", "--check", "--dir", str(folder),
+    proc = subprocess.run([sys.executable, "-m", "harness.cosim.golden", "--check", "--dir", str(folder),
                            "--fmus", str(fmus["AUVController"].parent)],
                           capture_output=True, text=True, timeout=600)
     assert proc.returncode == 1
@@ -132,19 +133,23 @@ def test_a_changed_gain_fails_exactly_the_runs_that_use_it(tmp_path):
     from pathlib import Path
     root = Path(__file__).resolve().parents[1]
     src = tmp_path / "src"
-    for d in ("fmu_src", "plant", "harness"):
+    for d in ("fmu_src", "plant", "fmubuild"):
         shutil.copytree(root / d, src / d, ignore=shutil.ignore_patterns("__pycache__"))
-    for f in ("build_fmu.py", "LICENSE", "pyproject.toml"):
+    for f in ("build_fmu.py", "LICENSE"):
         shutil.copy(root / f, src / f)
-    params = src / "fmu_src" / "auvctl" / "params.py"
+    params = src / "fmu_src" / "controller" / "auvctl" / "params.py"
     text = params.read_text()
     old = '_channels("Proposed_k1", 5.0,'
     assert text.count(old) == 1
     params.write_text(text.replace(old, '_channels("Proposed_k1", 5.0000001,'))
+    # the copy's FMU packages and build, ahead of the installed ones on the path
+    path = [src / "fmu_src" / "controller", src / "fmu_src" / "model",
+            src / "fmu_src" / "runtime", src / "plant", src]
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(map(str, path))}
     build = subprocess.run([sys.executable, str(src / "build_fmu.py"), "--out", str(src / "build")],
-                           cwd=src, capture_output=True, text=True, timeout=600)
+                           cwd=src, capture_output=True, text=True, timeout=600, env=env)
     assert build.returncode == 0, build.stderr[-3000:]
-    proc = subprocess.run([sys.executable, "-m", "harness.golden", "--check",
+    proc = subprocess.run([sys.executable, "-m", "harness.cosim.golden", "--check",
                            "--fmus", str(src / "build")], capture_output=True, text=True,
                           timeout=600)
     assert proc.returncode == 1

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from harness import metrics
-from harness.report import claims
+from harness.paper.report import claims
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -117,7 +117,7 @@ def test_short_closed_loop(fmus, tmp_path, case, method):
 def test_fmus_run_their_own_code_and_jacobi_differs(fmus):
     code = r"""
 import json, sys
-from harness.master import CoSimulation, RunSpec
+from harness.cosim.master import CoSimulation, RunSpec
 with CoSimulation('build') as sim:
     gs = sim.run(RunSpec(case=1, method='NTSMC', T=2.0))
     ja = sim.run(RunSpec(case=1, method='NTSMC', T=2.0, scheme='jacobi'))

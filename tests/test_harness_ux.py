@@ -225,8 +225,8 @@ def test_printed_T_is_the_simulated_one(workdir):
 MASTER_CHECK = r"""
 import json, math
 import numpy as np
-import harness.master as hm
-from harness.master import CoSimulation, RunSpec, COLUMNS, STATE_NAMES, TRUE_NAMES, REF_NAMES, CTL_NAMES
+import harness.cosim.master as hm
+from harness.cosim.master import CoSimulation, RunSpec, COLUMNS, STATE_NAMES, TRUE_NAMES, REF_NAMES, CTL_NAMES
 
 def reference(sim, spec):
     # the straightforward loop: fmpy's FMU2Slave.getReal/setReal/doStep, lists of rows
@@ -299,7 +299,7 @@ def test_master_is_bit_identical_to_a_straightforward_loop_and_memory_is_bounded
 
 
 def test_series_memory_bound_is_documented_and_preallocated():
-    from harness import master
+    from harness.cosim import master
     assert master.MEMORY_LIMIT_BYTES <= 512 * 2 ** 20
     small = master._series(10)
     assert isinstance(small, np.ndarray) and not isinstance(small, np.memmap)
@@ -349,7 +349,7 @@ def test_plot_draws_the_standard_figures_of_a_run_csv(workdir):
 
 
 def test_run_figures_of_a_method_with_observer_and_filters(tmp_path):
-    from harness import figures
+    from harness.paper import figures
     paths = figures.run_figures(_fake_run("Proposed", T=20.0), tmp_path, prefix="r_")
     assert [p.name for p in paths] == ["r_disturbance.png", "r_filter.png", "r_trajectory3d.png",
                                        "r_position_errors.png", "r_control.png"]
@@ -357,7 +357,7 @@ def test_run_figures_of_a_method_with_observer_and_filters(tmp_path):
 
 # -- 8: text ------------------------------------------------------------------------------
 def test_report_text_defects():
-    from harness.report import claims
+    from harness.paper.report import claims
     def fake(rmse, mae, status="ok", conv=None):
         m = {"status": status, "message": "x", "tracking": {"rmse": rmse, "mae": mae,
              "final_mae_20s": 0.1, "t_first_1m": None}, "control": {f"tv_{n}": 1.0 for n in "XMN"}}
@@ -371,7 +371,7 @@ def test_report_text_defects():
     assert "smallest -" not in text
     assert "its error is up to 1400.0 % larger (case 2, MAE vs NTSMC)" in text
     # the sensitivity table never shows a truncated run's RMSE as a number
-    from harness.report import report
+    from harness.paper.report import report
     div = fake(123.456, 50.0, "diverged")
     div["t_reached"] = 12.3
     meta = {"date": "d", "commit": "c", "wall_time_s": 1.0, "runs": 5, "jobs": 1, "h": 0.01, "T": 150}
@@ -391,7 +391,7 @@ def test_readme_states_what_paper_writes():
 
 # -- 7: figures ---------------------------------------------------------------------------
 def _fake_run(method, case=1, T=150.0, h=0.1, stop=None, lost=False):
-    from harness.master import COLUMNS, RunResult, RunSpec
+    from harness.cosim.master import COLUMNS, RunResult, RunSpec
     t = np.arange(0, T if stop is None else stop, h)
     data = np.zeros((len(t), len(COLUMNS)))
     col = {c: i for i, c in enumerate(COLUMNS)}
@@ -412,7 +412,7 @@ def _fake_run(method, case=1, T=150.0, h=0.1, stop=None, lost=False):
 
 @pytest.fixture
 def capture(monkeypatch):
-    from harness import figures
+    from harness.paper import figures
     monkeypatch.setattr(figures, "_save", lambda fig, path: fig)
     yield figures
     import matplotlib.pyplot as plt
@@ -483,7 +483,7 @@ def test_control_figure_zoom_and_smoothing(capture, four):
 
 
 def test_case2_control_figure_is_named_for_what_it_shows(tmp_path):
-    from harness import figures
+    from harness.paper import figures
     from harness.metrics import run_metrics
     runs = {m: _fake_run(m, case=2, T=20.0, stop=10.0 if m == "BSMC" else None)
             for m in ("BSMC", "BDSC_ESO", "NTSMC", "Proposed")}
@@ -560,7 +560,7 @@ def test_fmus_after_the_subcommand_is_used(elsewhere):
 
 
 def test_default_fmu_search_says_where_it_looked_and_how_to_point(tmp_path, monkeypatch):
-    import harness.master as hm
+    import harness.cosim.master as hm
     fake_tree = tmp_path / "site" / "harness"
     fake_tree.mkdir(parents=True)
     monkeypatch.setattr(hm, "__file__", str(fake_tree / "master.py"))   # an install without build/
@@ -617,7 +617,7 @@ def test_run_help_shows_what_case_preset_cases_mean_and_their_defaults(fmus):
 
 def test_output_names_encode_the_master():
     from harness.cli import run_stem
-    from harness.master import RunSpec
+    from harness.cosim.master import RunSpec
     jacobi = RunSpec(case=1, scheme="jacobi", T=20)
     names = {run_stem(jacobi), run_stem(jacobi, master="libcosim"), run_stem(RunSpec(case=1, T=20))}
     assert names == {"case1_Proposed_benchmark_T20_jacobi", "case1_Proposed_benchmark_T20_libcosim",
@@ -626,7 +626,7 @@ def test_output_names_encode_the_master():
 
 def _errors_run(T, early, late, h=0.01, status="ok"):
     """A run whose position error is ``early`` [m] before T/2 and ``late`` after."""
-    from harness.master import COLUMNS, RunResult, RunSpec
+    from harness.cosim.master import COLUMNS, RunResult, RunSpec
     t = np.round(np.arange(0, T, h), 9)
     data = np.zeros((len(t), len(COLUMNS)))
     data[:, 0] = t
@@ -645,7 +645,9 @@ def _errors_run(T, early, late, h=0.01, status="ok"):
     (150.0, 0.1, float("nan"), "lost"),
 ])
 def test_one_outcome_rule_everywhere(T, early, late, expected):
-    from harness import figures, metrics, store
+    from harness.paper import figures
+    from harness import metrics
+    from harness.studies import store
     res = _errors_run(T, early, late)
     m = metrics.run_metrics(res)
     assert m["tracking"]["final_window_s"] == min(20.0, T / 2)

@@ -22,8 +22,8 @@ def test_wheel_builds_and_runs_the_fmus(tmp_path):
     wheel = next(wheels.glob("auv_sto_ntsmc-*.whl"))
     names = zipfile.ZipFile(wheel).namelist()
     for needed in ("build_fmu.py", "fmislave/slave.py", "auvctl/controller.py",
-                   "/data/share/auv-sto-ntsmc/fmu_src/fmi2/fmi2_layer.c",
-                   "/data/share/auv-sto-ntsmc/fmu_src/AUVController.py",
+                   "/data/share/auv-sto-ntsmc/fmu_src/runtime/fmi2/fmi2_layer.c",
+                   "/data/share/auv-sto-ntsmc/fmu_src/controller/AUVController.py",
                    "/data/share/auv-sto-ntsmc/plant/AUVPlant.html"):
         assert any(n.endswith(needed) for n in names), (needed, names)
 
@@ -51,7 +51,7 @@ def test_wheel_builds_and_runs_the_fmus(tmp_path):
     for name in ("AUVController", "AUVPlant", "ReferenceTrajectory"):
         assert (work / "build" / f"{name}.fmu").is_file()
     # the installed copy was used, not this source tree
-    where = subprocess.run([str(py), "-c", "import build_fmu; print(build_fmu.ROOT)"], cwd=work,
+    where = subprocess.run([str(py), "-c", "import fmubuild.specs as s; print(s.ROOT)"], cwd=work,
                            capture_output=True, text=True, env=env)
     assert str(venv) in where.stdout and str(ROOT) not in where.stdout, where.stdout + where.stderr
     r = subprocess.run([str(exe), "run", "--case", "1", "--T", "1", "--out", str(work / "runs")],

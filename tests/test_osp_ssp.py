@@ -10,7 +10,7 @@ points differ in the last bit; :func:`test_libcosim_at_h_001_differs_only_by_tim
 measures what that does.
 
 Each libcosim run is a fresh ``CosimExecution``; the harness runs reuse one
-:class:`harness.master.CoSimulation`.
+:class:`harness.cosim.master.CoSimulation`.
 """
 import subprocess
 import sys
@@ -24,9 +24,9 @@ import pytest
 pytest.importorskip("libcosimpy", reason="libcosimpy is a test dependency (pip install -e '.[test]')")
 
 from harness.cases import CASES, METHODS, STATE_NAMES  # noqa: E402
-from harness.master import COLUMNS, CTL_NAMES, REF_NAMES, TRUE_NAMES, CoSimulation, RunSpec  # noqa: E402
-from harness.osp import CONNECTIONS, GROUP_CONNECTIONS, LOOP, run_libcosim  # noqa: E402
-from harness.ssp import (SSP_NAME, ecos_command, ecos_environment, ecos_parameter_sets,  # noqa: E402
+from harness.cosim.master import COLUMNS, CTL_NAMES, REF_NAMES, TRUE_NAMES, CoSimulation, RunSpec  # noqa: E402
+from harness.cosim.osp import CONNECTIONS, GROUP_CONNECTIONS, LOOP, run_libcosim  # noqa: E402
+from harness.cosim.ssp import (SSP_NAME, ecos_command, ecos_environment, ecos_parameter_sets,  # noqa: E402
                          fmpy_parameter_set, parameter_set_names, run_ssp_ecos, run_ssp_fmpy,
                          run_ssp_libcosim)
 
@@ -46,7 +46,7 @@ T_SETS = 2.0
 def _ecospy():
     """ecospy's library, or a visible skip when it cannot load here."""
     try:
-        from harness.ssp import _import_ecospy
+        from harness.cosim.ssp import _import_ecospy
         return _import_ecospy()
     except (ImportError, OSError) as e:
         pytest.skip(f"ecos (ecospy) cannot load here: {e}")
@@ -125,7 +125,7 @@ def test_shipped_osp_system_structure_runs_in_libcosim(fmus):
     """build/osp/case2_BDSC_ESO/OspSystemStructure.xml as a user would load it
     (FMUs by relative path, OSP descriptions next to them)."""
     from libcosimpy.CosimExecution import CosimExecution
-    from harness.osp import _quiet, record
+    from harness.cosim.osp import _quiet, record
     _quiet()
     ex = CosimExecution.from_osp_config_file(str(BUILD / "osp" / "case2_BDSC_ESO"))
     data = record(ex, 20, 0.01)
@@ -309,9 +309,9 @@ def test_ecos_selects_parameter_sets_by_name(sim):
 
 def test_ecos_command_line_rejects_unknown_parameter_set(tmp_path):
     """ecos itself runs on with a set it does not have ("applied to 0
-    instances", exit 0); ``python -m harness.ssp`` stops with one line."""
+    instances", exit 0); ``python -m harness.cosim.ssp`` stops with one line."""
     _ecospy()
-    r = subprocess.run([sys.executable, "-m", "harness.ssp", "simulate", "--path", str(BUILD / SSP_NAME),
+    r = subprocess.run([sys.executable, "-m", "harness.cosim.ssp", "simulate", "--path", str(BUILD / SSP_NAME),
                         "--stepSize", "0.01", "--stopTime", "0.1", "--parameterSet", "case3_BSMC"],
                        capture_output=True, text=True, cwd=tmp_path)
     assert r.returncode == 2 and "'case3_BSMC'" in r.stderr and "case1_BSMC" in r.stderr
@@ -332,7 +332,7 @@ def test_ssp_in_ecos_equals_harness_jacobi(sim, case, method):
 
 
 def test_ecos_ignores_an_fmu_error(fmus):
-    """What the README and harness/ssp.py say of ecos 0.7.2: the controller
+    """What the README and harness/cosim/ssp.py say of ecos 0.7.2: the controller
     rejects k_x = -1 in fmi2ExitInitializationMode (fmi2Error), ecos's init
     reports success and the steps give zero outputs."""
     ecospy = _ecospy()
@@ -354,8 +354,8 @@ def test_ecos_ignores_an_fmu_error(fmus):
 
 
 def _ecos_cli(tmp_path, *args, via_harness=False):
-    """ecos's command line tool: directly, or as ``python -m harness.ssp`` (README)."""
-    cmd = [sys.executable, "-m", "harness.ssp"] if via_harness else ecos_command()
+    """ecos's command line tool: directly, or as ``python -m harness.cosim.ssp`` (README)."""
+    cmd = [sys.executable, "-m", "harness.cosim.ssp"] if via_harness else ecos_command()
     scratch = tmp_path / "scratch"
     scratch.mkdir(exist_ok=True)
     r = subprocess.run([*cmd, "simulate", "--path", str(BUILD / SSP_NAME), "--stepSize", repr(H),
@@ -363,7 +363,7 @@ def _ecos_cli(tmp_path, *args, via_harness=False):
                        env=None if via_harness else {**ecos_environment(), "TMPDIR": str(scratch)},
                        timeout=600)
     assert r.returncode == 0, r.stdout + r.stderr
-    if not via_harness:     # ecos 0.7.2 leaves the unpacked .ssp behind (harness.ssp cleans up)
+    if not via_harness:     # ecos 0.7.2 leaves the unpacked .ssp behind (harness.cosim.ssp cleans up)
         assert any(scratch.glob("ecos_ssp_*/SystemStructure.ssd"))
     with open(tmp_path / "AUVClosedLoop.csv") as f:
         header = [h.strip() for h in f.readline().split(",")]
@@ -374,7 +374,7 @@ def _ecos_cli(tmp_path, *args, via_harness=False):
 @pytest.mark.parametrize("parallel", [True, False], ids=["parallel", "noParallel"])
 def test_ecos_command_line_parameter_set(sim, tmp_path, parallel):
     """``ecos simulate --parameterSet <set>`` (``--noParallel`` through
-    ``python -m harness.ssp``, as the README shows it): its CSV (row 0 after
+    ``python -m harness.cosim.ssp``, as the README shows it): its CSV (row 0 after
     initialisation, row k after step k; values with 6 decimals, time with 6
     digits) against the harness."""
     _ecospy()
@@ -426,7 +426,7 @@ def test_ssp_default_parameter_set_in_libcosim_without_help(sim):
     """Loaded as is (no initial values from the harness), libcosim applies the
     components' bindings: case 1, Proposed."""
     from libcosimpy.CosimExecution import CosimExecution
-    from harness.osp import _quiet, record
+    from harness.cosim.osp import _quiet, record
     _quiet()
     ex = CosimExecution.from_ssp_file(str(BUILD / SSP_NAME), step_size=round(H * 1e9))
     data = record(ex, 128, H)
@@ -438,7 +438,7 @@ def test_ssp_runs_in_libcosim_with_its_own_step(sim):
     """Without a step size libcosim takes the OSP algorithm annotation of the
     DefaultExperiment (fixed step 0.01 s)."""
     from libcosimpy.CosimExecution import CosimExecution
-    from harness.osp import _quiet, record
+    from harness.cosim.osp import _quiet, record
     _quiet()
     ex = CosimExecution.from_ssp_file(str(BUILD / SSP_NAME))
     data = record(ex, 20, 0.01)

@@ -32,9 +32,9 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 VENVS = ROOT / "build" / "pyvenvs"
 LOOP = HERE / "fmpy_loop.py"
-import build_fmu  # noqa: E402
+import fmubuild  # noqa: E402
 
-_LO, _HI = build_fmu.PYTHON_RANGE
+_LO, _HI = fmubuild.PYTHON_RANGE
 OTHER_VERSIONS = tuple(f"3.{m}" for m in range(_LO[1], _HI[1] + 1) if m != sys.version_info[1])
 STEPS = 300
 H = 0.01
@@ -90,7 +90,7 @@ def venv_python(version):
 
 
 def loop_job(fmus, case, method):
-    from harness.master import CoSimulation, RunSpec
+    from harness.cosim.master import CoSimulation, RunSpec
     spec = RunSpec(case=case, method=method, T=STEPS * H, h=H)
     names = ("controller", "plant", "trajectory")
     models = ("AUVController", "AUVPlant", "ReferenceTrajectory")
@@ -130,7 +130,7 @@ def test_loop_script_equals_harness(loops):
     fair stand-in for the closed loop in interpreters without the harness)."""
     for key, (_, harness_rows, rows) in loops.items():
         assert len(rows) == STEPS
-        assert rows == harness_rows, f"{key}: fmpy_loop.py differs from harness.master"
+        assert rows == harness_rows, f"{key}: fmpy_loop.py differs from harness.cosim.master"
 
 
 @pytest.mark.parametrize("version", OTHER_VERSIONS)
@@ -190,4 +190,4 @@ def test_unsupported_libpython_is_refused(thread_exe, three_fmus_config):  # noq
                        text=True, timeout=300, env=clean_env(AUVFMU_LIBPYTHON=lib))
     assert r.returncode == 4, (r.returncode, r.stderr[-2000:])      # fmi2Instantiate: NULL
     assert "fmi2Instantiate returned NULL" in r.stderr
-    assert f"CPython {build_fmu.PYTHON_RANGE_TEXT}" in r.stderr and below in r.stderr, r.stderr[-2000:]
+    assert f"CPython {fmubuild.PYTHON_RANGE_TEXT}" in r.stderr and below in r.stderr, r.stderr[-2000:]

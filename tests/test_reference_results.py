@@ -1,5 +1,5 @@
 """Self-checking FMUs: each FMU's reference result (``extra/org.fmi-standard.fmi-ls-ref/``,
-recorded by build_fmu.py, see harness/refresults.py), replayed through fmpy and checked
+recorded by build_fmu.py, see harness/cosim/refresults.py), replayed through fmpy and checked
 against the pinned golden traces of tests/golden/ (not against a fresh run of the same
 build), and the external-dependencies note."""
 import sys
@@ -13,10 +13,10 @@ import pytest
 from fmpy import read_model_description, simulate_fmu
 from fmpy.util import read_csv
 
-from harness import golden
+from harness.cosim import golden
 from harness.cases import STATE_NAMES
-from harness.master import CTL_NAMES
-from harness.refresults import LS_REF, MODELS, STEP, STOP_TIME
+from harness.cosim.master import CTL_NAMES
+from harness.cosim.refresults import LS_REF, MODELS, STEP, STOP_TIME
 
 FMI_LS = "{http://fmi-standard.org/fmi-ls-manifest}"
 TOL = 1e-12
@@ -174,7 +174,7 @@ def test_trajectory_reference_is_eq_44(fmus, tmp_path):
 def test_external_dependencies_note(fmus, model):
     with zipfile.ZipFile(fmus[model]) as z:
         text = z.read("documentation/externalDependencies.txt").decode()
-    import build_fmu
-    assert f"CPython {build_fmu.PYTHON_RANGE_TEXT}" in text and "libpython" in text
+    import fmubuild
+    assert f"CPython {fmubuild.PYTHON_RANGE_TEXT}" in text and "libpython" in text
     assert "AUVFMU_LIBPYTHON" in text and "AUVFMU_PYTHONHOME" in text
     assert "linux64" in text and model in text

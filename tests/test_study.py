@@ -14,8 +14,8 @@ from pathlib import Path
 
 import pytest
 
-from harness.study import StudyError, parse_study, plan_runs, run_id
-from harness.master import RunSpec
+from harness.studies.study import StudyError, parse_study, plan_runs, run_id
+from harness.cosim.master import RunSpec
 
 ROOT = Path(__file__).resolve().parents[1]
 BUILD = ROOT / "build"
@@ -28,7 +28,7 @@ def harness(*args, timeout=300, **kw):
 
 
 def store_rows(path):
-    from harness.store import read_store
+    from harness.studies.store import read_store
     t = read_store(path)
     return [] if t is None else t.to_pylist()
 
@@ -231,7 +231,7 @@ def test_rerun_with_other_fmu_build_recomputes_its_rows(fmus, tmp_path):
 def test_store_state_sorts_rows_by_build_and_status(tmp_path):
     """The newest row of a run id decides; rows without GUIDs (a store written before builds
     were recorded) count as another build."""
-    from harness.store import Store, read_store, store_state
+    from harness.studies.store import Store, read_store, store_state
     ours = {"guid_controller": "{c}", "guid_plant": "{p}", "guid_trajectory": "{t}"}
     old = Store(tmp_path / "s", batch=100)
     for rid in ("a", "b", "c", "d"):
@@ -273,8 +273,8 @@ def test_failed_run_is_stored_with_its_reason(fmus, tmp_path):
     last run (a failed instance of the former PythonFMU build was not reusable)."""
     code = textwrap.dedent(f"""
         import json
-        from harness.execute import run_specs
-        from harness.master import RunSpec
+        from harness.studies.execute import run_specs
+        from harness.cosim.master import RunSpec
         out = run_specs([("bad", RunSpec(case=1, T=1.0, controller={{"k_x": -1.0}}))], "build",
                         progress=False)
         print(json.dumps(out["bad"]))
@@ -286,12 +286,12 @@ def test_failed_run_is_stored_with_its_reason(fmus, tmp_path):
 
 def test_run_after_a_failed_run_in_the_same_worker(fmus, tmp_path):
     """The same worker process runs a good spec after an FMU rejected one. Passes with
-    the native FMI layer (fmu_src/fmi2); with the former PythonFMU build the failed instance
+    the native FMI layer (fmu_src/runtime/fmi2); with the former PythonFMU build the failed instance
     could be corrupted, and the harness reloads the FMUs after a failure."""
     code = textwrap.dedent("""
         import json
-        from harness.execute import run_specs
-        from harness.master import RunSpec
+        from harness.studies.execute import run_specs
+        from harness.cosim.master import RunSpec
         out = run_specs([("bad", RunSpec(case=1, T=1.0, controller={"k_x": -1.0})),
                          ("good", RunSpec(case=1, T=1.0))], "build", progress=False)
         print(json.dumps({k: v["status"] for k, v in out.items()}))
@@ -425,7 +425,7 @@ def test_interrupted_client_resumes_without_duplicates(cluster, tmp_path):
 
 # -- tuning -----------------------------------------------------------------------------
 def test_objective_penalises_lost_diverged_and_failed_runs():
-    from harness.tune import objective
+    from harness.studies.tune import objective
     lim = {"X_max": 1000.0, "M_max": 500.0, "N_max": 500.0}
     ok = {"status": "ok", "rmse": 0.7, "tv_X": 1000.0, "tv_M": 500.0, "tv_N": 0.0, "T": 100.0,
           "t_reached": 100.0, "final_mae_20s": 0.3}
@@ -478,7 +478,7 @@ def test_tune_bad_input_is_one_line(fmus, args, fragment):
 
 # -- figures ----------------------------------------------------------------------------
 def _fake_store(path, rows):
-    from harness.store import Store
+    from harness.studies.store import Store
     s = Store(path)
     for i, (vals, status, rmse, sample) in enumerate(rows):
         s.add({"run_id": f"id{i}", "study": "fake", "status": status, "reason": "", "case": 2,
@@ -495,7 +495,7 @@ def _has_colour(png, rgb, tol=0.02):
 
 
 def test_study_figures_fit_the_study(tmp_path):
-    from harness.study_figures import COLOURS, study_figures
+    from harness.studies.figures import COLOURS, study_figures
     red = tuple(int(COLOURS["diverged"][i:i + 2], 16) / 255 for i in (1, 3, 5))
     blue = tuple(int(COLOURS["ok"][i:i + 2], 16) / 255 for i in (1, 3, 5))
     grid2 = [({"a": a, "b": b}, "ok" if a < 3 else "diverged", 0.5 + a, -1) for a in (1, 2, 3) for b in (1, 2)]
@@ -516,7 +516,7 @@ def test_study_figures_fit_the_study(tmp_path):
 # -- report helpers ---------------------------------------------------------------------
 def test_sliding_rmse_and_settling_time():
     import numpy as np
-    from harness.study_report import settling_time, sliding_rmse
+    from harness.paper.study_report import settling_time, sliding_rmse
     t = np.round(np.arange(0, 20, 0.01), 10)
     err = np.where(t < 12.0, 3.0, 0.1) * np.sin(2 * np.pi * t)   # decays at t = 12 s
     s = sliding_rmse(t, err, 1.0)

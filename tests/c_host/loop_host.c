@@ -23,7 +23,7 @@
  * gets its inputs from the current outputs of its sources, then steps to
  * t_k + h, so an FMU listed after its source sees the source's output at
  * t_k + h, one listed before it the output at t_k. For the AUV loop the order
- * controller, plant, trajectory is harness/master.py's gauss-seidel scheme:
+ * controller, plant, trajectory is harness/cosim/master.py's gauss-seidel scheme:
  * the controller reads the plant and the trajectory at t_k, the plant the
  * controller's command of that step (data flow trajectory -> controller ->
  * plant). Initialization: enter initialization mode and set the parameters of

@@ -28,16 +28,16 @@ from pathlib import Path
 
 import numpy as np
 
-from .cases import CASES, METHODS, PRESETS
-from .execute import connect, run_study
-from .master import RunSpec
-from .store import read_store
-from .study import load_study, parse_study
-from .tune import LIMITS, LIMIT_SOURCES, REALISTIC_LIMITS, W_TV, objective
+from ..cases import CASES, METHODS, PRESETS
+from ..studies.execute import connect, run_study
+from ..cosim.master import RunSpec
+from ..studies.store import read_store
+from ..studies.study import load_study, parse_study
+from ..studies.tune import LIMITS, LIMIT_SOURCES, REALISTIC_LIMITS, W_TV, objective
 
 __all__ = ["study_sections", "sliding_rmse", "settling_time", "r_d_terms"]
 
-STUDIES = Path(__file__).resolve().parents[1] / "studies"
+STUDIES = Path(__file__).resolve().parents[2] / "studies"
 ORDER = ("Proposed", "NTSMC", "BDSC_ESO", "BSMC")
 
 
@@ -89,7 +89,7 @@ def settling_time(t, srmse, t_switch, t_end, tol):
 # -- running ---------------------------------------------------------------------------
 def _series(client, fmu_dir, specs):
     """``{name: RunResult}`` of ``{name: RunSpec}``, run on the client's workers."""
-    from .studies import simulate
+    from ..studies.execute import simulate
     fdir = str(Path(fmu_dir).resolve())
     futs = {n: client.submit(simulate, s, fdir, None, True, pure=False) for n, s in specs.items()}
     return {n: f.result()[1] for n, f in futs.items()}
@@ -104,7 +104,7 @@ def _say(progress, text):
 def _study(doc_or_path, sdir, fmu_dir, client, T=None, name=None, quick_grid=None, samples=None,
            progress=False):
     if isinstance(doc_or_path, (str, Path)):
-        from .study import tomllib
+        from ..studies.study import tomllib
         with open(doc_or_path, "rb") as f:
             doc = tomllib.load(f)
     else:
@@ -121,7 +121,7 @@ def _study(doc_or_path, sdir, fmu_dir, client, T=None, name=None, quick_grid=Non
     _say(progress, f"studies: {study.name}")
     summary = run_study(study, sdir / study.name, fmu_dir, client=client, progress=progress)
     rows = read_store(sdir / study.name / "store").to_pylist()
-    from .study import plan_runs
+    from ..studies.study import plan_runs
     wanted = {r.run_id for r in plan_runs(study, fmu_dir)}
     return study, [r for r in rows if r["run_id"] in wanted], summary
 
@@ -210,8 +210,8 @@ def _case2_section(series, fig, maps):
            "| run | outcome | r_d(0) [rad/s] = terms | max abs(r_d) [rad/s] | max abs(r) [rad/s] | "
            "max abs(v) [m/s] | max abs(u_d) [m/s] | max abs(N) [N.m] |", "|---|---|---|---|---|---|---|---|"]
     for name, res in series.items():
-        from .metrics import run_metrics
-        from .metrics import classify
+        from ..metrics import run_metrics
+        from ..metrics import classify
         m = run_metrics(res)
         status, _ = classify(m)
         cell = _status_cell({"status": status, "t_reached": m["t_reached"],
@@ -224,7 +224,7 @@ def _case2_section(series, fig, maps):
                   f"{_f(np.max(np.abs(res.column('u_d'))))} | {_f(np.max(np.abs(res.column('N'))))} |")
     outcome = {}
     for name, res in series.items():
-        from .metrics import outcome as run_outcome, run_metrics
+        from ..metrics import outcome as run_outcome, run_metrics
         outcome[name] = run_outcome(run_metrics(res))
     base = series.get("paper setting")
     if base is not None:
@@ -367,7 +367,7 @@ def _comparison_section(rows_by, tuned):
     optimizers = sorted({(preset, t["optimizer"]) for by_preset in tuned.values()
                          for preset, t in by_preset.items()})
     opt_text = "; ".join(f"{o} ({preset})" for preset, o in optimizers)
-    md += [f"Objective (`harness/tune.py`): {any_t['objective']}, w_tv = {W_TV:g} m.s; optimiser "
+    md += [f"Objective (`harness/studies/tune.py`): {any_t['objective']}, w_tv = {W_TV:g} m.s; optimiser "
            f"{opt_text}; the same settings for every method of a preset (population per tuned gain); both cases, T = 150 s. "
            "Tuned gains (`studies/tuned_gains.json`, "
            "produced by `python -m harness tune` and not re-tuned by `make paper`):", "",
@@ -495,7 +495,7 @@ def study_sections(out="results", fmu_dir="build", jobs=None, T=None, quick=Fals
     out = Path(out)
     sdir, fig = out / "studies", out / "figures" / "studies"
     fig.mkdir(parents=True, exist_ok=True)
-    from .study_figures import distributions, study_figures
+    from ..studies.figures import distributions, study_figures
     t0 = time.perf_counter()
     tuned = _tuned()
     main_runs = {}
@@ -558,7 +558,7 @@ def study_sections(out="results", fmu_dir="build", jobs=None, T=None, quick=Fals
     _plot_case2({k[1]: v for k, v in series.items() if k[0] == "c2" and k[1] != "no disturbance (plant.scenario = 0)"},
                 fig / "case2_mechanism.png")
     md = ["", "## Studies: what the parameter studies reveal", "",
-          f"Run by `make paper` through the study engine (`harness/study.py`, `harness/execute.py`; "
+          f"Run by `make paper` through the study engine (`harness/studies/study.py`, `harness/studies/execute.py`; "
           f"Parquet stores in `studies/` next to this report, figures in `figures/studies/`) in "
           f"{wall:.0f} s. Bigger studies are study files under `studies/` "
           "(`python -m harness study studies/NAME.toml`).", ""]
@@ -577,7 +577,7 @@ def study_sections(out="results", fmu_dir="build", jobs=None, T=None, quick=Fals
     # the small study's runs (same seed, same run ids), so they are summarised when present
     full_study = load_study(STUDIES / "robustness_mc.toml", fmu_dir) if (STUDIES / "robustness_mc.toml").exists() else None
     for cand in ([sdir / "robustness_mc" / "store"] if full_study and T is None else []):
-        from .study import plan_runs
+        from ..studies.study import plan_runs
         wanted = {r.run_id for r in plan_runs(full_study, fmu_dir)}
         rows = [r for r in (read_store(cand).to_pylist() if read_store(cand) is not None else [])
                 if r["run_id"] in wanted]

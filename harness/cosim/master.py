@@ -12,7 +12,7 @@ from the state at ``t_k`` (SPEC section 4). ``jacobi`` steps all three from
 the outputs at ``t_k``, so the plant applies ``tau_{k-1}`` (``tau_0`` from
 initialization mode on the first step): one communication step of delay.
 ``jacobi-zero-start`` is ``jacobi`` with every connected input 0 in the first
-step, as ``fmpy.ssp.simulation.simulate_ssp`` runs an SSP (harness/ssp.py).
+step, as ``fmpy.ssp.simulation.simulate_ssp`` runs an SSP (harness/cosim/ssp.py).
 Instances are reset and reused across runs.
 
 Each row of a result is one communication point ``t_k``: the plant outputs
@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .cases import CASES, METHODS, PRESETS, SELECTORS, STATE_NAMES, method_name, selector_value
+from ..cases import CASES, METHODS, PRESETS, SELECTORS, STATE_NAMES, method_name, selector_value
 from .fmu import FMUError, Slave
 
 __all__ = ["RunSpec", "RunResult", "CoSimulation", "COLUMNS", "FMU_NAMES", "MAX_H",
@@ -133,7 +133,7 @@ class RunSpec:
                              f"h = {self.h!r} s; use T = {lo:.12g} or {hi:.12g}")
         if n > MAX_STEPS:
             raise ValueError(f"T / h = {T!r} / {self.h!r} = {n:.3g} communication steps, more than "
-                             f"the limit {MAX_STEPS:.0e} (harness.master.MAX_STEPS); use a larger h "
+                             f"the limit {MAX_STEPS:.0e} (harness.cosim.master.MAX_STEPS); use a larger h "
                              "or a shorter T")
         if self.scheme not in SCHEMES:
             raise ValueError(f"unknown scheme {self.scheme!r}; choose {', '.join(SCHEMES)}")
@@ -263,7 +263,7 @@ def find_fmus(fmu_dir=None):
                                     f"them with 'make fmus' (or 'auv-harness build --out {folder}')")
         return folder
     tried = []
-    for folder in (Path("build"), Path(__file__).resolve().parents[1] / "build"):
+    for folder in (Path("build"), Path(__file__).resolve().parents[2] / "build"):
         if _complete(folder):
             return folder
         if folder.resolve() not in tried:
@@ -318,7 +318,7 @@ class CoSimulation:
     def run(self, spec, progress=None):
         """Simulate ``spec``; returns a :class:`RunResult` (a diverging run is a
         result with ``status='diverged'``, not an exception). Raises
-        :class:`harness.fmu.FMUError` if an FMU rejects its parameters.
+        :class:`harness.cosim.fmu.FMUError` if an FMU rejects its parameters.
 
         ``progress(k, n)`` is called every 500 steps when given. The series is
         written into a preallocated array as the run goes (see :func:`_series`
@@ -470,9 +470,9 @@ _STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
 
 
 class _Raw:
-    """fmi2GetReal / fmi2SetReal / fmi2DoStep of one :class:`harness.fmu.Slave` as raw
+    """fmi2GetReal / fmi2SetReal / fmi2DoStep of one :class:`harness.cosim.fmu.Slave` as raw
     C function pointers taking plain addresses (no per-call allocation), failing with
-    the messages of :meth:`harness.fmu.Slave._call`."""
+    the messages of :meth:`harness.cosim.fmu.Slave._call`."""
 
     def __init__(self, slave):
         self.slave = slave

@@ -7,7 +7,7 @@ Typical use::
     res = run_libcosim(RunSpec(case=1, method="NTSMC", T=5), "build")
     # or:  python -m harness run --master libcosim --case 1 --method NTSMC --T 5
 
-The loop is the one of :mod:`harness.master`: trajectory and plant outputs to
+The loop is the one of :mod:`harness.cosim.master`: trajectory and plant outputs to
 the controller inputs, the controller's ``X, M, N`` to the plant
 (:data:`CONNECTIONS`). In ``OspSystemStructure.xml`` the connections are OSP
 variable-group connections (``position``, ``attitude``, ``linear_velocity``,
@@ -31,12 +31,12 @@ from xml.etree import ElementTree as ET
 
 import numpy as np
 
-from .cases import CASES, METHODS, STATE_NAMES
+from ..cases import CASES, METHODS, STATE_NAMES
 
 __all__ = ["LOOP", "CONNECTIONS", "GROUP_CONNECTIONS", "system_structure", "write_system_structures",
            "run_libcosim"]
 
-#: Instance name -> model name, in the Gauss-Seidel order of :mod:`harness.master`.
+#: Instance name -> model name, in the Gauss-Seidel order of :mod:`harness.cosim.master`.
 LOOP = {"trajectory": "ReferenceTrajectory", "controller": "AUVController", "plant": "AUVPlant"}
 
 _REF = ("x_r", "y_r", "z_r", "xd_r", "yd_r", "zd_r", "xdd_r", "ydd_r", "zdd_r")
@@ -122,8 +122,8 @@ def system_structure(params, sources, types, h=0.01, start_time=0.0, end_time=No
 
 
 def case_parameters(case, method, preset="benchmark"):
-    """``{instance: {variable: value}}`` of a paper case (as :class:`harness.master.CoSimulation`)."""
-    from .cases import PRESETS
+    """``{instance: {variable: value}}`` of a paper case (as :class:`harness.cosim.master.CoSimulation`)."""
+    from ..cases import PRESETS
     c, vehicle = CASES[case], PRESETS[preset]
     return {"controller": {**vehicle, "method": METHODS[method]},
             "plant": {**vehicle, **c.plant_params()},
@@ -166,7 +166,7 @@ def _slave_refs(execution, index):
 
 def record(execution, n, h):
     """Run ``execution`` for ``n`` steps and return the rows of
-    :data:`harness.master.COLUMNS` (trajectory and plant outputs at ``t_k``,
+    :data:`harness.cosim.master.COLUMNS` (trajectory and plant outputs at ``t_k``,
     controller outputs of its step from ``t_k``)."""
     from libcosimpy.CosimEnums import CosimVariableType
     from libcosimpy.CosimObserver import CosimObserver
@@ -213,12 +213,12 @@ def record(execution, n, h):
 
 
 def run_libcosim(spec, fmu_dir="build"):
-    """Simulate ``spec`` (a :class:`harness.master.RunSpec`) in libcosim from a
+    """Simulate ``spec`` (a :class:`harness.cosim.master.RunSpec`) in libcosim from a
     generated ``OspSystemStructure.xml`` (Jacobi stepping; ``spec.scheme`` must be
     ``jacobi``, the scheme libcosim implements). Returns a
-    :class:`harness.master.RunResult`; a run is marked diverged at the first
+    :class:`harness.cosim.master.RunResult`; a run is marked diverged at the first
     point the harness's master would have stopped it (libcosim itself runs to
-    the end). Parameters an FMU rejects raise :class:`harness.fmu.FMUError`:
+    the end). Parameters an FMU rejects raise :class:`harness.cosim.fmu.FMUError`:
     the harness's master initialises the system first, because libcosim ends
     the process when an FMU fails its initialization."""
     from libcosimpy.CosimExecution import CosimExecution
@@ -234,7 +234,7 @@ def run_libcosim(spec, fmu_dir="build"):
     _ns_step(spec.h)
     # libcosim ends the process (std::terminate) when an FMU fails its
     # initialization: let the harness's own master initialise the same system
-    # first, so that rejected parameters raise harness.fmu.FMUError instead.
+    # first, so that rejected parameters raise harness.cosim.fmu.FMUError instead.
     with CoSimulation(fmu_dir) as sim:
         sim.run(spec.with_(T=spec.h))
         ctl, plant, traj = sim.parameters(spec)

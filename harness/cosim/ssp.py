@@ -6,8 +6,8 @@ fmpy (``fmpy.ssp.simulation.simulate_ssp``), libcosim
 Typical use::
 
     run_ssp_ecos("build/AUVClosedLoop.ssp", "case1_BSMC", stop_time=5, h=2**-7)
-    # or ecos's own command line tool (python -m harness.ssp ARGS runs ecos ARGS):
-    #   python -m harness.ssp simulate --path build/AUVClosedLoop.ssp \\
+    # or ecos's own command line tool (python -m harness.cosim.ssp ARGS runs ecos ARGS):
+    #   python -m harness.cosim.ssp simulate --path build/AUVClosedLoop.ssp \\
     #       --parameterSet case1_BSMC --stepSize 0.01 --stopTime 5
 
 Every case and method is one named parameter set ``case<N>_<method>``
@@ -16,7 +16,7 @@ Every case and method is one named parameter set ``case<N>_<method>``
 * ``resources/<set>.ssv``: the parameter set, names relative to the system
   (``controller.method``, ``plant.x0``, ...);
 * ``SystemStructure.ssd`` (the default variant, name ``AUVClosedLoop``):
-  three components, the connections of :data:`harness.osp.CONNECTIONS`, every
+  three components, the connections of :data:`harness.cosim.osp.CONNECTIONS`, every
   output and every connected input as a connector; the system binds
   ``resources/case1_Proposed.ssv``, and each component carries every set
   inline, one ``ParameterBinding`` per set, ``case1_Proposed`` first;
@@ -32,7 +32,7 @@ Why this layout: no one mechanism of SSP 1.0 reaches all three tools.
   ``ssv:ParameterSet``; ``--parameterSet <set>`` (``init(parameter_set=...)``)
   applies the set of that name. Without one it applies none (the FMUs' start
   values), and an unknown name is applied to 0 instances without an error:
-  :func:`run_ssp_ecos` and ``python -m harness.ssp`` check the name first
+  :func:`run_ssp_ecos` and ``python -m harness.cosim.ssp`` check the name first
   (:func:`ecos_parameter_sets`).
 * libcosim (libcosimc's ``cosim_ssp_execution_create``) applies each
   component's first binding and ignores system-level ones; it cannot be given
@@ -66,7 +66,7 @@ What each importer computes (read from their sources, confirmed by the tests):
   ``fmi2Error`` (in ``fmi2ExitInitializationMode`` or ``fmi2DoStep``): a
   parameter an FMU rejects gives a run of zero outputs, not an error. It
   leaves the folder it unpacks an ``.ssp`` into (``ecos_ssp_<uuid>``, 1 MB) in
-  the temporary directory: :func:`run_ssp_ecos` and ``python -m harness.ssp``
+  the temporary directory: :func:`run_ssp_ecos` and ``python -m harness.cosim.ssp``
   give it a ``TMPDIR`` of their own and remove it.
 """
 import contextlib
@@ -81,7 +81,7 @@ from xml.etree import ElementTree as ET
 
 import numpy as np
 
-from .cases import CASES, METHODS, STATE_NAMES
+from ..cases import CASES, METHODS, STATE_NAMES
 from .osp import CONNECTIONS, LOOP, _ns_step, _quiet, _types, case_parameters, record
 
 __all__ = ["SSP_NAME", "ssd", "ssv", "write_ssp", "parameter_set_names", "fmpy_parameter_set",
@@ -253,7 +253,7 @@ def run_ssp_fmpy(ssp_path, name, stop_time, h):
 def run_ssp_libcosim(ssp_path, name, stop_time, h):
     """The variant ``<name>.ssd`` of the ``.ssp`` in libcosim
     (``CosimExecution.from_ssp_file`` on the extracted package, fixed step
-    ``h``); returns rows of :data:`harness.master.COLUMNS`. libcosim applies
+    ``h``); returns rows of :data:`harness.cosim.master.COLUMNS`. libcosim applies
     the components' bindings of that SSD: parameter set ``name``."""
     from libcosimpy.CosimExecution import CosimExecution
     _check_name(name)
@@ -351,7 +351,7 @@ def run_ssp_ecos(ssp_path, name, stop_time, h):
     """The ``.ssp`` in ecos (``ecospy.EcosSimulation(ssp_path=...)``, fixed step
     ``h``) with parameter set ``name`` applied by ecos
     (``init(parameter_set=name)``); returns rows of
-    :data:`harness.master.COLUMNS` (plant and trajectory outputs at ``t_k``,
+    :data:`harness.cosim.master.COLUMNS` (plant and trajectory outputs at ``t_k``,
     controller outputs of its step from ``t_k``)."""
     from .master import CTL_NAMES, REF_NAMES, TRUE_NAMES
     names = ecos_parameter_sets(ssp_path)
@@ -411,7 +411,7 @@ def _option(args, flag):
 
 
 def main(argv=None):
-    """``python -m harness.ssp ARGS``: ecospy's ``ecos ARGS`` (its exit status),
+    """``python -m harness.cosim.ssp ARGS``: ecospy's ``ecos ARGS`` (its exit status),
     with :func:`ecos_environment` and a temporary directory of its own. A
     ``--parameterSet`` the package does not have is an error here (ecos would
     apply it to no instance and run on)."""
@@ -434,5 +434,5 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    # python -m harness.ssp simulate --path build/AUVClosedLoop.ssp --parameterSet case1_BSMC ...
+    # python -m harness.cosim.ssp simulate --path build/AUVClosedLoop.ssp --parameterSet case1_BSMC ...
     sys.exit(main())

@@ -1,7 +1,7 @@
 """Reference results carried by each FMU (layered standard ``org.fmi-standard.fmi-ls-ref``,
 as the Modelica Reference-FMUs do), recorded at build time.
 
-    python -m harness.refresults build      # called by build_fmu.py after the build
+    python -m harness.cosim.postbuild build      # make fmus: after build_fmu.py
 
 For each FMU of the folder, under ``extra/org.fmi-standard.fmi-ls-ref/``:
 
@@ -25,7 +25,6 @@ input=fmpy.util.read_csv(<Model>_in.csv))`` must give ``<Model>_out.csv``
 (tests/test_reference_results.py).
 """
 import io
-import sys
 import tempfile
 import zipfile
 from pathlib import Path
@@ -126,17 +125,3 @@ def add_to_fmus(fmu_dir, files):
                     z.writestr(f"{LS_REF}/{name}", data)
         Path(tmp.name).chmod(0o644)
         Path(tmp.name).replace(path)
-
-
-def main(argv=None):
-    argv = sys.argv[1:] if argv is None else argv
-    fmu_dir = Path(argv[0] if argv else "build")
-    files = record(fmu_dir)
-    add_to_fmus(fmu_dir, files)
-    for model, content in files.items():
-        print(f"{model}.fmu: {', '.join(sorted(content))} under {LS_REF}/")
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

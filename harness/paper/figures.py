@@ -1,6 +1,6 @@
 """PNG counterparts of the paper's Figures 3-13 (matplotlib, headless).
 
-Each function takes run results (:class:`harness.master.RunResult`, keyed by
+Each function takes run results (:class:`harness.cosim.master.RunResult`, keyed by
 method name or any label) or metrics and writes one PNG; :func:`paper_figures`
 writes the whole set of a case, :func:`run_figures` the standard figures of a
 single run (``auv-harness plot RUN.csv``). File names carry the paper's figure
@@ -26,8 +26,8 @@ from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.ticker import ScalarFormatter  # noqa: E402
 from scipy.ndimage import maximum_filter1d, minimum_filter1d, uniform_filter1d  # noqa: E402
 
-from .cases import CASES, METHOD_LABELS  # noqa: E402
-from .metrics import LOST_MAE, LOST_WINDOW, classify, final_mae, final_window  # noqa: E402
+from ..cases import CASES, METHOD_LABELS  # noqa: E402
+from ..metrics import LOST_MAE, LOST_WINDOW, classify, final_mae, final_window  # noqa: E402
 
 __all__ = ["disturbance_estimates", "filter_performance", "trajectories_3d",
            "position_errors", "metric_bars", "control_inputs", "paper_figures",
@@ -63,7 +63,7 @@ def _final(res):
 
 
 def run_outcome(res):
-    """``ok``, ``lost`` or ``diverged`` of a :class:`harness.master.RunResult`
+    """``ok``, ``lost`` or ``diverged`` of a :class:`harness.cosim.master.RunResult`
     (the rule of :func:`harness.metrics.classify`)."""
     if not len(res.data):
         return "diverged"
@@ -319,7 +319,7 @@ def metric_bars(metrics, path, title=""):
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
     methods = [m for m in METHOD_LABELS if m in metrics]
     width = 0.8 / max(1, len(methods))
-    from .metrics import outcome
+    from ..metrics import outcome
     for ax, kind in zip(axes, ("rmse", "mae")):
         for j, m in enumerate(methods):
             tr = metrics[m].get("tracking", {})

@@ -1,20 +1,28 @@
-"""Running a study on dask.distributed, with results in the Parquet store.
+"""Running many co-simulations: one executor for ``paper``, ``study`` and ``tune``, on
+dask.distributed or in this process, and the study's runs in the Parquet store.
 
-:func:`run_study` plans the runs of a :class:`harness.study.Study`, skips the
+:func:`run_tasks` is the executor: it maps a task over items, in this process or on
+a dask cluster (:func:`connect`), and turns a task whose worker died too often into
+an error result (or an exception, as the caller asks). :func:`run_many` runs
+:class:`harness.cosim.master.RunSpec` s for their metrics and time series (``paper``,
+:mod:`examples`); :func:`run_specs` runs them for the flat rows of the store
+(``study``, ``tune``).
+
+:func:`run_study` plans the runs of a :class:`harness.studies.study.Study`, skips the
 run ids already in the store, and runs the rest: on a LocalCluster of worker
 processes (``jobs``, default: CPU count), on an existing cluster
 (``scheduler="tcp://host:port"``), or in this process (``jobs=1``). Each worker
 process loads the three FMUs once and resets them between runs
-(:func:`harness.studies.simulate`). Results are appended to the store as they
+(:func:`harness.studies.execute.simulate`). Results are appended to the store as they
 arrive, so a killed worker (dask reruns its tasks elsewhere) or an interrupted
 client (rerun the study: finished ids are skipped) loses nothing and stores
 nothing twice. A run that diverges, or fails (an FMU error, or a worker that
 died on it repeatedly), is stored with its reason.
 
-Each row records the GUIDs of the FMUs that made it (:data:`harness.store.GUID_COLUMNS`).
+Each row records the GUIDs of the FMUs that made it (:data:`harness.studies.store.GUID_COLUMNS`).
 A rerun with other FMUs (rebuilt from changed sources) recomputes the runs stored by
 another build, and a rerun retries ``failed`` rows; the new rows supersede the old
-ones (:func:`harness.store.store_state`), and :func:`run_study` says so in one line.
+ones (:func:`harness.studies.store.store_state`), and :func:`run_study` says so in one line.
 """
 import contextlib
 import json
@@ -23,10 +31,38 @@ import sys
 import time
 from pathlib import Path
 
+from ..cosim.master import CoSimulation
+from ..metrics import run_metrics
 from .store import GUID_COLUMNS, Store, classify, flat_metrics, fmu_guids, store_state
 from .study import canonical_spec, plan_runs
 
-__all__ = ["evaluate", "connect", "run_study", "run_specs", "study_dir"]
+__all__ = ["simulate", "evaluate", "connect", "run_tasks", "run_many", "run_specs", "run_study",
+           "study_dir", "RunFailed"]
+
+#: This process's simulations, one per FMU folder (a worker loads the FMUs once).
+_SIMS = {}
+
+
+class RunFailed(RuntimeError):
+    """A run of :func:`run_many` could not be made (its worker died repeatedly)."""
+
+
+def simulate(spec, fmu_dir, csv_path=None, keep_series=False):
+    """Run one spec with this process's cached :class:`CoSimulation`.
+
+    Returns ``(metrics, result or None)``; writes the CSV when ``csv_path`` is given.
+    """
+    key = str(Path(fmu_dir).resolve())
+    sim = _SIMS.get(key)
+    if sim is None:
+        sim = _SIMS[key] = CoSimulation(key)
+    result = sim.run(spec)
+    metrics = run_metrics(result)
+    if csv_path:
+        result.write_csv(csv_path)
+        metrics["csv"] = str(csv_path)
+    metrics["fmu_messages"] = [list(m) for m in result.messages[:20]]
+    return metrics, (result if keep_series else None)
 
 
 def evaluate(spec, fmu_dir):
@@ -36,11 +72,10 @@ def evaluate(spec, fmu_dir):
     failure is the result (``status = 'failed'``). After an FMU error the
     process's FMU instances are dropped and reloaded for the next run.
     """
-    from . import studies
     try:
-        m, _ = studies.simulate(spec, fmu_dir)
+        m, _ = simulate(spec, fmu_dir)
     except Exception as e:  # FMUError, or anything an FMU did to the host
-        studies._SIMS.pop(str(Path(fmu_dir).resolve()), None)
+        _SIMS.pop(str(Path(fmu_dir).resolve()), None)
         text = " ".join(str(e).split())
         return "failed", f"{type(e).__name__}: {text[:500]}", {}
     status, reason = classify(m)
@@ -49,8 +84,7 @@ def evaluate(spec, fmu_dir):
 
 def _loaded_guids(fmu_dir):
     """GUIDs of the FMUs this process's cached simulation loaded ({} if none is loaded)."""
-    from . import studies
-    sim = studies._SIMS.get(str(Path(fmu_dir).resolve()))
+    sim = _SIMS.get(str(Path(fmu_dir).resolve()))
     if sim is None:
         return {}
     slaves = {"AUVController": sim.ctl, "AUVPlant": sim.plant, "ReferenceTrajectory": sim.traj}
@@ -88,47 +122,115 @@ def connect(jobs=None, scheduler=None):
             cluster.close()
 
 
-def run_specs(items, fmu_dir, client=None, progress=True, desc="runs", on_result=None):
-    """Run ``items = [(key, spec)]``; calls ``on_result(key, row)`` as each finishes, in
-    completion order, and returns ``{key: row}``. ``client=None`` runs in this process.
-    A task whose worker died too often is a ``failed`` row, not an exception."""
+def _failed_row(key, exc):
+    return {"status": "failed", "reason": f"{type(exc).__name__}: "
+            + " ".join(str(exc).split())[:500]}
+
+
+def run_tasks(task, items, client=None, progress=True, desc="runs", on_result=None,
+              on_error=_failed_row, key_prefix=None):
+    """The executor: ``task(*args)`` for each of ``items = [(key, args)]``, in this process
+    (``client=None``) or on the dask cluster of ``client``.
+
+    Calls ``on_result(key, result)`` as each finishes, in completion order, and returns
+    ``{key: result}``. On a cluster, a task that raises (a ``KilledWorker`` after
+    repeated worker deaths, ...) gives ``on_error(key, exception)`` as its result, or
+    raises when ``on_error`` is None. ``key_prefix`` names the dask tasks
+    ``<prefix>-<key>`` (unique keys); without it dask makes them.
+    """
     from tqdm import tqdm
-    fdir = str(Path(fmu_dir).resolve())
     out = {}
     bar = tqdm(total=len(items), desc=desc, unit="run", disable=not progress or not items,
                dynamic_ncols=True)
 
-    def done(key, row):
-        out[key] = row
+    def done(key, result):
+        out[key] = result
         if on_result is not None:
-            on_result(key, row)
+            on_result(key, result)
         bar.update()
 
     try:
         if client is None:
-            for key, spec in items:
-                done(key, _task(spec, fdir))
+            for key, args in items:
+                done(key, task(*args))
             return out
         from dask.distributed import as_completed
         futures = {}
-        for key, spec in items:
-            f = client.submit(_task, spec, fdir, key=f"run-{key}", pure=False, retries=0)
+        for key, args in items:
+            kw = {"key": f"{key_prefix}-{key}"} if key_prefix else {}
+            f = client.submit(task, *args, pure=False, retries=0, **kw)
             futures[f.key] = (key, f)
         try:
             for fut in as_completed([f for _, f in futures.values()]):
                 key = futures[fut.key][0]
                 try:
-                    row = fut.result()
+                    result = fut.result()
                 except Exception as e:  # KilledWorker after repeated worker deaths, ...
-                    row = {"status": "failed", "reason": f"{type(e).__name__}: "
-                           + " ".join(str(e).split())[:500]}
-                done(key, row)
+                    if on_error is None:
+                        raise RunFailed(f"run {key} failed: {type(e).__name__}: {e}") from e
+                    result = on_error(key, e)
+                done(key, result)
                 fut.release()
         finally:
             client.cancel([f for _, f in futures.values()])
     finally:
         bar.close()
     return out
+
+
+def run_specs(items, fmu_dir, client=None, progress=True, desc="runs", on_result=None):
+    """Run ``items = [(key, spec)]`` for the store's flat rows (``study``, ``tune``); calls
+    ``on_result(key, row)`` as each finishes and returns ``{key: row}``. ``client=None``
+    runs in this process. A task whose worker died too often is a ``failed`` row, not
+    an exception."""
+    fdir = str(Path(fmu_dir).resolve())
+    return run_tasks(_task, [(key, (spec, fdir)) for key, spec in items], client, progress,
+                     desc, on_result, key_prefix="run")
+
+
+def run_many(specs, fmu_dir="build", jobs=None, csv_paths=None, keep_series=None,
+             scheduler=None, progress=True, desc="runs"):
+    """Run ``specs``; returns a list of ``(metrics, result or None)`` in their order.
+
+    Parameters
+    ----------
+    specs : list of RunSpec
+    fmu_dir : str or Path
+        Folder with the three built FMUs.
+    jobs : int, optional
+        Worker processes of a local cluster (default: CPU count); 1 runs in-process.
+    csv_paths : list of (path or None), optional
+        Where to write each run's CSV.
+    keep_series : list of bool, optional
+        Which results to return with their time series.
+    scheduler : str, optional
+        Address of an existing dask scheduler (e.g. on a cluster).
+    progress : bool
+        Show a progress bar (tqdm).
+
+    Raises
+    ------
+    RunFailed
+        When a run's worker died repeatedly (a run that diverges is a result).
+
+    Example: a gain sweep through FMI parameters::
+
+        specs = [RunSpec(case=2, controller={"Proposed_k1_u": k}) for k in (2, 5, 10, 20)]
+        for m, _ in run_many(specs, "build", jobs=2):
+            print(m["controller"], m["tracking"]["rmse"])
+    """
+    n = len(specs)
+    csv_paths = csv_paths or [None] * n
+    keep_series = keep_series or [False] * n
+    fdir = str(Path(fmu_dir).resolve())
+    items = [(i, (s, fdir, c, k)) for i, (s, c, k) in enumerate(zip(specs, csv_paths, keep_series))]
+    jobs = jobs or os.cpu_count() or 1
+    if scheduler is None and (jobs == 1 or n <= 1):
+        done = run_tasks(simulate, items, None, progress, desc, on_error=None)
+    else:
+        with connect(min(jobs, n), scheduler) as client:
+            done = run_tasks(simulate, items, client, progress, desc, on_error=None)
+    return [done[i] for i in range(n)]
 
 
 def _param_columns(values):
@@ -143,7 +245,7 @@ def run_study(study, out=None, fmu_dir="build", jobs=None, scheduler=None, progr
 
     Parameters
     ----------
-    study : harness.study.Study
+    study : harness.studies.study.Study
     out : str or Path, optional
         Study folder (default ``results/studies/<name>``); the store is ``out/store``.
     jobs : int, optional

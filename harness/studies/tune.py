@@ -28,8 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .cases import CHANNELS, METHODS, PRESETS
-from .master import RunSpec
+from ..cases import CHANNELS, METHODS, PRESETS
+from ..cosim.master import RunSpec
 from .store import Store, fmu_guids, read_store, store_state
 from .study import canonical_spec, run_id
 
@@ -187,7 +187,7 @@ def tune(method, preset="benchmark", gains=None, cases=(1, 2), limits=None, T=No
     cache = {}
     guids = fmu_guids(fmu_dir)
     old = read_store(out / "store")
-    if old is not None:        # rows of these FMUs that did not fail (harness.store.store_state)
+    if old is not None:        # rows of these FMUs that did not fail (harness.studies.store.store_state)
         done = store_state(out / "store", guids)["done"]
         cache = {r["run_id"]: r for r in old.to_pylist() if r["run_id"] in done}
     names = list(gains)

@@ -13,11 +13,11 @@ import time
 from pathlib import Path
 
 from . import figures
-from .cases import CASES, METHODS, PRESETS, run_name
-from .master import RunSpec
-from .metrics import outcome
+from ..cases import CASES, METHODS, PRESETS, run_name
+from ..cosim.master import RunSpec
+from ..metrics import outcome
 from .report import metrics_table, report
-from .studies import run_many
+from ..studies.execute import run_many
 
 __all__ = ["paper", "plan"]
 

@@ -1,4 +1,4 @@
-"""The run-time protocol between the C layer (``fmu_src/fmi2/``) and a model.
+"""The run-time protocol between the C layer (``fmu_src/runtime/fmi2/``) and a model.
 
 The C layer implements FMI 2.0 itself (state machine, argument checks, value
 buffer, FMU states) and calls Python only for what a model does. It creates

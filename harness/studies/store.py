@@ -27,7 +27,7 @@ import time
 import uuid
 from pathlib import Path
 
-from .metrics import LOST_MAE, classify
+from ..metrics import LOST_MAE, classify
 
 #: Store column of each FMU's GUID, by FMU file name.
 GUID_COLUMNS = {"AUVController": "guid_controller", "AUVPlant": "guid_plant",

@@ -1,5 +1,5 @@
 """Subcommands ``study`` and ``tune`` of ``python -m harness`` (registered by
-:func:`register`; see :mod:`harness.execute` and :mod:`harness.tune`).
+:func:`register`; see :mod:`harness.studies.execute` and :mod:`harness.studies.tune`).
 
     python -m harness study studies/case2_gain_map.toml [--jobs N] [--out DIR] [--scheduler ADDRESS]
     python -m harness tune --method Proposed [--gains ...] [--maxiter N] [--jobs N] [--scheduler ADDRESS]
@@ -31,7 +31,7 @@ def cmd_study(args):
               + (f" = {summary['runs_per_s']:.2f} runs/s" if summary["ran"] else ""))
     print(f"  store: {summary['store']}")
     if not args.no_figures:
-        from .study_figures import study_figures
+        from .figures import study_figures
         for p in study_figures(out / "store", out / "figures", study.name, study.metric):
             print(f"  figure: {p}")
     (out / "last_run.json").write_text(json.dumps(summary, indent=1), encoding="utf-8")

@@ -6,8 +6,8 @@ the runs, and every verdict from a stated criterion.
 import math
 import statistics
 
-from .cases import CHANNELS, METHOD_LABELS
-from .metrics import outcome, reduction
+from ..cases import CHANNELS, METHOD_LABELS
+from ..metrics import outcome, reduction
 
 __all__ = ["metrics_table", "claims", "report"]
 

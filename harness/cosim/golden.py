@@ -1,7 +1,7 @@
 """Pinned reference results ("golden traces") of the closed loop, in ``tests/golden/``.
 
-    python -m harness.golden --write [--fmus build] [--dir tests/golden]   # (re)write the files
-    python -m harness.golden --check [--fmus build] [--dir tests/golden]   # compare a fresh run
+    python -m harness.cosim.golden --write [--fmus build] [--dir tests/golden]   # (re)write the files
+    python -m harness.cosim.golden --check [--fmus build] [--dir tests/golden]   # compare a fresh run
 
 The golden files were produced once from the reviewed code and are committed: a
 later change that moves any number of a law shows up as a failing
@@ -9,14 +9,14 @@ later change that moves any number of a law shows up as a failing
 (rewrite them with ``--write`` and commit the diff).
 
 What is pinned (:data:`RUNS`): both cases x 4 methods, 150 s at h = 0.01 s, the
-harness's Gauss-Seidel master (:class:`harness.master.CoSimulation`); and short
+harness's Gauss-Seidel master (:class:`harness.cosim.master.CoSimulation`); and short
 Jacobi-scheme runs (10 s, case 1 Proposed, and case 2 NTSMC, the run that reaches
 the pitch singularity at t = 1.82 s under Jacobi, kept at every step). Each file keeps the
 columns :data:`COLUMNS` of every ``stride``-th communication point plus the last
 one computed, written with ``%.17g`` (a float64 reads back exactly), and a
 header with the run, its outcome, the number of steps computed, a SHA-256 of
 those columns over *every* step, and the Python that produced it. The plant's
-reference result (``AUVPlant_out.csv`` of ``harness/refresults.py``) is pinned
+reference result (``AUVPlant_out.csv`` of ``harness/cosim/refresults.py``) is pinned
 the same way (:data:`PLANT_REFERENCE`).
 
 Tolerance rule (:func:`compare`): the outcome (``ok``/``diverged``), the
@@ -39,9 +39,9 @@ __all__ = ["COLUMNS", "PLANT_COLUMNS", "RUNS", "PLANT_REFERENCE", "GOLDEN_DIR", 
            "GoldenRun", "trace", "write", "read", "parse", "compare", "record_all", "main"]
 
 #: The repository's golden folder (this module lives in ``<repo>/harness``).
-GOLDEN_DIR = Path(__file__).resolve().parents[1] / "tests" / "golden"
+GOLDEN_DIR = Path(__file__).resolve().parents[2] / "tests" / "golden"
 
-#: Columns of a closed-loop trace (names of :data:`harness.master.COLUMNS`).
+#: Columns of a closed-loop trace (names of :data:`harness.cosim.master.COLUMNS`).
 COLUMNS = ("time", "x", "y", "z", "theta", "psi", "u", "v", "w", "q", "r",
            "X", "M", "N", "tau_du_hat", "tau_dq_hat", "tau_dr_hat")
 
@@ -105,7 +105,7 @@ def _sample(full, stride):
 
 
 def trace(result, run):
-    """The header dict and sampled rows of ``result`` (a :class:`harness.master.RunResult`)."""
+    """The header dict and sampled rows of ``result`` (a :class:`harness.cosim.master.RunResult`)."""
     full = result.columns(COLUMNS)
     idx, rows = _sample(full, run.stride)
     header = {"run": run.name, "case": run.case, "method": run.method, "scheme": run.scheme,
@@ -123,7 +123,7 @@ def _source_commit():
     except OSError:
         return "unknown"
     dirty = subprocess.run(["git", "-C", str(GOLDEN_DIR.parents[1]), "status", "--porcelain",
-                            "--untracked-files=no", "--", "fmu_src", "plant", "harness/master.py",
+                            "--untracked-files=no", "--", "fmu_src", "plant", "harness/cosim/master.py",
                             "harness/cases.py"], capture_output=True, text=True, timeout=10).stdout
     return (out.stdout.strip() or "unknown") + (" (modified)" if dirty.strip() else "")
 
@@ -136,7 +136,7 @@ def _provenance():
 
 def _text(header, columns, idx, rows):
     buf = io.StringIO()
-    buf.write("# golden trace of the AUV closed loop (harness/golden.py); do not edit by hand\n")
+    buf.write("# golden trace of the AUV closed loop (harness/cosim/golden.py); do not edit by hand\n")
     for key, value in {**header, **_provenance()}.items():
         buf.write(f"# {key}: {value}\n")
     buf.write(",".join(["k", *columns]) + "\n")
@@ -185,7 +185,7 @@ def record_all(fmu_dir="build"):
 
 
 def _plant_reference(fmu_dir):
-    """The plant's reference result of :mod:`harness.refresults` (simulate_fmu, 10 s,
+    """The plant's reference result of :mod:`harness.cosim.refresults` (simulate_fmu, 10 s,
     driven by the case-1 closed loop's command), every :data:`PLANT_STRIDE`-th point."""
     from .refresults import STEP, STOP_TIME, record
     lines = record(fmu_dir)["AUVPlant"]["AUVPlant_out.csv"].decode().splitlines()
@@ -245,7 +245,7 @@ def compare(new, golden):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(prog="python -m harness.golden", description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(prog="python -m harness.cosim.golden", description=__doc__.split("\n\n")[0])
     mode = ap.add_mutually_exclusive_group(required=True)
     mode.add_argument("--write", action="store_true", help="write the golden files")
     mode.add_argument("--check", action="store_true", help="compare a fresh run with them")

@@ -52,8 +52,8 @@ from pathlib import Path
 
 from auvplant import interface as _plant_if
 
-from .cases import CASES, METHODS, PRESETS, SELECTORS, parameter_problem
-from .master import RunSpec
+from ..cases import CASES, METHODS, PRESETS, SELECTORS, parameter_problem
+from ..cosim.master import RunSpec
 
 if sys.version_info >= (3, 11):
     import tomllib

@@ -1,4 +1,4 @@
-"""Figures of a study, drawn from its Parquet store (:mod:`harness.store`).
+"""Figures of a study, drawn from its Parquet store (:mod:`harness.studies.store`).
 
 - :func:`sensitivity_curves`: RMSE of abs(e) [m] against one grid parameter, one line
   per case/method/preset, marker by outcome (converged, lost, diverged, failed).
@@ -59,7 +59,7 @@ def _short(name):
     parts = name.split("+")
     if len(parts) == 1:
         return name
-    from .cases import CHANNELS, METHODS
+    from ..cases import CHANNELS, METHODS
     gains, methods, channels = set(), [], []
     for part in parts:
         rest = part

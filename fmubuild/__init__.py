@@ -1,0 +1,26 @@
+"""The build of the project's FMUs (``python build_fmu.py``; ``make fmus``).
+
+For each FMU, from its interface tables (:data:`fmislave.variables.Variable`), its
+model adapter script and the packages it bundles:
+
+1. :mod:`fmubuild.model_description`: ``modelDescription.xml`` (units with display
+   units, variables with start, min/max and selector values, log categories, default
+   experiment, capability flags, a ``ModelStructure`` with honest dependencies);
+2. :mod:`fmubuild.bundle`: the Python code in ``resources/python/``, imported by the
+   C layer under a package name unique to the build, and the GUID (a hash of
+   everything the FMU carries);
+3. :mod:`fmubuild.compile`: the project's FMI layer (``fmu_src/runtime/fmi2/``);
+4. :mod:`fmubuild.docs`: documentation, external dependencies, icon, the OSP
+   interface description;
+5. :mod:`fmubuild.build`: the FMU file, validated by fmpy (any finding fails the build).
+
+:mod:`fmubuild.specs` says which FMUs there are and where their sources live. The
+build imports the FMU-side packages and fmpy, never the harness; recording the
+reference results and packaging the closed loop are the harness's step after it
+(``python -m harness.cosim.postbuild build``).
+"""
+from .build import build, build_one, main
+from .specs import FMUS, PYTHON_RANGE, PYTHON_RANGE_TEXT, BuildError
+
+__all__ = ["build", "build_one", "main", "FMUS", "PYTHON_RANGE", "PYTHON_RANGE_TEXT",
+           "BuildError"]

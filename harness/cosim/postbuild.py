@@ -1,0 +1,52 @@
+"""The harness's step after the FMU build (``make fmus`` runs it after ``build_fmu.py``):
+
+    python -m harness.cosim.postbuild build
+
+1. each FMU's reference result (``extra/org.fmi-standard.fmi-ls-ref/``) is recorded
+   by running the freshly built FMUs (:mod:`harness.cosim.refresults`: the closed
+   loop of case 1 through the harness's master, then ``fmpy.simulate_fmu``) and
+   added to the FMUs;
+2. the closed loop is packaged for other tools: ``osp/case<N>_<method>/
+   OspSystemStructure.xml`` (:mod:`harness.cosim.osp`) and ``AUVClosedLoop.ssp``
+   (:mod:`harness.cosim.ssp`), which carries the FMUs with their reference results.
+
+The build (:mod:`fmubuild`) knows nothing of these: it never imports the harness.
+"""
+import sys
+from pathlib import Path
+
+from .osp import write_system_structures
+from .refresults import LS_REF, add_to_fmus, record
+from .ssp import write_ssp
+
+__all__ = ["postbuild", "main"]
+
+
+def postbuild(fmu_dir, log=print):
+    """Record the reference results into the FMUs of ``fmu_dir`` and write the OSP system
+    structures and the SSP package; returns the written package paths."""
+    fmu_dir = Path(fmu_dir)
+    files = record(fmu_dir)
+    add_to_fmus(fmu_dir, files)
+    log(f"recorded the reference results ({LS_REF}/) of "
+        + ", ".join(f"{m}.fmu" for m in files))
+    paths = [*write_system_structures(fmu_dir), write_ssp(fmu_dir)]
+    log(f"wrote {len(paths) - 1} OspSystemStructure.xml under {fmu_dir / 'osp'} and {paths[-1]}")
+    return paths
+
+
+def main(argv=None):
+    argv = sys.argv[1:] if argv is None else argv
+    fmu_dir = Path(argv[0] if argv else "build")
+    missing = [m for m in ("AUVController", "AUVPlant", "ReferenceTrajectory")
+               if not (fmu_dir / f"{m}.fmu").is_file()]
+    if missing:
+        print(f"postbuild: {', '.join(missing)}.fmu not in {fmu_dir}; build them first "
+              "(python build_fmu.py --out DIR)", file=sys.stderr)
+        return 2
+    postbuild(fmu_dir)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
