@@ -225,7 +225,8 @@ def test_rerun_with_other_fmu_build_recomputes_its_rows(fmus, tmp_path):
     assert [r["guid_controller"] for r in rows] == [guid, guid]
     assert [r["rmse"] for r in rows] == [r["rmse"] for r in first]    # same FMUs really
     p = harness(*args)                           # now everything is of this build
-    assert "2 already in the store, 0 run now" in p.stdout and "recomputing" not in p.stderr
+    assert "all 2 runs already in the store (nothing to run)" in p.stdout, p.stdout
+    assert "recomputing" not in p.stderr
 
 
 def test_store_state_sorts_rows_by_build_and_status(tmp_path):
