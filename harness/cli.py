@@ -310,7 +310,7 @@ def add_paper(sub):
 
 # -- plot --------------------------------------------------------------------
 def cmd_plot(args):
-    from . import figures
+    from .paper import figures
     from .cosim.master import read_csv
     for csv in args.csv:
         if not Path(csv).is_file():

@@ -561,7 +561,7 @@ def test_fmus_after_the_subcommand_is_used(elsewhere):
 
 def test_default_fmu_search_says_where_it_looked_and_how_to_point(tmp_path, monkeypatch):
     import harness.cosim.master as hm
-    fake_tree = tmp_path / "site" / "harness"
+    fake_tree = tmp_path / "site" / "harness" / "cosim"
     fake_tree.mkdir(parents=True)
     monkeypatch.setattr(hm, "__file__", str(fake_tree / "master.py"))   # an install without build/
     monkeypatch.delenv("AUV_FMUS", raising=False)

@@ -250,6 +250,22 @@ def test_store_state_sorts_rows_by_build_and_status(tmp_path):
     assert store_state(tmp_path / "s")["done"] == {"a", "c", "d"}      # any build
 
 
+def test_compaction_merges_parts_and_keeps_the_newest_row_of_each_run(tmp_path):
+    """Many small parts (one per batch) become one; a run id written twice keeps its newest
+    row; a store with few parts is left alone."""
+    from harness.studies.store import Store, _parts, compact, read_store
+    store = Store(tmp_path / "s", batch=3)
+    for i in range(40):
+        store.add({"run_id": f"r{i % 30}", "status": "ok", "rmse": float(i)})
+    store.close()
+    before = read_store(tmp_path / "s").to_pylist()
+    assert len(_parts(tmp_path / "s")) == 14 and compact(tmp_path / "s", max_parts=20) == 14
+    assert compact(tmp_path / "s", max_parts=4) == 1
+    after = read_store(tmp_path / "s").to_pylist()
+    assert sorted(after, key=lambda r: r["run_id"]) == sorted(before, key=lambda r: r["run_id"])
+    assert len(after) == 30 and {r["run_id"]: r["rmse"] for r in after}["r5"] == 35.0
+
+
 def test_failed_row_is_retried_on_a_rerun(fmus, tmp_path):
     """A row marked failed (here as after repeated worker deaths) is run again; the new
     row supersedes it."""

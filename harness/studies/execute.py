@@ -33,7 +33,7 @@ from pathlib import Path
 
 from ..cosim.master import CoSimulation
 from ..metrics import run_metrics
-from .store import GUID_COLUMNS, Store, classify, flat_metrics, fmu_guids, store_state
+from .store import GUID_COLUMNS, Store, classify, compact, flat_metrics, fmu_guids, store_state
 from .study import canonical_spec, plan_runs
 
 __all__ = ["simulate", "evaluate", "connect", "run_tasks", "run_many", "run_specs", "run_study",
@@ -309,9 +309,10 @@ def run_study(study, out=None, fmu_dir="build", jobs=None, scheduler=None, progr
                 run_specs(items, fmu_dir, c, progress, study.name, on_result)
     finally:
         store.close()
+        parts = compact(store_path)     # one part per batch would grow without bound
     wall = time.perf_counter() - t0
     ran = sum(counts.values())
     return {"planned": len(runs), "skipped": len(runs) - len(todo), "ran": ran,
             "recomputed_other_build": len(rebuilt), "retried_failed": len(failed),
             "wall_time_s": wall, "runs_per_s": ran / wall if wall > 0 and ran else 0.0,
-            "store": str(store_path), "status": counts}
+            "store": str(store_path), "parts": parts, "status": counts}

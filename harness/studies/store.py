@@ -34,6 +34,7 @@ GUID_COLUMNS = {"AUVController": "guid_controller", "AUVPlant": "guid_plant",
                 "ReferenceTrajectory": "guid_trajectory"}
 
 __all__ = ["Store", "read_store", "finished_ids", "store_state", "fmu_guids", "flat_metrics",
+           "compact", "MAX_PARTS",
            "classify", "GUID_COLUMNS", "LOST_MAE"]
 
 
@@ -189,14 +190,51 @@ class Store:
         now = time.time_ns()
         name = (f"part-{time.strftime('%Y%m%dT%H%M%S', time.localtime(now // 10**9))}-"
                 f"{now % 10**9:09d}-{uuid.uuid4().hex[:8]}.parquet")
-        tmp = self.path / f".{name}.tmp"
-        pq.write_table(table, tmp)
-        os.replace(tmp, self.path / name)
+        _write_part(self.path, table)
         self.written += len(self._rows)
         self._rows = []
 
     def close(self):
         self.flush()
+
+
+def _part_name():
+    """A part file name that sorts in write order: the second, nanoseconds, a random tail."""
+    now = time.time_ns()
+    return (f"part-{time.strftime('%Y%m%dT%H%M%S', time.localtime(now // 10**9))}-"
+            f"{now % 10**9:09d}-{uuid.uuid4().hex[:8]}.parquet")
+
+
+def _write_part(folder, table):
+    """Write ``table`` as a new part of the store ``folder``, atomically (temporary name,
+    then rename); returns its path."""
+    import pyarrow.parquet as pq
+    name = _part_name()
+    tmp = Path(folder) / f".{name}.tmp"
+    pq.write_table(table, tmp)
+    os.replace(tmp, Path(folder) / name)
+    return Path(folder) / name
+
+
+#: :func:`compact` merges the parts of a store once it has more than this many.
+MAX_PARTS = 16
+
+
+def compact(path, max_parts=MAX_PARTS):
+    """Merge the part files of the store at ``path`` into one when there are more than
+    ``max_parts`` (a study writes one part per batch, so a long study would leave
+    hundreds). The merged part holds the newest row of each run id and is written
+    before the old parts are removed, so a reader, or an interruption, at any moment
+    sees every row (at worst twice, and the newest row of an id wins). Returns the
+    number of parts afterwards."""
+    parts = _parts(path)
+    if len(parts) <= max_parts:
+        return len(parts)
+    table = read_store(path)
+    _write_part(path, table)
+    for p in parts:
+        p.unlink()
+    return len(_parts(path))
 
 
 def row_json(d):
