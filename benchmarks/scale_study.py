@@ -50,6 +50,7 @@ def main(argv=None):
     out = Path(args.out or tempfile.mkdtemp(prefix="scale_study_"))
     dask = shutil.which("dask") or str(Path(sys.executable).with_name("dask"))
     address = f"tcp://127.0.0.1:{args.port}"
+    out.mkdir(parents=True, exist_ok=True)
     logs = open(out.parent / f"{out.name}_dask.log", "w")
     procs = [subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", str(args.port),
                                "--no-dashboard"], stdout=logs, stderr=subprocess.STDOUT)]

@@ -1,5 +1,5 @@
 """Self-checking FMUs: each FMU's reference result (``extra/org.fmi-standard.fmi-ls-ref/``,
-recorded by build_fmu.py, see harness/cosim/refresults.py), replayed through fmpy and checked
+recorded after the build by harness/cosim/postbuild.py, see harness/cosim/refresults.py), replayed through fmpy and checked
 against the pinned golden traces of tests/golden/ (not against a fresh run of the same
 build), and the external-dependencies note."""
 import sys

@@ -13,7 +13,7 @@ the controller inputs, the controller's ``X, M, N`` to the plant
 variable-group connections (``position``, ``attitude``, ``linear_velocity``,
 ``angular_velocity``, ``reference_*``, ``force``, ``torque``), resolved by
 libcosim through the ``<Model>_OspModelDescription.xml`` files that
-``build_fmu.py`` writes next to the FMUs; the case's and method's parameters
+the build (:mod:`fmubuild.docs`) writes next to the FMUs; the case's and method's parameters
 are ``InitialValues``.
 
 libcosim's fixed-step algorithm steps every FMU from the values of the

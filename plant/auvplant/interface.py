@@ -3,7 +3,7 @@ written in the :data:`fmislave.variables.Variable` record every FMU's table uses
 
 The FMU slaves register their variables from these tables and check their
 parameters with the rules here (:func:`validate_plant_params`,
-:func:`validate_trajectory_params`); ``build_fmu.py`` takes units, bounds,
+:func:`validate_trajectory_params`); the build (``fmubuild``) takes units, bounds,
 selector values and documentation from them.
 """
 import math

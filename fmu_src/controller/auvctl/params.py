@@ -3,7 +3,7 @@
 The tables here are the single source of the controller's public interface
 (SPEC section 6): :class:`ControllerParams` is built from
 :data:`PARAMETERS`; the FMU slave registers its variables from
-:data:`PARAMETERS`, :data:`INPUTS` and :data:`OUTPUTS`; ``build_fmu.py``
+:data:`PARAMETERS`, :data:`INPUTS` and :data:`OUTPUTS`; the build (``fmubuild``)
 takes units, bounds, selector values and documentation from them.
 """
 import math

@@ -2,7 +2,7 @@
 
 An FMU's interface is three tables of :data:`Variable` (inputs, outputs,
 parameters); value references are the positions in that order. The slave,
-``build_fmu.py`` (modelDescription.xml, documentation) and the harness read
+the build (``fmubuild``: modelDescription.xml, documentation) and the harness read
 the same tables.
 """
 from collections import namedtuple
