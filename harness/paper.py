@@ -16,7 +16,7 @@ from . import figures
 from .cases import CASES, METHODS, PRESETS, run_name
 from .master import RunSpec
 from .metrics import outcome
-from .report import metrics_table, report
+from .report import common_tv, metrics_table, report
 from .studies import run_many
 
 __all__ = ["paper", "plan"]
@@ -121,9 +121,13 @@ def paper(out="results", fmu_dir="build", jobs=None, T=None, quick=False, progre
         figures.sto_comparison({"explicit": series["sto"][case],
                                 "implicit": series["benchmark"][(case, "Proposed")]},
                                fig / f"sto_discretization_case{case}.png")
+    # the smoothness claim compares total variation over one duration for all four runs
+    studies["tv_common"] = {case: common_tv({m: series["benchmark"][(case, m)] for m in METHODS})
+                            for case in CASES}
     path = out / "REPORT.md"
-    from .study_report import study_sections          # the report's studies section
-    text = report(main, studies, meta) + study_sections(out, fmu_dir, jobs, T, quick, progress)
+    from .study_report import study_sections          # the report's studies sections
+    study = study_sections(out, fmu_dir, jobs, T, quick, progress)
+    text = report(main, studies, meta, study)
     path.write_text(text, encoding="utf-8")
     return path
 
