@@ -180,45 +180,69 @@ def _zoom_windows(res, switches):
     return [(ts - 1.0, ts + 5.0) for ts in switches if ts < t_end]
 
 
-def _estimate_panels(curves, path, what, switches):
+def _estimate_panels(curves, path, what, switches, split=False):
     """True lumped disturbance and estimates, one row per actuated channel: the whole
     run and a zoom after each switching instant. ``curves`` is a list of
-    ``(key, result, label prefix, matplotlib kwargs)``."""
+    ``(key, result, label prefix, matplotlib kwargs)``. ``split``: one whole-run panel
+    per curve (small multiples: a chattering estimate cannot hide another or the truth,
+    which is drawn on top)."""
     ref = max((r for _, r, _, _ in curves), key=lambda r: len(r.data))
     windows = _zoom_windows(ref, switches)
-    fig, axes = plt.subplots(3, 1 + len(windows), figsize=(12, 8.5), squeeze=False,
-                             gridspec_kw=dict(width_ratios=[2.2] + [1] * len(windows)))
+    nf = len(curves) if split else 1
+    fig, axes = plt.subplots(3, nf + len(windows), figsize=(12 + 4 * (nf - 1), 8.5), squeeze=False,
+                             gridspec_kw=dict(width_ratios=[2.2] * nf + [1] * len(windows)))
+    x_end = _x_end([r for _, r, _, _ in curves])
     for row, (c, true, unit) in enumerate(CH):
-        for col in range(1 + len(windows)):
+        for col in range(nf + len(windows)):
             ax = axes[row, col]
-            lo, hi = (-np.inf, np.inf) if col == 0 else windows[col - 1]
+            full = col < nf
+            lo, hi = (-np.inf, np.inf) if full else windows[col - nf]
+            shown = [curves[col]] if split and full else curves
 
             def part(r, name):     # the samples of the panel (zooms draw only their window)
                 sel = (r.time >= lo - 0.5) & (r.time <= hi + 0.5)
                 return r.time[sel], r.column(name)[sel]
-            ax.plot(*part(ref, true), "k-", lw=2.2, label="true disturbance")
-            for i, (key, r, prefix, style) in enumerate(curves):
+            ax.plot(*part(ref, true), "k-", lw=2.0 if not split else 1.4, label="true disturbance",
+                    zorder=5 if split else 2)
+            for i, (key, r, prefix, style) in enumerate(shown):
                 ax.plot(*part(r, true + "_hat"), label=_label(key, r, prefix), **style)
-                _mark_end(ax, *part(r, true + "_hat"), r, style.get("color", f"C{i}"))
             ax.grid(alpha=0.3)
-            if col == 0:
+            if full:
                 peak = _robust_ylim(ax, [(ref.time, ref.column(true))]
-                                    + [(r.time, r.column(true + "_hat")) for _, r, _, _ in curves])
+                                    + [(r.time, r.column(true + "_hat")) for _, r, _, _ in shown],
+                                    t_from=_startup(ref))
                 _note_peak(ax, peak, unit)
-                ax.set_ylabel(f"{true} [{unit}]")
+                if col == 0:
+                    ax.set_ylabel(f"{true} [{unit}]")
+                for i, (key, r, prefix, style) in enumerate(shown):
+                    _end_inside(ax, *part(r, true + "_hat"), r, style.get("color", f"C{i}"))
+                ax.set_xlim(0.0, 1.01 * x_end)
+                if row == 0:
+                    ax.set_title(_title(ref, what) if not split else
+                                 _title(ref, f"{shown[0][2]}{METHOD_LABELS.get(shown[0][0], shown[0][0])}"),
+                                 fontsize=10)
             else:
-                t0, t1 = windows[col - 1]
+                t0, t1 = windows[col - nf]
                 ax.set_xlim(t0, t1)
                 inside = [(r.time, r.column(n)) for r in [ref] + [r for _, r, _, _ in curves]
                           for n in (true, true + "_hat")]
                 _robust_ylim(ax, [(t[(t >= t0) & (t <= t1)], y[(t >= t0) & (t <= t1)])
                                   for t, y in inside], t_from=-np.inf)
+                gone = []
+                for i, (key, r, prefix, style) in enumerate(curves):
+                    reach = r.time[-1] + r.spec.h if len(r.data) else 0.0
+                    if t0 <= reach <= t1 + 1e-9:      # it stopped inside this window: mark it here
+                        _end_inside(ax, *part(r, true + "_hat"), r, style.get("color", f"C{i}"))
+                    elif reach < t0:
+                        gone.append(f"{METHOD_LABELS.get(key, key).split(' (')[0]} stopped at {reach:.1f} s")
+                if gone and row == 0:
+                    ax.text(0.02, 0.03, "not shown: " + "; ".join(gone), transform=ax.transAxes,
+                            fontsize=6.5, color="0.2", va="bottom",
+                            bbox=dict(fc="white", ec="none", alpha=0.8, pad=1))
                 if row == 0:
                     ax.set_title(f"zoom: switch at {t0 + 1:g} s", fontsize=9)
-        axes[row, 0].set_xlim(0.0, 1.01 * ref.spec.end_time)
     for ax in axes[-1]:
         ax.set_xlabel("t [s]")
-    axes[0, 0].set_title(_title(ref, what))
     _legend_below(fig, axes, _end_legend([r for _, r, _, _ in curves]), ncol=3)
     fig.tight_layout()
     return _save(fig, path)
@@ -249,24 +273,48 @@ def filter_run(results):
 
 def filter_performance(res, path, note=""):
     """Figs. 4 and 10: virtual commands of (7) and their DSC-filtered values,
-    and the filtering error ``v_df - v_d`` (surge in m/s, pitch and yaw rate in rad/s)."""
+    and the filtering error ``v_df - v_d`` (surge in m/s, pitch and yaw rate in rad/s).
+    A signal that chatters within a step (u_d and so e_f,u: the sign(x_e) term of (7))
+    is drawn as its 1-s min-max band with its 1-s moving average; start-up peaks are
+    clipped and said so."""
     fig, axes = plt.subplots(5, 1, figsize=(9, 11), sharex=True)
     t = res.time
+    t0 = _startup(res)
+
+    def band(ax, y, color, label):
+        avg, lo, hi = _smooth(t, y, res.spec.h)
+        ax.fill_between(t, lo, hi, color=color, alpha=0.35, lw=0,
+                        label=f"{label}: {SMOOTH_WINDOW:g} s min-max band")
+        ax.plot(t, avg, color=color, lw=1.0, label=f"{label}: {SMOOTH_WINDOW:g} s moving average")
+        return lo, hi
+
     for ax, (c, unit) in zip(axes, (("u", "m/s"), ("q", "rad/s"), ("r", "rad/s"))):
-        ax.plot(t, res.column(c + "_d"), "k-", lw=2, label="v_d (filter input)")
-        ax.plot(t, res.column(c + "_df"), "r--", lw=1, label="v_df (filter output)")
-        _mark_end(ax, t, res.column(c + "_df"), res, "r")
+        vd, vdf = res.column(c + "_d"), res.column(c + "_df")
+        if c == "u":
+            lo, hi = band(ax, vd, "0.3", "u_d (filter input)")
+            series = [(t, lo), (t, hi), (t, vdf)]
+        else:
+            ax.plot(t, vd, "k-", lw=2, label=f"{c}_d (filter input)")
+            series = [(t, vd), (t, vdf)]
+        ax.plot(t, vdf, "r--", lw=1, label=f"{c}_df (filter output)")
+        _note_peak(ax, _robust_ylim(ax, series, t_from=t0), unit)
+        _end_inside(ax, t, vdf, res, "r")
         ax.set_ylabel(f"{c}_d, {c}_df [{unit}]")
-        ax.grid(alpha=0.3)
-    axes[3].plot(t, res.column("u_df") - res.column("u_d"), lw=1, color="C0", label="e_f,u = u_df - u_d")
+    ef_u = res.column("u_df") - res.column("u_d")
+    lo, hi = band(axes[3], ef_u, "C0", "e_f,u = u_df - u_d")
+    _note_peak(axes[3], _robust_ylim(axes[3], [(t, lo), (t, hi)], t_from=t0), "m/s")
     axes[3].set_ylabel("e_f,u [m/s]")
+    ser = []
     for c, col in (("q", "C1"), ("r", "C2")):
-        axes[4].plot(t, res.column(c + "_df") - res.column(c + "_d"), lw=1, color=col,
-                     label=f"e_f,{c} = {c}_df - {c}_d")
+        e = res.column(c + "_df") - res.column(c + "_d")
+        axes[4].plot(t, e, lw=1, color=col, label=f"e_f,{c} = {c}_df - {c}_d")
+        ser.append((t, e))
+    _note_peak(axes[4], _robust_ylim(axes[4], ser, t_from=t0), "rad/s")
     axes[4].set_ylabel("e_f,q, e_f,r [rad/s]")
     for ax in axes:
         ax.grid(alpha=0.3)
         ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False)
+    axes[-1].set_xlim(0, 1.01 * _x_end([res]))
     title = f"DSC filters, {METHOD_LABELS.get(res.spec.method, res.spec.method)}{_tag(res)}"
     axes[0].set_title(_title(res, title) + (f"\n({note})" if note else ""), fontsize=10)
     axes[-1].set_xlabel("t [s]")
@@ -349,65 +397,104 @@ def _smooth(t, y, h):
             maximum_filter1d(y, w, mode="nearest"))
 
 
+def _startup(res):
+    """Start-up time excluded from robust y-ranges: ``STARTUP``, or a fifth of a shorter run."""
+    reach = res.time[-1] + res.spec.h if len(res.data) else 0.0
+    return min(STARTUP, 0.2 * reach)
+
+
+def _x_end(results):
+    """Right end of a full-run time axis: the longest run's reach (the case's end time when
+    one run finished; where a lone diverged run stopped, so it fills the axis)."""
+    return max((r.time[-1] + r.spec.h) for r in results if len(r.data))
+
+
+def _end_inside(ax, x, y, res, color):
+    """The end marker of a diverged/lost run at its last sample, kept inside the y-range
+    (an off-scale end sits on the edge and is labelled with its value)."""
+    if run_outcome(res) == "ok" or not len(x):
+        return
+    y0, y1 = ax.get_ylim()
+    pad = 0.04 * (y1 - y0)
+    y_end = min(max(y[-1], y0 + pad), y1 - pad)
+    _mark_end(ax, np.asarray(x), np.r_[np.asarray(y)[:-1], y_end], res, color)
+    if y_end != y[-1]:
+        ax.annotate(f"{y[-1]:.3g} (off scale)", (x[-1], y_end), fontsize=7, ha="right",
+                    xytext=(-6, -10 if y_end > 0.5 * (y0 + y1) else 4), textcoords="offset points",
+                    color="k")
+
+
 def control_inputs(results, path, title="control inputs", zoom=None):
     """Fig. 8 (and the case-2 counterpart the paper does not show): control inputs
-    X, M, N. Left: the whole run as a 1 s moving average (line) inside its 1 s
-    min-max envelope (band), so chattering reads as the width of the band and no
-    method hides another; start-up peaks are clipped and annotated. Right: the raw
-    commands at each communication point (one marker per method, so coinciding
-    methods stay visible) in a 0.25 s zoom window (default: from 40 % of the run)."""
+    X, M, N as small multiples, one column per method, so no method hides another.
+    Per channel two rows: the whole run as a 1 s moving average (black line) inside its
+    1 s min-max band (the method's colour; chattering reads as the width of the band),
+    each panel on its own scale with what it clips said in the panel; below it the raw
+    commands at each communication point in a 0.25 s window (default: from 40 % of the
+    longest run; a run that stopped before it shows its last 0.25 s, and says so)."""
     ref = _longest(results)
     t_end = ref.time[-1] + ref.spec.h
+    width = min(ZOOM_WINDOW, 0.05 * t_end)
     if zoom is None:
         t0 = round(0.4 * t_end, 1)
-        zoom = (t0, t0 + min(ZOOM_WINDOW, 0.05 * t_end))
-    fig, axes = plt.subplots(3, 2, figsize=(13, 8.5), gridspec_kw=dict(width_ratios=[2.2, 1]))
-    order = sorted(results.items(), key=lambda kv: -np.std(kv[1].column("X")) if len(kv[1].data) else 0)
-    for row, (n, unit) in enumerate((("X", "N"), ("M", "N.m"), ("N", "N.m"))):
-        full, zax = axes[row]
-        series, ends = [], []
-        for i, (m, r) in enumerate(order):
-            if not len(r.data):
-                continue
-            y = r.column(n)
+        zoom = (t0, t0 + width)
+    items = [(m, r) for m, r in sorted(results.items(),
+                                       key=lambda kv: list(METHOD_LABELS).index(kv[0])
+                                       if kv[0] in METHOD_LABELS else 99) if len(r.data)]
+    n = len(items)
+    fig, axes = plt.subplots(6, n, figsize=(3.4 * n + 1.2, 14.5), squeeze=False,
+                             gridspec_kw=dict(height_ratios=[2.2, 1] * 3))
+    x_end = _x_end([r for _, r in items])
+    for j, (m, r) in enumerate(items):
+        color = _color(m, j)
+        reach = r.time[-1] + r.spec.h
+        z = zoom if zoom[1] <= reach + 1e-9 else (max(0.0, reach - width), reach)
+        for row, (ch, unit) in enumerate((("X", "N"), ("M", "N.m"), ("N", "N.m"))):
+            full, zax = axes[2 * row, j], axes[2 * row + 1, j]
+            y = r.column(ch)
             avg, lo, hi = _smooth(r.time, y, r.spec.h)
-            # the envelope and average vary over the 1 s window: 20 points a window suffice
             step = max(1, int(SMOOTH_WINDOW / r.spec.h / 20))
             keep = np.r_[np.arange(0, len(y), step), len(y) - 1]
             tk, avg, lo, hi = r.time[keep], avg[keep], lo[keep], hi[keep]
-            color = _color(m, i)
-            full.fill_between(tk, lo, hi, color=color, alpha=0.18, lw=0)
-            full.plot(tk, avg, color=color, ls=STYLES.get(m, "-"), lw=1.3, label=_label(m, r))
-            ends.append((tk, avg, r, color))
-            if run_outcome(r) != "diverged" or all(run_outcome(x) == "diverged" for x in results.values()):
-                series += [(tk, lo), (tk, hi)]      # a diverging run does not set the scale
-            sel = (r.time >= zoom[0]) & (r.time <= zoom[1])
-            zax.plot(r.time[sel], y[sel], color=color, ls=STYLES.get(m, "-"), lw=0.9,
-                     marker=MARKERS.get(m, "."), ms=5, mfc="none" if m != "Proposed" else color)
-        peak = _robust_ylim(full, series, q=0.001)
-        _note_peak(full, peak, unit)
-        y0, y1 = full.get_ylim()
-        for tk, avg, r, color in ends:           # off-scale ends sit on the edge, said so
-            y_end = min(max(avg[-1], y0), y1)
-            _mark_end(full, tk, np.r_[avg[:-1], y_end], r, color)
-            if y_end != avg[-1]:
-                full.annotate(f"{avg[-1]:.3g} (off scale)", (tk[-1], y_end), fontsize=7,
-                              xytext=(6, -10 if y_end == y1 else 4), textcoords="offset points",
-                              color=color)
-        full.set_ylabel(f"{n} [{unit}]")
-        full.set_xlim(0, 1.01 * ref.spec.end_time)
-        zax.set_xlim(*zoom)
-        full.axvspan(*zoom, color="0.85", zorder=0)
-        for ax in (full, zax):
-            ax.grid(alpha=0.3)
-        if row == 0:
-            full.set_title(_title(ref, f"{title}: {SMOOTH_WINDOW:g} s moving average and "
-                                       "min-max envelope"), fontsize=10)
-            zax.set_title(f"commands at each step, {zoom[0]:g}-{zoom[1]:g} s (grey band)", fontsize=10)
-    axes[-1, 0].set_xlabel("t [s]")
-    axes[-1, 1].set_xlabel("t [s]")
-    _legend_below(fig, axes[:, 0], _end_legend(results.values()), sort=True)
-    fig.tight_layout()
+            full.fill_between(tk, lo, hi, color=color, alpha=0.45, lw=0)
+            full.plot(tk, avg, color="k", lw=0.8)
+            peak = _robust_ylim(full, [(tk, lo), (tk, hi)], t_from=_startup(r), q=0.001)
+            if peak is not None:
+                full.text(0.02, 0.97, f"clipped ({METHOD_LABELS.get(m, m).split(' (')[0]}): "
+                          f"peak {peak[0]:.3g} {unit}\nat t = {peak[1]:.2f} s",
+                          transform=full.transAxes, fontsize=6.5, va="top", color="0.2",
+                          bbox=dict(fc="white", ec="none", alpha=0.8, pad=1))
+            _end_inside(full, tk, avg, r, color)
+            full.set_xlim(0, 1.01 * x_end)
+            full.axvspan(*z, color="0.6", alpha=0.5, zorder=0)
+            sel = (r.time >= z[0] - 1e-9) & (r.time <= z[1] + 1e-9)
+            zax.plot(r.time[sel], y[sel], color=color, lw=0.8, marker=MARKERS.get(m, "."), ms=3.5,
+                     mfc=color)
+            zax.set_xlim(*z)
+            zax.margins(y=0.15)
+            if run_outcome(r) == "diverged" and z[1] >= reach - 1e-9:
+                zax.plot([r.time[sel][-1]], [y[sel][-1]], "X", ms=8, mfc=color, mec="k", zorder=6)
+            for ax in (full, zax):
+                ax.grid(alpha=0.3)
+                ax.tick_params(labelsize=7)
+            zax.text(0.02, 0.95, f"raw, {z[0]:g}-{z[1]:g} s" + ("" if z == zoom else " (its last steps)"),
+                     transform=zax.transAxes, fontsize=6.5, va="top", color="0.2",
+                     bbox=dict(fc="white", ec="none", alpha=0.8, pad=1))
+            if j == 0:
+                full.set_ylabel(f"{ch} [{unit}]")
+                zax.set_ylabel(f"{ch} [{unit}]", fontsize=7)
+            if row == 0:
+                full.set_title(METHOD_LABELS.get(m, m) + "\n" + (_tag(r).strip(" ()") or "ok"),
+                               fontsize=8.5, color=color if run_outcome(r) == "ok" else "k")
+        axes[-1, j].set_xlabel("t [s]")
+    fig.suptitle(_title(ref, f"{title}: {SMOOTH_WINDOW:g} s moving average (line) in its "
+                             "min-max band, each panel on its own scale"), fontsize=10)
+    from matplotlib.patches import Patch
+    extra = [Patch(color="0.5", alpha=0.45, label=f"{SMOOTH_WINDOW:g} s min-max band (method colour)"),
+             Line2D([], [], color="k", lw=0.8, label=f"{SMOOTH_WINDOW:g} s moving average"),
+             Patch(color="0.6", alpha=0.5, label="grey: the window of the raw-command row below")]
+    _legend_below(fig, axes, extra + _end_legend(results.values()), ncol=3)
+    fig.tight_layout(rect=(0, 0, 1, 0.97))
     return _save(fig, path)
 
 
@@ -512,4 +599,4 @@ def sto_comparison(results, path):
     curves = [(f"STO {disc}", r, "", styles.get(disc, dict(lw=0.8))) for disc, r in results.items()]
     case = next(iter(results.values())).spec.case
     return _estimate_panels(curves, path, "super-twisting observer: explicit vs implicit",
-                            CASES[case].switches)
+                            CASES[case].switches, split=True)
