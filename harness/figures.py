@@ -42,6 +42,8 @@ ZOOM_WINDOW = 0.25
 CH = (("u", "tau_du", "N"), ("q", "tau_dq", "N.m"), ("r", "tau_dr", "N.m"))
 #: Window of the moving average and envelope of control inputs [s].
 SMOOTH_WINDOW = 1.0
+#: Runs shorter than this [s] are drawn raw in the control-input figures (no 1-s band).
+RAW_BELOW = 10.0
 #: Start-up time excluded from the y-range of full-run panels [s] (clipped peaks
 #: are annotated with value and time).
 STARTUP = 2.0
@@ -452,12 +454,18 @@ def control_inputs(results, path, title="control inputs", zoom=None):
         for row, (ch, unit) in enumerate((("X", "N"), ("M", "N.m"), ("N", "N.m"))):
             full, zax = axes[2 * row, j], axes[2 * row + 1, j]
             y = r.column(ch)
-            avg, lo, hi = _smooth(r.time, y, r.spec.h)
-            step = max(1, int(SMOOTH_WINDOW / r.spec.h / 20))
-            keep = np.r_[np.arange(0, len(y), step), len(y) - 1]
-            tk, avg, lo, hi = r.time[keep], avg[keep], lo[keep], hi[keep]
-            full.fill_between(tk, lo, hi, color=color, alpha=0.45, lw=0)
-            full.plot(tk, avg, color="k", lw=0.8)
+            if reach < RAW_BELOW:          # too short for a 1-s band: the raw command
+                tk, avg, lo, hi = r.time, y, y, y
+                full.plot(tk, y, color=color, lw=0.8)
+                full.text(0.98, 0.03, f"raw (run shorter than {RAW_BELOW:g} s)", transform=full.transAxes,
+                          ha="right", fontsize=6.5, color="0.2")
+            else:
+                avg, lo, hi = _smooth(r.time, y, r.spec.h)
+                step = max(1, int(SMOOTH_WINDOW / r.spec.h / 20))
+                keep = np.r_[np.arange(0, len(y), step), len(y) - 1]
+                tk, avg, lo, hi = r.time[keep], avg[keep], lo[keep], hi[keep]
+                full.fill_between(tk, lo, hi, color=color, alpha=0.45, lw=0)
+                full.plot(tk, avg, color="k", lw=0.8)
             peak = _robust_ylim(full, [(tk, lo), (tk, hi)], t_from=_startup(r), q=0.001)
             if peak is not None:
                 full.text(0.02, 0.97, f"clipped ({METHOD_LABELS.get(m, m).split(' (')[0]}): "
@@ -511,7 +519,7 @@ def paper_figures(case, results, metrics, folder, prefix=""):
         trajectories_3d(results, folder / f"{prefix}fig{n[2]:02d}_case{case}_trajectory3d.png"),
         position_errors(results, folder / f"{prefix}fig{n[3]:02d}_case{case}_position_errors.png"),
         metric_bars(metrics, folder / f"{prefix}fig{n[4]:02d}_case{case}_metrics.png",
-                    f"Case {case}: tracking errors"),
+                    f"Case {case}, {next(iter(results.values())).spec.preset}: tracking errors"),
         control_inputs(results, control, "control inputs" if case == 1 else
                        "control inputs (no counterpart in the paper)"),
     ]

@@ -29,6 +29,8 @@ LABELS = {"ok": "converged", "lost": "lost (final 20 s MAE > 1 m)", "diverged": 
           "failed": "failed (FMU error)"}
 COLOURS = {"ok": "#2c7fb8", "lost": "#fdae61", "diverged": "#d7191c", "failed": "#999999"}
 MARKERS = {"ok": "o", "lost": "s", "diverged": "x", "failed": "D"}
+#: Fewest draws per group for a box plot; with fewer, every draw is drawn as a point.
+MIN_BOX = 20
 
 
 def _rows(store):
@@ -84,31 +86,56 @@ def _short(name):
     return label
 
 
+#: Units of the plant/controller parameters that appear on study axes.
+UNITS = {"d1": "kg/s", "d2": "kg/s", "d3": "kg/s", "d4": "kg.m^2/s", "d5": "kg.m^2/s",
+         "m1": "kg", "m2": "kg", "m3": "kg", "m4": "kg.m^2", "m5": "kg.m^2", "o": "-",
+         "X_max": "N", "M_max": "N.m", "N_max": "N.m"}
+STYLES = ("-", "--", "-.", ":")
+
+
+def _unit(param):
+    """`` [unit]`` of a (possibly tied) grid key, or ``""`` when unknown."""
+    last = param.split("+")[0].split(".")[-1]
+    return f" [{UNITS[last]}]" if last in UNITS else ""
+
+
 def sensitivity_curves(rows, param, path, metric="rmse", title=None):
-    """RMSE (or ``metric``) against ``param``; one line per case/method/preset."""
-    fig, ax = plt.subplots(figsize=(7, 4.2))
+    """RMSE (or ``metric``) against ``param``; one line per case/method/preset, each
+    with its own line style and marker size so lines that coincide stay visible (the
+    legend says when they do)."""
+    fig, ax = plt.subplots(figsize=(7.5, 4.6))
     groups = sorted({_group(r) for r in rows})
-    for g in groups:
+    curves = []
+    for k, g in enumerate(groups):
         pts = sorted(((json.loads(r["values"])[param], r) for r in rows if _group(r) == g),
                      key=lambda p: p[0])
         xs = [p[0] for p in pts]
         ys = [p[1].get(metric) if p[1].get(metric) is not None else math.nan for p in pts]
-        line, = ax.plot(xs, ys, "-", lw=1, label=_glabel(g))
+        curves.append(ys)
+        line, = ax.plot(xs, ys, STYLES[k % len(STYLES)], lw=1.2 + 0.6 * (len(groups) - 1 - k),
+                        label=_glabel(g), alpha=0.85)
         for x, (_, r), y in zip(xs, pts, ys):
-            ax.plot([x], [y], MARKERS[r["status"]], color=line.get_color(), ms=6,
-                    mfc="none" if r["status"] != "ok" else line.get_color())
+            ax.plot([x], [y], MARKERS[r["status"]], color=line.get_color(), ms=4 + 2 * (len(groups) - 1 - k),
+                    mfc="none" if r["status"] != "ok" else line.get_color(), alpha=0.85)
+    if len(curves) > 1 and all(len(c) == len(curves[0]) for c in curves):
+        spread = max(max(abs(a - b) / max(abs(b), 1e-12) for a, b in zip(c, curves[0])
+                         if math.isfinite(a) and math.isfinite(b)) for c in curves[1:])
+        if spread < 0.05:
+            ax.text(0.98, 0.97, f"the {len(curves)} lines coincide within {100 * spread:.0f} %",
+                    transform=ax.transAxes, ha="right", va="top", fontsize=8,
+                    bbox=dict(fc="white", ec="none", alpha=0.8))
     for s in OUTCOMES:
         if any(r["status"] == s for r in rows):
             ax.plot([], [], MARKERS[s], color="k", mfc="none" if s != "ok" else "k", label=LABELS[s])
     xs_all = [json.loads(r["values"])[param] for r in rows]
     if min(xs_all) > 0 and max(xs_all) / min(xs_all) > 20:
         ax.set_xscale("log")
-    ax.set_xlabel(_short(param))
+    ax.set_xlabel(_short(param) + _unit(param))
     ax.set_ylabel({"rmse": "RMSE of |e| [m] (until the run stopped)",
                    "final_mae_20s": "MAE of |e| over the last 20 s [m]"}.get(metric, metric))
     ax.set_yscale("log")
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
     ax.set_title(title or f"Sensitivity to {_short(param)}", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
@@ -168,7 +195,12 @@ def distributions(rows, path, title=None, groups=None, labels=None):
             data.append(vals if vals else [math.nan])
             names.append((labels[k] if labels else _glabel(g)).replace(" ", "\n", 2)
                          + f"\nn={len(sub)}" + (f", {bad} div." if bad else ""))
-        ax.boxplot(data, showfliers=True, whis=(5, 95))
+        if min(len(d) for d in data) >= MIN_BOX:
+            ax.boxplot(data, showfliers=True, whis=(5, 95))
+        else:                      # too few draws for quartiles: every draw is a point
+            for k, d in enumerate(data):
+                ax.plot([k + 1 + 0.08 * (i - (len(d) - 1) / 2) for i in range(len(d))], d, "o",
+                        color="C0", ms=5, mfc="none")
         ax.set_xticks(range(1, len(names) + 1), names, fontsize=7)
         ax.set_ylabel(ylabel)
         ax.set_yscale("log")
@@ -177,7 +209,11 @@ def distributions(rows, path, title=None, groups=None, labels=None):
         ax.yaxis.set_minor_formatter(plain)
         ax.tick_params(axis="y", which="minor", labelsize=7)
         ax.grid(True, which="both", axis="y", alpha=0.3)
-    fig.suptitle(title or "Monte Carlo distributions (whiskers 5-95 %)", fontsize=10)
+    few = any(0 < sum(1 for r in rows if _group(r) == g and r["status"] in ("ok", "lost")) < MIN_BOX
+              for g in groups)
+    fig.suptitle((title or "Monte Carlo distributions")
+                 + ("\n(fewer than %d draws per group: each draw a point, no box)" % MIN_BOX if few
+                    else " (boxes: quartiles, whiskers 5-95 %)"), fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -198,8 +234,7 @@ def study_figures(store, out, name=None, metric="rmse"):
     grid_rows = [r for r in rows if r not in mc] if mc else rows
     if mc:
         paths.append(distributions(mc, out / f"{name}_distributions.png",
-                                   f"{name}: Monte Carlo, {len({r['sample'] for r in mc})} draws "
-                                   f"(whiskers 5-95 %)"))
+                                   f"{name}: Monte Carlo, {len({r['sample'] for r in mc})} draws"))
         return paths
     params = [p for p in _params(grid_rows)
               if len({json.loads(r["values"]).get(p) for r in grid_rows}) > 1]

@@ -197,11 +197,12 @@ def _plot_srmse(curves, path, tol):
             ax.axvline(ts, color="k", lw=0.5, ls=":")
         ax.axhline(tol[i], color="grey", lw=0.6, ls="--")
         ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=7)
     axes[-1].set_xlabel("t [s]")
-    fig.suptitle("Case 1: sliding-window (1 s) RMSE of the disturbance estimate; dashed: tolerance",
-                 fontsize=10)
-    fig.tight_layout()
+    fig.legend(*axes[0].get_legend_handles_labels(), loc="lower center", ncol=3, fontsize=8,
+               frameon=False)
+    fig.suptitle("Case 1: sliding-window (1 s) RMSE of the disturbance estimate; dashed: tolerance, "
+                 "dotted: switches", fontsize=10)
+    fig.tight_layout(rect=(0, 0.05, 1, 1))
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path
