@@ -498,10 +498,11 @@ def control_inputs(results, path, title="control inputs", zoom=None):
     fig.suptitle(_title(ref, f"{title}: {SMOOTH_WINDOW:g} s moving average (line) in its "
                              "min-max band, each panel on its own scale"), fontsize=10)
     from matplotlib.patches import Patch
-    extra = [Patch(color="0.5", alpha=0.45, label=f"{SMOOTH_WINDOW:g} s min-max band (method colour)"),
+    extra = [Patch(color=_color(m, j), alpha=0.6, label=_label(m, r)) for j, (m, r) in enumerate(items)]
+    extra += [Patch(color="0.5", alpha=0.45, label=f"{SMOOTH_WINDOW:g} s min-max band (method colour)"),
              Line2D([], [], color="k", lw=0.8, label=f"{SMOOTH_WINDOW:g} s moving average"),
              Patch(color="0.6", alpha=0.5, label="grey: the window of the raw-command row below")]
-    _legend_below(fig, axes, extra + _end_legend(results.values()), ncol=3)
+    _legend_below(fig, axes, extra + _end_legend(results.values()), ncol=4)
     fig.tight_layout(rect=(0, 0, 1, 0.97))
     return _save(fig, path)
 

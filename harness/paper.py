@@ -127,6 +127,7 @@ def paper(out="results", fmu_dir="build", jobs=None, T=None, quick=False, progre
     path = out / "REPORT.md"
     from .study_report import study_sections          # the report's studies sections
     study = study_sections(out, fmu_dir, jobs, T, quick, progress)
+    meta["figures"] = sorted(str(p.relative_to(fig)) for p in fig.rglob("*.png"))
     text = report(main, studies, meta, study)
     path.write_text(text, encoding="utf-8")
     return path

@@ -366,31 +366,50 @@ def summary(bench, rows, study=None, remus=None):
     return out
 
 
+#: The figures of ``make paper`` (glob patterns under ``figures/``) and what they show.
 FIGURES = [
-    ("fig03_case1_disturbance.png, fig09_case2_disturbance.png",
+    (("fig03_case1_disturbance.png", "fig09_case2_disturbance.png"),
      "true lumped disturbance (black) and the ESO and STO estimates per channel, the whole run and "
-     "a zoom after each switch the runs reached; a zoom a run did not reach says so in its panel"),
-    ("fig04_case1_filter.png, fig10_case2_filter.png",
-     "the DSC filter input v_d and output v_df per channel (the surge row as a 1-s band: u_d "
-     "chatters) and the filtering errors; Fig. 10 shows a converged DSC run when Proposed did not "
-     "converge (the title says which)"),
-    ("fig05/fig11 *_trajectory3d.png", "the reference and the four paths in 3-D"),
-    ("fig06/fig12 *_position_errors.png", "x, y, z errors of the four methods"),
-    ("fig07/fig13 *_metrics.png", "RMSE and MAE bars; a diverged run's bars are hollow and hatched"),
-    ("fig08_case1_control.png, case2_control_inputs.png",
-     "control inputs, one panel per method and channel (1-s moving average inside its 1-s "
-     "min-max band); what is clipped is said in each panel"),
-    ("sensitivity_{o,h}_case{1,2}.png",
+     "a zoom after each switch the runs reached; a zoom lacking a run that stopped earlier says so"),
+    (("fig04_case1_filter.png", "fig10_case2_filter.png"),
+     "the DSC filter input and output per channel (u_d, which chatters, and e_f,u as 1-s bands) and "
+     "the filtering errors; Fig. 10 shows a converged DSC run when Proposed did not converge (the "
+     "title says which)"),
+    (("fig05_case1_trajectory3d.png", "fig11_case2_trajectory3d.png"), "the reference and the four paths in 3-D"),
+    (("fig06_case1_position_errors.png", "fig12_case2_position_errors.png"), "x, y, z errors of the four methods"),
+    (("fig07_case1_metrics.png", "fig13_case2_metrics.png"),
+     "RMSE and MAE bars; a diverged run's bars are hollow and hatched"),
+    (("fig08_case1_control.png", "case2_control_inputs.png"),
+     "control inputs, one column per method: a 1-s moving average inside its 1-s min-max band (raw "
+     "for a run shorter than 10 s), each panel on its own scale and saying what it clips, and below "
+     "each channel the raw commands of a 0.25-s window"),
+    (("sensitivity_o_case1.png", "sensitivity_o_case2.png", "sensitivity_h_case1.png",
+      "sensitivity_h_case2.png"),
      "RMSE against o or h; filled circle: ok, hollow square: lost, X in the strip above the axes: "
      "diverged (its RMSE is not drawn)"),
-    ("sto_discretization_case{1,2}.png", "explicit against implicit STO, estimates against the truth"),
-    ("studies/case2_mechanism.png", "every run of the case-2 mechanism table, first 70 s"),
-    ("studies/case2_*_map.png", "outcome maps over two gains (cell colour: outcome, text: RMSE)"),
-    ("studies/case1_residual_sensitivity.png", "final 20 s MAE against the plant's d2 = d3"),
-    ("studies/sto_eso_window_rmse_case1.png", "1-s sliding-window RMSE of the estimates"),
-    ("studies/robustness_mc_paper.png", "Monte Carlo outcomes (each draw a point when fewer than 20)"),
-    ("remus100_*.png", "the same set for the remus100 vehicle"),
+    (("sto_discretization_case1.png", "sto_discretization_case2.png"),
+     "explicit against implicit STO, one whole-run panel each, the truth drawn on top"),
+    (("studies/case2_mechanism.png",), "every run of the case-2 mechanism table, first 70 s"),
+    (("studies/case2_gain_map_map.png", "studies/case2_o_map_map.png"),
+     "outcome maps over two gains (cell colour: outcome, text: RMSE)"),
+    (("studies/case1_residual_sensitivity.png",), "final 20 s MAE against the plant's d2 = d3"),
+    (("studies/sto_eso_window_rmse_case1.png",), "1-s sliding-window RMSE of the estimates, case 1"),
+    (("studies/robustness_mc_paper.png", "studies/robustness_mc.png"),
+     "Monte Carlo outcomes (every draw a point when fewer than 20 draws)"),
 ]
+
+
+def _figure_list(names):
+    """The figure list of the report: only figures that exist (``names``: paths under
+    ``figures/``; None lists every entry)."""
+    out = []
+    for pats, what in FIGURES:
+        have = [p for p in pats if names is None or p in names]
+        if have:
+            out.append(f"- `{'`, `'.join(have)}`: {what}.")
+    if names is not None and any(n.startswith("remus100_") for n in names):
+        out.append("- `remus100_*.png`: the same set for the remus100 vehicle.")
+    return out
 
 
 def report(main, studies, meta, study=None):
@@ -448,7 +467,7 @@ def report(main, studies, meta, study=None):
     out += ["## Figures", "", "In `figures/` (and `figures/studies/`). In every time-series figure a "
             "diverged run ends in an X at its last sample, inside the axes, and a lost run in a hollow "
             "circle; the legend entry says which. Other figures:", ""]
-    out += [f"- `{name}`: {what}." for name, what in FIGURES] + [""]
+    out += _figure_list(meta.get("figures")) + [""]
     out += ["## Appendix A: all metrics, benchmark vehicle", "", metrics_table(bench), ""]
     for preset, runs in main.items():
         if preset != "benchmark":
