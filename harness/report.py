@@ -254,10 +254,13 @@ def claims(runs, tv_common=None):
                             c, b, k))
     if red:
         best, worst = max(red), min(red)
-        measured = (f"largest {best[0]:.1f} % (case {best[1]}, {best[3].upper()} vs {best[2]})"
-                    + (f"; smallest {worst[0]:.1f} %" if worst[0] >= 0 else
-                       f"; Proposed up to {-worst[0]:.1f} % worse (case {worst[1]}, "
-                       f"{worst[3].upper()} vs {worst[2]})"))
+        worse = (f"Proposed up to {-worst[0]:.1f} % worse (case {worst[1]}, "
+                 f"{worst[3].upper()} vs {worst[2]})")
+        if best[0] < 0:
+            measured = f"no reduction: {worse}"
+        else:
+            measured = (f"largest {best[0]:.1f} % (case {best[1]}, {best[3].upper()} vs {best[2]})"
+                        + (f"; smallest {worst[0]:.1f} %" if worst[0] >= 0 else f"; {worse}"))
         verdict = "reproduced" if abs(best[0] - PAPER_REDUCTION) <= 5.0 else "not reproduced"
     else:
         measured, verdict = "no pair of finished runs", "not comparable"

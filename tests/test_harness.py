@@ -175,10 +175,10 @@ def test_paper_pipeline_writes_everything(fmus, tmp_path):
     p = cli("paper", "--quick", "--T", "3", "--jobs", "2", "--out", str(tmp_path))
     assert p.returncode == 0, p.stderr[-2000:]
     report = (tmp_path / "REPORT.md").read_text()
-    for section in ("## Paper claims against this run", "## Sensitivity to the constant o",
-                    "## Sensitivity to the communication step h",
-                    "## Super-twisting observer: explicit against implicit", "## Findings",
-                    "## Studies: what the parameter studies reveal", "### Why case 2 diverges"):
+    for section in ("## Paper claims against this run", "## Appendix B: sensitivity to the constant o",
+                    "## Appendix B: sensitivity to the communication step h",
+                    "## Appendix C: super-twisting observer, explicit against implicit", "## Summary",
+                    "## Beyond the paper", "## Why case 2 diverges"):
         assert section in report
     doc = json.loads((tmp_path / "metrics.json").read_text())
     assert set(doc["runs"]) == {"benchmark", "remus100"} and len(doc["runs"]["benchmark"]) == 8
@@ -192,7 +192,7 @@ def test_paper_pipeline_writes_everything(fmus, tmp_path):
     assert len(list((tmp_path / "runs").glob("*.csv"))) == 18
     # no silent stretch after the runs' progress bar: a line per stage and per study
     assert re.search(r"paper: \d+ runs in \d+ s; drawing the figures of the runs", p.stderr), p.stderr[-3000:]
-    for stage in ("studies: 13 single runs",
+    for stage in ("studies: 15 single runs",
                   "studies: case2_gain_map", "studies: case1_residual",
                   "drawing the study figures and writing the report"):
         assert stage in p.stderr, p.stderr[-3000:]

@@ -367,9 +367,9 @@ def test_report_text_defects():
     runs = {(2, "Proposed"): fake(5.0, 3.0, conv=None), (2, "NTSMC"): fake(0.5, 0.2),
             (2, "BDSC_ESO"): fake(0.9, 0.4, conv=None), (2, "BSMC"): fake(9.0, 4.0, "diverged")}
     text = " ".join(" ".join(map(str, r)) for r in claims(runs))
-    assert "n/c s" not in text and "STO max n/c over" in text and "NTSMC n/c" in text
-    assert "smallest -" not in text
-    assert "its error is up to 1400.0 % larger (case 2, MAE vs NTSMC)" in text
+    assert "n/c s" not in text and "STO max n/c" not in text and "NTSMC n/c" in text
+    assert "smallest -" not in text and "largest -" not in text
+    assert "no reduction: Proposed up to 1400.0 % worse (case 2, MAE vs NTSMC)" in text
     # the sensitivity table never shows a truncated run's RMSE as a number
     from harness.report import report
     div = fake(123.456, 50.0, "diverged")
@@ -474,12 +474,18 @@ def test_filter_figure_units_and_a_converged_run(capture, four):
 
 def test_control_figure_zoom_and_smoothing(capture, four):
     fig = capture.control_inputs(four, "unused.png")
-    full, zoom = fig.axes[0], fig.axes[1]
+    # small multiples: 6 rows (X, M, N: whole run and raw-command window) x 4 methods
+    grid = np.array(fig.axes).reshape(6, 4)
+    col = {a.get_title().split("\n")[0]: j for j, a in enumerate(grid[0])}
+    full, zoom = grid[0, col["Method 3 (NTSMC)"]], grid[1, col["Method 3 (NTSMC)"]]
     assert full.get_yscale() == "linear" and zoom.get_xlim()[1] - zoom.get_xlim()[0] <= 1.0
     # the full-run curve is the moving average: the +-50 alternation is gone
-    ntsmc = [ln for ln in full.get_lines() if ln.get_label().startswith("Method 3")][0]
-    assert np.ptp(ntsmc.get_ydata()[200:]) < 2 * 100 + 5
-    assert len([ln for ln in zoom.get_lines() if len(ln.get_xdata())]) == 3   # BSMC stopped before
+    avg = [ln for ln in full.get_lines() if len(ln.get_xdata()) > 100][0]
+    assert np.ptp(avg.get_ydata()[200:]) < 2 * 100 + 5
+    # BSMC stopped at 40 s, before the window at 60 s: its window shows its last steps, said so
+    bsmc = grid[1, col["Method 1 (BSMC)"]]
+    assert bsmc.get_xlim()[1] == pytest.approx(40.0) and "its last steps" in bsmc.texts[0].get_text()
+    assert zoom.get_xlim()[0] == pytest.approx(60.0)
 
 
 def test_case2_control_figure_is_named_for_what_it_shows(tmp_path):
