@@ -163,6 +163,8 @@ def _plot_case2(series, path, t_max=70.0):
             line, = ax.plot(t[sel], y, lw=0.8, color=f"C{i}", label=name + tag)
             if out == "diverged" and t[-1] <= t_max:
                 ax.plot([t[sel][-1]], [y[-1]], "X", ms=9, mfc=f"C{i}", mec="k", zorder=6)
+            elif out == "lost" and t[-1] <= t_max:
+                ax.plot([t[sel][-1]], [y[-1]], "o", ms=8, mfc="none", mec=f"C{i}", mew=2, zorder=6)
     for ax, lab in zip(axes, ("commanded yaw rate r_d [rad/s]\n(clipped to +-4)", "commanded surge u_d [m/s]",
                               "sway velocity v [m/s]", "pitch theta [deg]")):
         ax.set_ylabel(lab, fontsize=8)
