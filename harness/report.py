@@ -164,7 +164,8 @@ def claims(runs, tv_common=None):
         stop = _stopped(runs, case, ("Proposed", "BDSC_ESO"))
         verdict = ("not comparable" if stop else "reproduced" if len(better) == 3
                    else "partly" if better else "not reproduced")
-        rows.append((f"Case {case}: the STO gives the highest estimation accuracy (section 4)",
+        rows.append(((f"Case {case}: the STO estimates precisely, the ESO with lag (Fig. 3 text)" if case == 1 else
+                      f"Case {case}: the STO gives the highest estimation accuracy (section 4.2)"),
                      "STO < ESO", "RMSE u/q/r: STO " + "/".join(_f(x, 3) for x in rs) + ", ESO "
                      + "/".join(_f(x, 3) for x in re),
                      verdict, "criterion: RMSE of tau_d_hat - tau_d over the whole run below the ESO's "
@@ -339,7 +340,7 @@ def summary(bench, rows, study=None, remus=None):
                    f"{_f(res['lo'], 3)}-{_f(res['hi'], 3)} m) is the steady state of (7) for a vehicle "
                    f"that crabs: sideslip {_f(res['beta'], 3)} rad gives y_e = {_f(res['ye'], 3)} m, attack "
                    f"{_f(res['alpha'], 3)} rad gives z_e = {_f(res['ze'], 3)} m; it falls like 1/d with the "
-                   f"plant's sway/heave damping ({_f(res['mae_dmax'], 3)} m at d = {res['dmax']:g}).")
+                   f"plant's sway/heave damping d2 = d3 ({_f(res['mae_dmax'], 3)} m at {res['dmax']:g} kg/s).")
     obs = s.get("observers", {}).get(1)
     if obs:
         out.append(f"- **Observers, case 1**: after the switches the STO settles within "
