@@ -349,7 +349,7 @@ def test_plot_draws_the_standard_figures_of_a_run_csv(workdir):
 
 
 def test_run_figures_of_a_method_with_observer_and_filters(tmp_path):
-    from harness.paper.pipeline import figures
+    from harness.paper import figures
     paths = figures.run_figures(_fake_run("Proposed", T=20.0), tmp_path, prefix="r_")
     assert [p.name for p in paths] == ["r_disturbance.png", "r_filter.png", "r_trajectory3d.png",
                                        "r_position_errors.png", "r_control.png"]
@@ -412,7 +412,7 @@ def _fake_run(method, case=1, T=150.0, h=0.1, stop=None, lost=False):
 
 @pytest.fixture
 def capture(monkeypatch):
-    from harness.paper.pipeline import figures
+    from harness.paper import figures
     monkeypatch.setattr(figures, "_save", lambda fig, path: fig)
     yield figures
     import matplotlib.pyplot as plt
@@ -489,7 +489,7 @@ def test_control_figure_zoom_and_smoothing(capture, four):
 
 
 def test_case2_control_figure_is_named_for_what_it_shows(tmp_path):
-    from harness.paper.pipeline import figures
+    from harness.paper import figures
     from harness.metrics import run_metrics
     runs = {m: _fake_run(m, case=2, T=20.0, stop=10.0 if m == "BSMC" else None)
             for m in ("BSMC", "BDSC_ESO", "NTSMC", "Proposed")}
@@ -651,9 +651,9 @@ def _errors_run(T, early, late, h=0.01, status="ok"):
     (150.0, 0.1, float("nan"), "lost"),
 ])
 def test_one_outcome_rule_everywhere(T, early, late, expected):
-    from harness.paper.pipeline import figures
+    from harness.paper import figures
     from harness import metrics
-    from harness.studies.execute import store
+    from harness.studies import store
     res = _errors_run(T, early, late)
     m = metrics.run_metrics(res)
     assert m["tracking"]["final_window_s"] == min(20.0, T / 2)
@@ -666,7 +666,7 @@ def test_one_outcome_rule_everywhere(T, early, late, expected):
 
 
 def test_no_module_but_metrics_compares_with_the_lost_threshold():
-    for path in (ROOT / "harness").glob("*.py"):
+    for path in (ROOT / "harness").rglob("*.py"):
         if path.name != "metrics.py":
             assert not re.search(r"[<>]=?\s*LOST_MAE|LOST_MAE\s*[<>]", path.read_text()), path
 
