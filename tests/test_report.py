@@ -18,8 +18,8 @@ import pytest
 matplotlib.use("Agg")
 from matplotlib.figure import Figure  # noqa: E402
 
-from harness import figures, report as rep, study_report  # noqa: E402
-from harness.master import COLUMNS, RunResult, RunSpec  # noqa: E402
+from harness.paper import figures, report as rep, study_report  # noqa: E402
+from harness.cosim.master import COLUMNS, RunResult, RunSpec  # noqa: E402
 
 T_QUICK = 12.0
 
@@ -43,7 +43,7 @@ def _record(fig):
 @pytest.fixture(scope="module")
 def paper_run(fmus, tmp_path_factory):
     """``(folder, REPORT.md text, metrics.json, {figure name: record})`` of a quick paper run."""
-    from harness.paper import paper
+    from harness.paper.pipeline import paper
     out = tmp_path_factory.mktemp("paper")
     seen = {}
     original = Figure.savefig
@@ -320,7 +320,7 @@ def test_mechanism_figure_draws_every_run_and_marks_diverged_ones_inside(tmp_pat
 
 
 def test_monte_carlo_summary_and_figure_below_20_draws(tmp_path, monkeypatch):
-    from harness import study_figures
+    from harness.studies import figures as study_figures
     rows = [{"case": 1, "method": "Proposed", "preset": "benchmark", "sample": s, "status": "ok",
              "rmse": 0.9 + 0.01 * s, "final_mae_20s": 0.3} for s in range(4)]
     md = "\n".join(study_report._mc_summary(rows, "t"))

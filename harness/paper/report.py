@@ -9,8 +9,8 @@ sit in appendices.
 import math
 import statistics
 
-from .cases import CHANNELS, METHOD_LABELS, PRESETS
-from .metrics import LOST_MAE, classify, outcome, reduction
+from ..cases import CHANNELS, METHOD_LABELS, PRESETS
+from ..metrics import LOST_MAE, classify, outcome, reduction
 
 __all__ = ["metrics_table", "claims", "report", "summary", "fmt", "VERDICTS"]
 
@@ -429,7 +429,7 @@ def report(main, studies, meta, study=None):
     meta : dict
         Run facts: ``commit``, ``date``, ``wall_time_s``, ``h``, ``T``, ``jobs``.
     study : dict, optional
-        What :func:`harness.study_report.study_sections` returns: ``facts`` (for the
+        What :func:`harness.paper.study_report.study_sections` returns: ``facts`` (for the
         summary) and ``sections`` (Markdown line lists by topic).
     """
     bench = main["benchmark"]

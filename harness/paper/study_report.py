@@ -30,16 +30,16 @@ from pathlib import Path
 
 import numpy as np
 
-from .cases import CASES, METHODS, PRESETS
-from .execute import connect, run_study
-from .master import RunSpec
-from .store import read_store
-from .study import load_study, parse_study
-from .tune import LIMITS, LIMIT_SOURCES, REALISTIC_LIMITS, W_TV, objective
+from ..cases import CASES, METHODS, PRESETS
+from ..studies.execute import connect, run_study
+from ..cosim.master import RunSpec
+from ..studies.store import read_store
+from ..studies.study import load_study, parse_study
+from ..studies.tune import LIMITS, LIMIT_SOURCES, REALISTIC_LIMITS, W_TV, objective
 
 __all__ = ["study_sections", "sliding_rmse", "settling_time", "r_d_terms"]
 
-STUDIES = Path(__file__).resolve().parents[1] / "studies"
+STUDIES = Path(__file__).resolve().parents[2] / "studies"
 ORDER = ("Proposed", "NTSMC", "BDSC_ESO", "BSMC")
 
 
@@ -92,7 +92,7 @@ def settling_time(t, srmse, t_switch, t_end, tol):
 # -- running ---------------------------------------------------------------------------
 def _series(client, fmu_dir, specs):
     """``{name: RunResult}`` of ``{name: RunSpec}``, run on the client's workers."""
-    from .studies import simulate
+    from ..studies.execute import simulate
     fdir = str(Path(fmu_dir).resolve())
     futs = {n: client.submit(simulate, s, fdir, None, True, pure=False) for n, s in specs.items()}
     return {n: f.result()[1] for n, f in futs.items()}
@@ -107,7 +107,7 @@ def _say(progress, text):
 def _study(doc_or_path, sdir, fmu_dir, client, T=None, name=None, quick_grid=None, samples=None,
            progress=False):
     if isinstance(doc_or_path, (str, Path)):
-        from .study import tomllib
+        from ..studies.study import tomllib
         with open(doc_or_path, "rb") as f:
             doc = tomllib.load(f)
     else:
@@ -124,7 +124,7 @@ def _study(doc_or_path, sdir, fmu_dir, client, T=None, name=None, quick_grid=Non
     _say(progress, f"studies: {study.name}")
     summary = run_study(study, sdir / study.name, fmu_dir, client=client, progress=progress)
     rows = read_store(sdir / study.name / "store").to_pylist()
-    from .study import plan_runs
+    from ..studies.study import plan_runs
     wanted = {r.run_id for r in plan_runs(study, fmu_dir)}
     return study, [r for r in rows if r["run_id"] in wanted], summary
 
@@ -234,7 +234,7 @@ SHORT_C2 = {"paper setting": "paper setting", "no disturbance (plant.scenario = 
 
 def _case2_section(series, maps):
     """Markdown and facts of the case-2 mechanism runs and the outcome maps."""
-    from .metrics import classify, run_metrics
+    from ..metrics import classify, run_metrics
     md = ["Runs of Proposed in case 2 that each change one thing; all of them are drawn in "
           "`figures/studies/case2_mechanism.png` (first 70 s). r_d(0) is the yaw-rate command of (7) at "
           "t = 0, split into its three terms -k_psi sin(psi_e) + psi_r' - v_p y_e cos(theta_r).", "",
@@ -396,7 +396,7 @@ def _limits_section(studies, main):
         for r in sorted(rows, key=lambda r: (r["case"], ORDER.index(r["method"]))):
             u = unl.get(f"case{r['case']}_{r['method']}", {})
             uc = u.get("control", {})
-            from .metrics import outcome as _outcome
+            from ..metrics import outcome as _outcome
             ustat = _outcome(u) if u else "n/a"
             md.append(f"| {r['case']} | {r['method']} | {_status_cell(r)} | {_f(r.get('rmse'))} | "
                       f"{_f(r.get('final_mae_20s'))} | {ustat} | {_f(uc.get('max_abs_X'))} | "
@@ -612,7 +612,7 @@ def study_sections(out="results", fmu_dir="build", jobs=None, T=None, quick=Fals
     out = Path(out)
     sdir, fig = out / "studies", out / "figures" / "studies"
     fig.mkdir(parents=True, exist_ok=True)
-    from .study_figures import distributions, study_figures
+    from ..studies.figures import distributions, study_figures
     t0 = time.perf_counter()
     tuned = _tuned()
     main_runs = {}
@@ -698,7 +698,7 @@ def study_sections(out="results", fmu_dir="build", jobs=None, T=None, quick=Fals
     # the small study's runs (same seed, same run ids), so they are summarised when present
     full_study = load_study(STUDIES / "robustness_mc.toml", fmu_dir) if (STUDIES / "robustness_mc.toml").exists() else None
     for cand in ([sdir / "robustness_mc" / "store"] if full_study and T is None else []):
-        from .study import plan_runs
+        from ..studies.study import plan_runs
         wanted = {r.run_id for r in plan_runs(full_study, fmu_dir)}
         rows = [r for r in (read_store(cand).to_pylist() if read_store(cand) is not None else [])
                 if r["run_id"] in wanted]
