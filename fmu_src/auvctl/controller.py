@@ -1,6 +1,14 @@
 """Sampled-data trajectory-tracking controller: the four methods of the paper
 composed per ``method``, stepped with the semantics of SPEC section 4.
 
+The laws live in :mod:`auvctl.kinematic` (4), (7), :mod:`auvctl.dsc`
+(10)-(13), :mod:`auvctl.observers` (21), (A3), :mod:`auvctl.laws` (A1), (A4),
+(31)-(33), and the model drift ``f0`` of (3) in :mod:`auvmodel.vehicle`. Each
+works on the three channels (u, q, r) at once and takes constants computed
+once by :meth:`Controller.configure` (or once per step size). The steppers
+here only compose them, one call per law and step, in the order of SPEC
+section 4, steps 1-5.
+
 Typical use (one communication step ``h``)::
 
     ctl = Controller(ControllerParams(method=METHODS["Proposed"]))
@@ -15,27 +23,30 @@ from collections import namedtuple
 from dataclasses import dataclass, field, asdict
 import math
 
-from .params import (CHANNELS, INPUT_NAMES, METHODS, OUTPUT_NAMES, ControllerParams,
-                     method_gains, validate_params)
+from auvmodel.vehicle import coefficients, drift
+from .dsc import filter_advance, filter_decay, filter_rate
+from .kinematic import kinematic_law
+from .laws import backward_difference, bdsc_eso, bsmc, ntsmc, saturate
+from .observers import (eso_advance, sto_advance_explicit, sto_correct_implicit,
+                        sto_implicit_constants, sto_predict)
+from .params import (INPUT_NAMES, METHODS, OUTPUT_NAMES, ControllerParams, method_gains,
+                     validate_params)
 
 __all__ = ["Controller", "ControllerOutput", "ControllerState"]
 
 BSMC, BDSC_ESO, NTSMC, PROPOSED = (METHODS[m] for m in ("BSMC", "BDSC_ESO", "NTSMC", "Proposed"))
 IMPLICIT = 2
 PAPER_LITERAL = 2
-_CH = (0, 1, 2)
 _ZEROS = (0.0, 0.0, 0.0)
-_isfinite, _sqrt, _exp, _cos, _sin, _atan2, _remainder, _sum = (
-    math.isfinite, math.sqrt, math.exp, math.cos, math.sin, math.atan2, math.remainder, sum)
-_PI, _TWO_PI = math.pi, 2.0 * math.pi
+_isfinite, _sin, _sum = math.isfinite, math.sin, sum
 _new_output = tuple.__new__
 
-def _check_state(*parts):
-    """Refuse a step whose advanced filter/observer state is not finite (the
+
+def _refuse_state():
+    """A step whose advanced filter/observer state is not finite is refused (the
     state is then left as it was): ``ValueError``."""
-    if not _isfinite(_sum(parts[0]) + _sum(_sum(x) for x in parts[1:])):
-        raise ValueError("the advanced filter or observer state would not be finite "
-                         "(step size or inputs too large); state kept")
+    raise ValueError("the advanced filter or observer state would not be finite "
+                     "(step size or inputs too large); state kept")
 
 
 #: Controller outputs in the order of :data:`auvctl.params.OUTPUTS`.
@@ -113,21 +124,21 @@ class Controller:
         self.reset()
 
     def configure(self):
-        """Validate ``params`` and derive the per-channel gains of the selected
-        method. Call again after changing a parameter (state is kept)."""
+        """Validate ``params`` and derive the constants of the laws for the
+        selected method. Call again after changing a parameter (state is kept)."""
         p = self.params
         problems = validate_params(p)
         if problems:
             raise ValueError("; ".join(problems))
-        self._method = p.method
+        m = self._method = p.method
         self._implicit = p.sto_discretization == IMPLICIT
         self._literal_yaw = p.yaw_reference_term == PAPER_LITERAL
-        self._vehicle = p.vehicle
-        self._mass = (p.m1, p.m4, p.m5)
         self._kin = (p.k_x, p.k_y, p.k_z, p.k_theta, p.k_psi, p.o)
+        self._vehicle = coefficients(p.vehicle)
+        self._M = (p.m1, p.m4, p.m5)
         self._T = (p.T_u, p.T_q, p.T_r)
         self._limits = (p.X_max, p.M_max, p.N_max)
-        m = self._method
+        self._limited = any(lim > 0.0 for lim in self._limits)
         self._k1 = method_gains(p, "k1")
         self._k2 = method_gains(p, "k2")
         if m in (NTSMC, PROPOSED):
@@ -137,22 +148,11 @@ class Controller:
         if m in (BDSC_ESO, PROPOSED):
             self._lambda1 = method_gains(p, "lambda1")
             self._lambda2 = method_gains(p, "lambda2")
-        # constants of the kernels, computed exactly as in the laws
-        self._kin_c = (-p.k_x, p.k_y, p.k_z, -p.k_theta, -p.k_psi, p.o)
-        vp = self._vehicle
-        self._drift_c = (vp.m1, vp.m2, vp.m3, vp.m4, vp.m5, vp.d1, vp.d4, vp.d5, vp.W_GML,
-                         -(vp.m1 - vp.m3), vp.m1 - vp.m2)
-        self._neg_k1 = tuple(-k for k in self._k1)
-        self._limited = tuple(lim > 0.0 for lim in self._limits)
-        if m in (NTSMC, PROPOSED):
-            self._one_minus_p = 1.0 - self._p
-            self._kvp = tuple(k * self._p for k in self._k_v)
-        self._sto = m == PROPOSED
         # plain function, not a bound method: no reference cycle through the instance
         C = Controller
-        self._kernel = {BSMC: C._kernel_bsmc, BDSC_ESO: C._kernel_bdsc_eso,
-                        NTSMC: C._kernel_terminal, PROPOSED: C._kernel_terminal}[m]
-        self._decay_h = self._sto_h = None   # caches keyed by the step size
+        self._kernel = {BSMC: C._step_bsmc, BDSC_ESO: C._step_bdsc_eso,
+                        NTSMC: C._step_ntsmc, PROPOSED: C._step_proposed}[m]
+        self._decay_h = self._sto_h = None   # constants cached per step size
 
     def reset(self):
         """Return to the state before the first step (k = 0)."""
@@ -192,31 +192,17 @@ class Controller:
         return self._kernel(self, measurement, reference, None)
 
     # ------------------------------------------------------------------
-    # The per-method kernels below compose the laws of kinematic.py, dsc.py,
-    # observers.py and laws.py following SPEC section 4:
+    # One stepper per method, each the composition of SPEC section 4:
     #   1. errors (4), virtual velocities (7) and model drift f0 of (3);
     #   2. observer correction with the new measurement;
     #   3. reference velocity v_ref and its derivative;
     #   4. dynamic-level law and force tau = M (a - f0), limited;
     #   5. (step only, after the outputs proved finite) advance filters and
     #      observers to t_k + h with tau held.
-    # For speed (the FMU calls this every communication step) the
-    # laws of kinematic.py, dsc.py, observers.py, laws.py and the drift of
-    # auvmodel.vehicle are written out here, operation for operation, with
-    # shared sines/cosines and per-h constants computed once. The functions
-    # named in the comments are the definitions; tests/test_fastpath.py
-    # asserts that every output, state and error message is bit-identical to
-    # the plain composition of those functions over many random states.
+    # ``h is None`` is evaluate(): steps 1-4 only.
     # ------------------------------------------------------------------
     def _kinematic_level(self, measurement, reference):
-        """Step 1 after checking the inputs: ``(v_d, errors, nu, f)``.
-
-        :func:`~auvctl.kinematic.reference_angles`,
-        :func:`~auvctl.kinematic.tracking_errors` (4),
-        :func:`~auvctl.kinematic.kinematic_law` (7) and the surge, pitch and
-        yaw rows of :func:`auvmodel.vehicle.drift` (3), written out with the
-        shared sines and cosines computed once.
-        """
+        """Step 1 after checking the inputs: ``(v_d, errors, nu, f)``."""
         try:
             finite = _isfinite(_sum(measurement) + _sum(reference))
         except TypeError:
@@ -225,58 +211,16 @@ class Controller:
             for name, value in zip(INPUT_NAMES, (*measurement, *reference)):
                 if not _isfinite(value):
                     raise ValueError(f"input {name} = {value!r} is not finite")
+        v_d, errors = kinematic_law(self._kin, self._literal_yaw, measurement, reference)
         x, y, z, theta, psi, u, v, w, q, r = measurement
-        x_r, y_r, z_r, xd_r, yd_r, zd_r, xdd_r, ydd_r, zdd_r = reference
-        # kinematic.reference_angles
-        h2 = xd_r * xd_r + yd_r * yd_r
-        v2 = h2 + zd_r * zd_r
-        hv = _sqrt(h2)
-        theta_r = -_atan2(zd_r, hv)
-        psi_r = _atan2(yd_r, xd_r)
-        if h2 > 0.0:
-            psi_r_dot = (xd_r * ydd_r - yd_r * xdd_r) / h2
-            h_dot = (xd_r * xdd_r + yd_r * ydd_r) / hv
-            theta_r_dot = -(hv * zdd_r - zd_r * h_dot) / v2
-        else:
-            psi_r_dot = 0.0
-            theta_r_dot = 0.0
-        v_p = _sqrt(v2)
-        # kinematic.tracking_errors, eq. (4)
-        dx, dy, dz = x - x_r, y - y_r, z - z_r
-        ct, st = _cos(theta), _sin(theta)
-        cp, sp = _cos(psi), _sin(psi)
-        x_e = cp * ct * dx + sp * ct * dy - st * dz
-        y_e = -sp * dx + cp * dy
-        z_e = cp * st * dx + sp * st * dy + ct * dz
-        theta_e = theta - theta_r
-        psi_e = _remainder(psi - psi_r, _TWO_PI)                        # signals.wrap_angle
-        if psi_e == -_PI:
-            psi_e = _PI
-        # kinematic.kinematic_law, eq. (7)
-        k_x_neg, k_y, k_z, k_theta_neg, k_psi_neg, o = self._kin_c
-        st_r, ct_r = _sin(theta_r), _cos(theta_r)
-        psi_term = psi_r_dot / ct_r if self._literal_yaw else psi_r_dot
-        c_pe = _cos(psi_e)
-        s_te = _sin(theta_e)
-        sg_x = 1.0 if x_e > 0.0 else (-1.0 if x_e < 0.0 else 0.0)      # signals.sign
-        sg_t = 1.0 if s_te > 0.0 else (-1.0 if s_te < 0.0 else 0.0)
-        u_d = (k_x_neg * x_e + v_p * st_r * st
-               + v_p * ct_r * ct * c_pe
-               - k_y * abs(y_e) * sg_x / (o + abs(x_e)))
-        q_d = (k_theta_neg * s_te + theta_r_dot + v_p * z_e * c_pe
-               - k_z * abs(z_e) * sg_t / (o + abs(s_te)))
-        r_d = (k_psi_neg * _sin(psi_e) + psi_term - v_p * y_e * ct_r) * ct
-        # vehicle.drift, eq. (3): surge, pitch and yaw rows
-        m1, m2, m3, m4, m5, d1, d4, d5, W_GML, m13_neg, m12 = self._drift_c
-        fu = (m2 * v * r - m3 * w * q - d1 * u) / m1
-        fq = (m13_neg * u * w - d4 * q - W_GML * st) / m4
-        fr = (m12 * u * v - d5 * r) / m5
-        return (u_d, q_d, r_d), (x_e, y_e, z_e, theta_e, psi_e), (u, q, r), (fu, fq, fr)
+        f = drift(self._vehicle, u, v, w, q, r, _sin(theta))
+        return v_d, errors, (u, q, r), f
 
-    @staticmethod
-    def _output(values, measurement, reference):
-        """The :class:`ControllerOutput` of ``values``, checked finite."""
-        out = _new_output(ControllerOutput, values)
+    def _output(self, tau, est, v_d, v_ref, errors, s, measurement, reference):
+        """The :class:`ControllerOutput` (``tau_d_hat = M est``), checked finite."""
+        M = self._M
+        out = _new_output(ControllerOutput, (
+            *tau, M[0] * est[0], M[1] * est[1], M[2] * est[2], *v_d, *v_ref, *errors, *s))
         if not _isfinite(_sum(out)):  # find and name the offending output (or overflow only)
             for name, value in zip(OUTPUT_NAMES, out):
                 if not _isfinite(value):
@@ -285,181 +229,123 @@ class Controller:
         return out
 
     def _decay(self, h):
-        """``exp(-h / T)`` per channel of :func:`auvctl.dsc.filter_advance`, cached per ``h``."""
+        """:func:`~auvctl.dsc.filter_decay` of ``h``, cached per step size."""
         if h != self._decay_h:
-            T = self._T
-            self._decay_exp = (_exp(-h / T[0]), _exp(-h / T[1]), _exp(-h / T[2]))
+            self._decay_exp = filter_decay(self._T, h)
             self._decay_h = h
         return self._decay_exp
 
-    def _limit(self, i, t):
-        """Actuator limit ``|tau_i| <= lim_i`` (only called when ``lim_i > 0``)."""
-        lim = self._limits[i]
-        return -lim if t < -lim else (lim if t > lim else t)
-
-    def _kernel_bsmc(self, measurement, reference, h):
+    def _step_bsmc(self, measurement, reference, h):
         """BSMC, eq. (A1): ``v_ref = v_d``, ``v_ref'`` the backward difference of ``v_d``."""
-        v_d, errors, nu, f = self._kinematic_level(measurement, reference)
         st = self.state
-        first = st.k == 0
-        h_prev = st.h_prev
-        v_d_prev = st.v_d_prev
-        mass, k1n, k2, limited = self._mass, self._neg_k1, self._k2, self._limited
-        tau = [0.0, 0.0, 0.0]
-        s = [0.0, 0.0, 0.0]
-        for i in _CH:
-            vd = v_d[i]
-            v_ref_dot = 0.0 if first else (vd - v_d_prev[i]) / h_prev
-            v_e = nu[i] - vd
-            sg = 1.0 if v_e > 0.0 else (-1.0 if v_e < 0.0 else 0.0)     # signals.sign
-            a = k1n[i] * v_e - k2[i] * sg + v_ref_dot                   # laws.bsmc
-            t = mass[i] * (a - f[i])
-            tau[i] = self._limit(i, t) if limited[i] else t
-            s[i] = v_e
-        m1, m4, m5 = mass
-        out = self._output((tau[0], tau[1], tau[2], m1 * 0.0, m4 * 0.0, m5 * 0.0,
-                            *v_d, *v_d, *errors, s[0], s[1], s[2]), measurement, reference)
+        # 1. kinematic level
+        v_d, errors, nu, f = self._kinematic_level(measurement, reference)
+        # 3. reference velocity (no observer: no step 2)
+        v_d_rate = _ZEROS if st.k == 0 else backward_difference(v_d, st.v_d_prev, st.h_prev)
+        # 4. law and force
+        s, tau = bsmc(nu, v_d, v_d_rate, f, self._k1, self._k2, self._M)
+        if self._limited:
+            tau = saturate(tau, self._limits)
+        out = self._output(tau, _ZEROS, v_d, v_d, errors, s, measurement, reference)
+        # 5. advance
         if h is not None:
-            v_d_prev[:] = v_d
+            st.v_d_prev[:] = v_d
             st.h_prev = h
             st.k += 1
         return out
 
-    def _kernel_bdsc_eso(self, measurement, reference, h):
+    def _step_bdsc_eso(self, measurement, reference, h):
         """BDSC-ESO, eqs. (A2)-(A4): DSC filters (10)-(13) and the ESO (A3)."""
-        v_d, errors, nu, f = self._kinematic_level(measurement, reference)
         st = self.state
         first = st.k == 0
-        T, mass, k1n, k2, limited = self._T, self._mass, self._neg_k1, self._k2, self._limited
-        z1, z2, v_df = st.z1, st.z2, st.v_df
-        est = _ZEROS if first else (z2[0], z2[1], z2[2])
-        v_ref = v_d if first else (v_df[0], v_df[1], v_df[2])
-        tau = [0.0, 0.0, 0.0]
-        s = [0.0, 0.0, 0.0]
-        for i in _CH:
-            vr = v_ref[i]
-            v_ref_dot = (v_d[i] - vr) / T[i]                             # dsc.filter_rate
-            v_e = nu[i] - vr
-            sg = 1.0 if v_e > 0.0 else (-1.0 if v_e < 0.0 else 0.0)     # signals.sign
-            a = k1n[i] * v_e - k2[i] * sg + v_ref_dot - est[i]          # laws.bdsc_eso
-            t = mass[i] * (a - f[i])
-            tau[i] = self._limit(i, t) if limited[i] else t
-            s[i] = v_e
-        m1, m4, m5 = mass
-        out = self._output((tau[0], tau[1], tau[2], m1 * est[0], m4 * est[1], m5 * est[2],
-                            *v_d, *v_ref, *errors, s[0], s[1], s[2]), measurement, reference)
+        # 1. kinematic level
+        v_d, errors, nu, f = self._kinematic_level(measurement, reference)
+        # 2. observer: the ESO corrects in step 5 (at k = 0: z1 = nu, z2 = 0)
+        z1, z2 = (nu, _ZEROS) if first else (tuple(st.z1), tuple(st.z2))
+        # 3. reference velocity: DSC filter state (at k = 0: v_df = v_d)
+        v_ref = v_d if first else tuple(st.v_df)
+        v_ref_dot = filter_rate(v_d, v_ref, self._T)
+        # 4. law and force
+        s, tau = bdsc_eso(nu, v_ref, v_ref_dot, f, z2, self._k1, self._k2, self._M)
+        if self._limited:
+            tau = saturate(tau, self._limits)
+        out = self._output(tau, z2, v_d, v_ref, errors, s, measurement, reference)
+        # 5. advance
         if h is not None:
-            decay, l1, l2 = self._decay(h), self._lambda1, self._lambda2
-            obs1 = nu if first else (z1[0], z1[1], z1[2])
-            new = [0.0] * 9
-            for i in _CH:
-                vd = v_d[i]
-                new[i] = vd + (v_ref[i] - vd) * decay[i]                # dsc.filter_advance
-                b = tau[i] / mass[i]
-                e = obs1[i] - nu[i]                                     # observers.eso_advance
-                new[3 + i] = obs1[i] + h * (f[i] + est[i] + b - l1[i] * e)
-                new[6 + i] = est[i] - h * l2[i] * e
-            _check_state(new)
-            v_df[:], z1[:], z2[:] = new[0:3], new[3:6], new[6:9]
+            v_df = filter_advance(v_d, v_ref, self._decay(h))
+            z1, z2 = eso_advance(z1, z2, nu, f, tau, self._M, h, self._lambda1, self._lambda2)
+            if not _isfinite(_sum(z2, _sum(z1, _sum(v_df)))):
+                _refuse_state()
+            st.v_df[:], st.z1[:], st.z2[:] = v_df, z1, z2
             st.h_prev = h
             st.k += 1
         return out
 
-    def _kernel_terminal(self, measurement, reference, h):
-        """NTSMC, eqs. (A5)-(A6), and, with the super-twisting observer (21),
-        the Proposed law (33); both with the DSC filters (10)-(13)."""
+    def _step_ntsmc(self, measurement, reference, h):
+        """NTSMC, eqs. (A5)-(A6): DSC filters (10)-(13), no observer."""
+        st = self.state
+        # 1. kinematic level
         v_d, errors, nu, f = self._kinematic_level(measurement, reference)
+        # 3. reference velocity: DSC filter state (at k = 0: v_df = v_d); no step 2
+        v_ref = v_d if st.k == 0 else tuple(st.v_df)
+        v_ref_dot = filter_rate(v_d, v_ref, self._T)
+        # 4. law and force
+        s, tau = ntsmc(nu, v_ref, v_ref_dot, f, None, self._k_v, self._p, self._k1, self._k2,
+                       self._q, self._M)
+        if self._limited:
+            tau = saturate(tau, self._limits)
+        out = self._output(tau, _ZEROS, v_d, v_ref, errors, s, measurement, reference)
+        # 5. advance
+        if h is not None:
+            v_df = filter_advance(v_d, v_ref, self._decay(h))
+            if not _isfinite(_sum(v_df)):
+                _refuse_state()
+            st.v_df[:] = v_df
+            st.h_prev = h
+            st.k += 1
+        return out
+
+    def _step_proposed(self, measurement, reference, h):
+        """Proposed, eq. (33): NTSMC (31)-(32), DSC filters (10)-(13) and the
+        super-twisting observer (21)."""
         st = self.state
         first = st.k == 0
-        sto = self._sto
-        v_df = st.v_df
-        v_ref = v_d if first else (v_df[0], v_df[1], v_df[2])
-        if not sto:
-            est = _ZEROS
-        elif first:
-            nu_hat, est = nu, _ZEROS
+        # 1. kinematic level
+        v_d, errors, nu, f = self._kinematic_level(measurement, reference)
+        # 2. observer correction (at k = 0: nu_hat = nu, D = 0)
+        if first:
+            nu_hat, D = nu, _ZEROS
         elif self._implicit:
-            # observers.sto_correct_implicit per channel, h-constants cached
-            h_prev = st.h_prev
-            if h_prev != self._sto_h:
-                l1, l2 = self._lambda1, self._lambda2
-                self._sto_c = tuple((h_prev * h_prev * l2[i], h_prev * l2[i], h_prev * l1[i],
-                                     (h_prev * l1[i]) * (h_prev * l1[i])) for i in _CH)
-                self._sto_h = h_prev
-            pred, D_prev, sto_c = st.pred, st.D, self._sto_c
-            nu_hat = [0.0, 0.0, 0.0]
-            est = [0.0, 0.0, 0.0]
-            for i in _CH:
-                b, hl2, hl1, hl1sq = sto_c[i]
-                nui = nu[i]
-                w = pred[i] - nui
-                aw = abs(w)
-                if aw <= b:
-                    nu_hat[i] = nui
-                    est[i] = D_prev[i] - hl2 * (w / b)
-                else:
-                    sg = 1.0 if w > 0.0 else -1.0
-                    y = 0.5 * (-hl1 + _sqrt(hl1sq + 4.0 * (aw - b)))
-                    nu_hat[i] = nui + sg * y * y
-                    est[i] = D_prev[i] - hl2 * sg
-        else:
-            nu_hat, est = st.nu_hat, st.D
-        T, mass, limited = self._T, self._mass, self._limited
-        k_v, p, k1n, k2, q = self._k_v, self._p, self._neg_k1, self._k2, self._q
-        one_minus_p, kvp = self._one_minus_p, self._kvp
-        tau = [0.0, 0.0, 0.0]
-        s = [0.0, 0.0, 0.0]
-        for i in _CH:
-            vr = v_ref[i]
-            v_ref_dot = (v_d[i] - vr) / T[i]                             # dsc.filter_rate
-            v_e = nu[i] - vr
-            ae = abs(v_e)
-            sg = 1.0 if v_e > 0.0 else (-1.0 if v_e < 0.0 else 0.0)     # signals.sign
-            si = v_e + k_v[i] * (ae ** p) * sg                          # laws.ntsmc
-            ss = 1.0 if si > 0.0 else (-1.0 if si < 0.0 else 0.0)
-            num = k1n[i] * si - k2[i] * (abs(si) ** q) * ss             # laws.ntsmc_fraction
-            w = ae ** one_minus_p
-            a = num * w / (w + kvp[i]) + v_ref_dot
-            if sto:
-                a = a - est[i]                                          # laws.proposed
-            t = mass[i] * (a - f[i])
-            tau[i] = self._limit(i, t) if limited[i] else t
-            s[i] = si
-        m1, m4, m5 = mass
-        out = self._output((tau[0], tau[1], tau[2], m1 * est[0], m4 * est[1], m5 * est[2],
-                            *v_d, *v_ref, *errors, s[0], s[1], s[2]), measurement, reference)
+            if st.h_prev != self._sto_h:
+                self._sto_c = sto_implicit_constants(st.h_prev, self._lambda1, self._lambda2)
+                self._sto_h = st.h_prev
+            nu_hat, D = sto_correct_implicit(st.pred, nu, st.D, self._sto_c)
+        else:   # explicit: corrected in step 5
+            nu_hat, D = tuple(st.nu_hat), tuple(st.D)
+        # 3. reference velocity: DSC filter state (at k = 0: v_df = v_d)
+        v_ref = v_d if first else tuple(st.v_df)
+        v_ref_dot = filter_rate(v_d, v_ref, self._T)
+        # 4. law and force
+        s, tau = ntsmc(nu, v_ref, v_ref_dot, f, D, self._k_v, self._p, self._k1, self._k2,
+                       self._q, self._M)
+        if self._limited:
+            tau = saturate(tau, self._limits)
+        out = self._output(tau, D, v_d, v_ref, errors, s, measurement, reference)
+        # 5. advance
         if h is not None:
-            decay = self._decay(h)
-            new_vdf = [v_d[i] + (v_ref[i] - v_d[i]) * decay[i] for i in _CH]   # dsc.filter_advance
-            if not sto:
-                _check_state(new_vdf)
-            if sto:
-                b0, b1, b2 = tau[0] / mass[0], tau[1] / mass[1], tau[2] / mass[2]
-                f0, f1, f2 = f
-                if self._implicit:                                      # observers.sto_predict
-                    pred = (nu_hat[0] + h * (f0 + b0 + est[0]),
-                            nu_hat[1] + h * (f1 + b1 + est[1]),
-                            nu_hat[2] + h * (f2 + b2 + est[2]))
-                    _check_state(new_vdf, nu_hat, est, pred)
-                    st.nu_hat[:] = nu_hat
-                    st.D[:] = est
-                    st.pred[:] = pred
-                else:                                           # observers.sto_advance_explicit
-                    l1, l2 = self._lambda1, self._lambda2
-                    e0, e1, e2 = nu_hat[0] - nu[0], nu_hat[1] - nu[1], nu_hat[2] - nu[2]
-                    s0 = 1.0 if e0 > 0.0 else (-1.0 if e0 < 0.0 else 0.0)
-                    s1 = 1.0 if e1 > 0.0 else (-1.0 if e1 < 0.0 else 0.0)
-                    s2 = 1.0 if e2 > 0.0 else (-1.0 if e2 < 0.0 else 0.0)
-                    D0, D1, D2 = est
-                    new_nu_hat = (
-                        nu_hat[0] + h * (f0 + b0 + D0 - l1[0] * _sqrt(abs(e0)) * s0),
-                        nu_hat[1] + h * (f1 + b1 + D1 - l1[1] * _sqrt(abs(e1)) * s1),
-                        nu_hat[2] + h * (f2 + b2 + D2 - l1[2] * _sqrt(abs(e2)) * s2))
-                    new_D = (D0 - h * l2[0] * s0, D1 - h * l2[1] * s1, D2 - h * l2[2] * s2)
-                    _check_state(new_vdf, new_nu_hat, new_D)
-                    st.nu_hat[:] = new_nu_hat
-                    st.D[:] = new_D
-            v_df[:] = new_vdf
+            v_df = filter_advance(v_d, v_ref, self._decay(h))
+            if self._implicit:   # keep the corrected estimates and predict for step 2
+                pred = sto_predict(nu_hat, f, tau, self._M, D, h)
+                if not _isfinite(_sum(v_df) + (_sum(nu_hat) + _sum(D) + _sum(pred))):
+                    _refuse_state()
+                st.pred[:] = pred
+            else:
+                nu_hat, D = sto_advance_explicit(nu_hat, nu, f, tau, self._M, D, h,
+                                                 self._lambda1, self._lambda2)
+                if not _isfinite(_sum(v_df) + (_sum(nu_hat) + _sum(D))):
+                    _refuse_state()
+            st.nu_hat[:], st.D[:] = nu_hat, D
+            st.v_df[:] = v_df
             st.h_prev = h
             st.k += 1
         return out

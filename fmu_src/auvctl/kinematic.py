@@ -1,16 +1,19 @@
 """Kinematic level: reference angles, tracking errors (4) and the backstepping
 virtual velocities (7) of Yuan et al. (2026).
 
-All functions are scalar and use :mod:`math` only (they run inside the FMU).
-
-:class:`auvctl.controller.Controller` writes these laws out in its fast path;
-``tests/test_fastpath.py`` keeps it bit-identical to the functions here.
+:func:`kinematic_law` is what the controller executes once per step (SPEC
+section 4, step 1); it calls :func:`reference_angles` (SPEC section 2) and
+:func:`yaw_rate_terms`, which the harness also calls to split the yaw-rate
+command of a run into its terms. Standard library only (it runs inside the
+FMU). ``sign`` is written out as ``1.0 if x > 0.0 else (-1.0 if x < 0.0 else
+0.0)``, i.e. ``sign(0) = 0`` (SPEC section 3.3).
 """
 import math
 
-from .signals import sign, wrap_angle
+__all__ = ["reference_angles", "yaw_rate_terms", "kinematic_law"]
 
-__all__ = ["reference_angles", "tracking_errors", "kinematic_law"]
+_sin, _cos, _sqrt, _atan2, _remainder = math.sin, math.cos, math.sqrt, math.atan2, math.remainder
+_PI, _TWO_PI = math.pi, 2.0 * math.pi
 
 
 def reference_angles(xd_r, yd_r, zd_r, xdd_r, ydd_r, zdd_r):
@@ -45,9 +48,9 @@ def reference_angles(xd_r, yd_r, zd_r, xdd_r, ydd_r, zdd_r):
     """
     h2 = xd_r * xd_r + yd_r * yd_r
     v2 = h2 + zd_r * zd_r
-    h = math.sqrt(h2)
-    theta_r = -math.atan2(zd_r, h)
-    psi_r = math.atan2(yd_r, xd_r)
+    h = _sqrt(h2)
+    theta_r = -_atan2(zd_r, h)
+    psi_r = _atan2(yd_r, xd_r)
     if h2 > 0.0:
         psi_r_dot = (xd_r * ydd_r - yd_r * xdd_r) / h2
         h_dot = (xd_r * xdd_r + yd_r * ydd_r) / h
@@ -55,46 +58,50 @@ def reference_angles(xd_r, yd_r, zd_r, xdd_r, ydd_r, zdd_r):
     else:
         psi_r_dot = 0.0
         theta_r_dot = 0.0
-    return math.sqrt(v2), theta_r, psi_r, theta_r_dot, psi_r_dot
+    return _sqrt(v2), theta_r, psi_r, theta_r_dot, psi_r_dot
 
 
-def tracking_errors(x, y, z, theta, psi, x_r, y_r, z_r, theta_r, psi_r):
-    """Body-frame position errors and angle errors of eq. (4).
-
-    ``[x_e, y_e, z_e] = R1 (P - P_r)`` with ``R1`` the earth-to-body rotation of
-    (4); ``theta_e = theta - theta_r``; ``psi_e = psi - psi_r`` wrapped to
-    (-pi, pi].
+def yaw_rate_terms(k_psi, psi_e, psi_r_dot, literal_yaw, v_p, y_e, cos_theta_r):
+    """The three terms of the yaw-rate command of (7), before the factor ``cos(theta)``:
+    ``r_d = (-k_psi sin(psi_e) + psi_r_term - v_p y_e cos(theta_r)) cos(theta)``.
 
     Parameters
     ----------
-    x, y, z : float
-        Vehicle position [m].
-    theta, psi : float
-        Vehicle pitch and yaw [rad].
-    x_r, y_r, z_r : float
-        Reference position [m].
-    theta_r, psi_r : float
-        Reference pitch and yaw [rad] (:func:`reference_angles`).
+    k_psi : float
+        Yaw gain of (7) [rad/s].
+    psi_e : float
+        Yaw error of (4) [rad].
+    psi_r_dot : float
+        ``d psi_r / dt`` [rad/s] (:func:`reference_angles`).
+    literal_yaw : bool
+        The reading of ``psi_r' / cos(theta_r)`` in (4) and (7) (SPEC 2): False
+        (``yaw_reference_term = 1``, default) gives ``psi_r_term = d psi_r/dt``,
+        the consistent term for ``psi_r = atan2(y_r', x_r')``; True
+        (``yaw_reference_term = 2``) the printed ``(d psi_r/dt) / cos(theta_r)``.
+    v_p : float
+        Reference speed [m/s].
+    y_e : float
+        Lateral error of (4) [m].
+    cos_theta_r : float
+        ``cos(theta_r)`` of the reference pitch.
 
     Returns
     -------
-    tuple of float
-        ``(x_e, y_e, z_e, theta_e, psi_e)`` [m, m, m, rad, rad].
+    heading, reference, lateral : float
+        ``-k_psi sin(psi_e)``, ``psi_r_term`` and ``-v_p y_e cos(theta_r)`` [rad/s].
     """
-    dx, dy, dz = x - x_r, y - y_r, z - z_r
-    ct, st = math.cos(theta), math.sin(theta)
-    cp, sp = math.cos(psi), math.sin(psi)
-    return (cp * ct * dx + sp * ct * dy - st * dz,
-            -sp * dx + cp * dy,
-            cp * st * dx + sp * st * dy + ct * dz,
-            theta - theta_r,
-            wrap_angle(psi - psi_r))
+    psi_r_term = psi_r_dot / cos_theta_r if literal_yaw else psi_r_dot
+    return -k_psi * _sin(psi_e), psi_r_term, -v_p * y_e * cos_theta_r
 
 
-def kinematic_law(k_x, k_y, k_z, k_theta, k_psi, o,
-                  x_e, y_e, z_e, theta_e, psi_e, theta,
-                  v_p, theta_r, theta_r_dot, psi_r_term):
-    """Virtual velocities ``v_d = (u_d, q_d, r_d)`` of eq. (7).
+def kinematic_law(gains, literal_yaw, measurement, reference):
+    """Tracking errors (4) and the virtual velocities ``v_d = (u_d, q_d, r_d)`` of (7).
+
+    Errors (4): ``[x_e, y_e, z_e] = R1 (P - P_r)`` with ``R1`` the earth-to-body
+    rotation of (4); ``theta_e = theta - theta_r``; ``psi_e = psi - psi_r``
+    wrapped to (-pi, pi] (reference angles by :func:`reference_angles`).
+
+    Virtual velocities (7), exactly as printed (SPEC 3.1):
 
     ``u_d = -k_x x_e + v_p sin(theta_r) sin(theta)
     + v_p cos(theta_r) cos(theta) cos(psi_e) - k_y |y_e| sign(x_e) / (o + |x_e|)``
@@ -103,36 +110,28 @@ def kinematic_law(k_x, k_y, k_z, k_theta, k_psi, o,
     - k_z |z_e| sign(sin theta_e) / (o + |sin theta_e|)``
 
     ``r_d = (-k_psi sin(psi_e) + psi_r_term - v_p y_e cos(theta_r)) cos(theta)``
+    (:func:`yaw_rate_terms`).
 
     Parameters
     ----------
-    k_x : float
-        Surge position gain [1/s].
-    k_y : float
-        Sway-error gain [m/s].
-    k_z : float
-        Heave-error gain [rad/(m.s)].
-    k_theta, k_psi : float
-        Pitch and yaw gains [rad/s].
-    o : float
-        Small positive constant of (7) keeping the denominators non-zero.
-    x_e, y_e, z_e, theta_e, psi_e : float
-        Errors of (4) [m, m, m, rad, rad].
-    theta : float
-        Vehicle pitch [rad].
-    v_p : float
-        Reference speed [m/s].
-    theta_r, theta_r_dot : float
-        Reference pitch [rad] and its rate [rad/s].
-    psi_r_term : float
-        The term written ``psi_r' / cos(theta_r)`` in (7) [rad/s]. With
-        ``psi_r = atan2(y_r', x_r')`` this is ``d psi_r / dt`` (SPEC 2, the
-        default); the literal reading passes ``(d psi_r/dt) / cos(theta_r)``.
+    gains : tuple of float
+        ``(k_x, k_y, k_z, k_theta, k_psi, o)``: surge position gain [1/s],
+        sway-error gain [m/s], heave-error gain [rad/(m.s)], pitch and yaw
+        gains [rad/s], and the small positive constant ``o`` of (7) [m or 1]
+        keeping the denominators non-zero.
+    literal_yaw : bool
+        The reading of ``psi_r' / cos(theta_r)`` (:func:`yaw_rate_terms`).
+    measurement : sequence of 10 float
+        ``(x, y, z, theta, psi, u, v, w, q, r)`` [m, rad, m/s, rad/s].
+    reference : sequence of 9 float
+        ``(x_r, y_r, z_r, xd_r, yd_r, zd_r, xdd_r, ydd_r, zdd_r)`` [m, m/s, m/s^2].
 
     Returns
     -------
-    tuple of float
+    v_d : tuple of float
         ``(u_d, q_d, r_d)`` [m/s, rad/s, rad/s].
+    errors : tuple of float
+        ``(x_e, y_e, z_e, theta_e, psi_e)`` [m, m, m, rad, rad].
 
     Notes
     -----
@@ -140,13 +139,34 @@ def kinematic_law(k_x, k_y, k_z, k_theta, k_psi, o,
     derivation from (4) gives ``-v_p z_e cos(psi_e)``, which is the sign that
     (7) cancels, so (7) is implemented exactly as printed.
     """
-    st_r, ct_r = math.sin(theta_r), math.cos(theta_r)
-    c_pe = math.cos(psi_e)
-    s_te = math.sin(theta_e)
-    u_d = (-k_x * x_e + v_p * st_r * math.sin(theta)
-           + v_p * ct_r * math.cos(theta) * c_pe
-           - k_y * abs(y_e) * sign(x_e) / (o + abs(x_e)))
+    k_x, k_y, k_z, k_theta, k_psi, o = gains
+    x, y, z, theta, psi, u, v, w, q, r = measurement
+    x_r, y_r, z_r, xd_r, yd_r, zd_r, xdd_r, ydd_r, zdd_r = reference
+    v_p, theta_r, psi_r, theta_r_dot, psi_r_dot = reference_angles(
+        xd_r, yd_r, zd_r, xdd_r, ydd_r, zdd_r)
+    # errors (4)
+    ct, st = _cos(theta), _sin(theta)
+    cp, sp = _cos(psi), _sin(psi)
+    dx, dy, dz = x - x_r, y - y_r, z - z_r
+    x_e = cp * ct * dx + sp * ct * dy - st * dz
+    y_e = -sp * dx + cp * dy
+    z_e = cp * st * dx + sp * st * dy + ct * dz
+    theta_e = theta - theta_r
+    psi_e = _remainder(psi - psi_r, _TWO_PI)         # wrapped to (-pi, pi]
+    if psi_e == -_PI:
+        psi_e = _PI
+    # virtual velocities (7)
+    st_r, ct_r = _sin(theta_r), _cos(theta_r)
+    c_pe = _cos(psi_e)
+    s_te = _sin(theta_e)
+    sign_x_e = 1.0 if x_e > 0.0 else (-1.0 if x_e < 0.0 else 0.0)
+    sign_s_te = 1.0 if s_te > 0.0 else (-1.0 if s_te < 0.0 else 0.0)
+    u_d = (-k_x * x_e + v_p * st_r * st
+           + v_p * ct_r * ct * c_pe
+           - k_y * abs(y_e) * sign_x_e / (o + abs(x_e)))
     q_d = (-k_theta * s_te + theta_r_dot + v_p * z_e * c_pe
-           - k_z * abs(z_e) * sign(s_te) / (o + abs(s_te)))
-    r_d = (-k_psi * math.sin(psi_e) + psi_r_term - v_p * y_e * ct_r) * math.cos(theta)
-    return u_d, q_d, r_d
+           - k_z * abs(z_e) * sign_s_te / (o + abs(s_te)))
+    heading, reference_term, lateral = yaw_rate_terms(k_psi, psi_e, psi_r_dot, literal_yaw,
+                                                      v_p, y_e, ct_r)
+    r_d = (heading + reference_term + lateral) * ct
+    return (u_d, q_d, r_d), (x_e, y_e, z_e, theta_e, psi_e)

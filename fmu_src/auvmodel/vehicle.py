@@ -6,21 +6,24 @@ State ``eta = (x, y, z, theta, psi)`` [m, m, m, rad, rad] in the earth frame
 ``N`` [N.m]; lumped disturbance ``tau_d = (tau_du, tau_dv, tau_dw, tau_dq,
 tau_dr)`` [N, N, N, N.m, N.m] enters as in (3).
 
-This module is the single place of the vehicle equations: the plant FMU
-integrates :func:`derivatives`, and the controller's model drift ``f0`` of
-(3) (the ``C(v)v + D(v)v + g(eta)`` of (33), divided by ``-M``) is
-:func:`drift`. It imports the standard library only, because it runs inside
-FMUs (see the FMU documentation). For speed, :meth:`auvplant.plant.Plant.step`
-writes out the Runge-Kutta step of :func:`derivatives` and the controller writes
-out :func:`drift`; ``tests/test_fastpath.py`` keeps both bit-identical to the
-functions here.
+This module is the single place of the vehicle equations, and its functions
+are the ones the FMUs execute: the plant FMU advances the state with
+:func:`rk4_step`, the classic Runge-Kutta step of :func:`derivatives` (eqs.
+(2)-(3)); :func:`derivatives` takes the body accelerations from
+:func:`drift`, the model drift ``f0`` of (3), which is also the controller's
+nominal model (the ``C(v)v + D(v)v + g(eta)`` of (33), divided by ``-M``).
+The constants they need are computed once per parameter set by
+:func:`coefficients`. Standard library only, because it runs inside FMUs
+(see the FMU documentation).
 """
 from dataclasses import dataclass, fields
 import math
 
+_cos, _sin = math.cos, math.sin
+
 __all__ = ["VehicleParams", "PRESETS", "VEHICLE_PARAMETER_NAMES", "VEHICLE_DOC", "STATE_NAMES",
-           "STATE_UNITS", "STATE_DOC", "drift",
-           "derivatives", "kinematics", "validate_vehicle"]
+           "STATE_UNITS", "STATE_DOC", "coefficients", "drift", "derivatives", "rk4_step",
+           "validate_vehicle"]
 
 
 @dataclass(frozen=True)
@@ -103,88 +106,181 @@ def validate_vehicle(p):
     return problems
 
 
-def kinematics(theta, psi, u, v, w, q, r):
-    """Earth-frame rates of eq. (2).
+def coefficients(p):
+    """The constants of (3) used by :func:`drift`, computed once per parameter set.
 
     Parameters
     ----------
+    p : VehicleParams
+
+    Returns
+    -------
+    tuple of float
+        ``(m1, m2, m3, m4, m5, d1, d2, d3, d4, d5, W_GML, -m1, -(m1 - m3), m1 - m2)``
+        [kg, kg.m^2, N.s/m, N.m.s, N.m as in :class:`VehicleParams`].
+    """
+    return (p.m1, p.m2, p.m3, p.m4, p.m5, p.d1, p.d2, p.d3, p.d4, p.d5, p.W_GML,
+            -p.m1, -(p.m1 - p.m3), p.m1 - p.m2)
+
+
+def drift(c, u, v, w, q, r, sin_theta):
+    """Model drift ``f0`` of eq. (3) on the actuated channels: the surge, pitch
+    and yaw accelerations with no control and no disturbance,
+
+    ``f_u = (m2 v r - m3 w q - d1 u) / m1``,
+    ``f_q = (-(m1 - m3) u w - d4 q - W_GML sin(theta)) / m4``,
+    ``f_r = ((m1 - m2) u v - d5 r) / m5``.
+
+    The controller uses them as ``f(v)`` of (20) and (33) (the
+    ``-M^-1 (C(v)v + D(v)v + g(eta))`` of (33)); :func:`derivatives` adds the
+    forces to them.
+
+    Parameters
+    ----------
+    c : tuple of float
+        :func:`coefficients` of the vehicle.
+    u, v, w : float
+        Body velocities [m/s].
+    q, r : float
+        Pitch and yaw rates [rad/s].
+    sin_theta : float
+        ``sin(theta)`` of the pitch (restoring moment ``W_GML sin(theta)``).
+
+    Returns
+    -------
+    f_u, f_q, f_r : float
+        [m/s^2, rad/s^2, rad/s^2].
+    """
+    m1, m2, m3, m4, m5, d1, d2, d3, d4, d5, W_GML, m1_neg, m13_neg, m12 = c
+    return ((m2 * v * r - m3 * w * q - d1 * u) / m1,
+            (m13_neg * u * w - d4 * q - W_GML * sin_theta) / m4,
+            (m12 * u * v - d5 * r) / m5)
+
+
+def derivatives(c, theta, psi, u, v, w, q, r, X, Y, Z, M, N):
+    """Right-hand side of the kinematics (2) and dynamics (3) for the 10-element
+    plant state (the position does not enter).
+
+    Kinematics (2):
+
+    ``x' = u cos(psi) cos(theta) - v sin(psi) + w cos(psi) sin(theta)``,
+    ``y' = u sin(psi) cos(theta) + v cos(psi) + w sin(psi) sin(theta)``,
+    ``z' = -u sin(theta) + w cos(theta)``, ``theta' = q``, ``psi' = r / cos(theta)``.
+
+    Dynamics (3): ``nu' = f0(nu, theta) + M^-1 tau`` with the total generalized
+    force ``tau = (X, Y, Z, M, N)`` (control plus disturbance) and the model
+    drift ``f0``, whose actuated rows are :func:`drift` and whose sway and heave
+    rows are ``(-m1 u r - d2 v) / m2`` and ``(m1 u q - d3 w) / m3``.
+
+    Parameters
+    ----------
+    c : tuple of float
+        :func:`coefficients` of the vehicle.
     theta, psi : float
         Pitch and yaw [rad]; ``|theta| < pi/2``.
     u, v, w : float
         Body velocities [m/s].
     q, r : float
         Pitch and yaw rates [rad/s].
+    X, Y, Z : float
+        Total surge, sway and heave force [N]: ``X + tau_du``, ``tau_dv``, ``tau_dw``.
+    M, N : float
+        Total pitch and yaw moment [N.m]: ``M + tau_dq``, ``N + tau_dr``.
 
     Returns
     -------
     tuple of float
-        ``(x', y', z', theta', psi')`` [m/s, m/s, m/s, rad/s, rad/s].
+        ``(x', y', z', theta', psi', u', v', w', q', r')`` [m/s, m/s, m/s, rad/s,
+        rad/s, m/s^2, m/s^2, m/s^2, rad/s^2, rad/s^2].
     """
-    ct, st = math.cos(theta), math.sin(theta)
-    cp, sp = math.cos(psi), math.sin(psi)
+    m1, m2, m3, m4, m5, d1, d2, d3, d4, d5, W_GML, m1_neg, m13_neg, m12 = c
+    ct, st, cp, sp = _cos(theta), _sin(theta), _cos(psi), _sin(psi)
+    f_u, f_q, f_r = drift(c, u, v, w, q, r, st)
     return (u * cp * ct - v * sp + w * cp * st,
             u * sp * ct + v * cp + w * sp * st,
             -u * st + w * ct,
             q,
-            r / ct)
+            r / ct,
+            f_u + X / m1,
+            (m1_neg * u * r - d2 * v) / m2 + Y / m2,
+            (m1 * u * q - d3 * w) / m3 + Z / m3,
+            f_q + M / m4,
+            f_r + N / m5)
 
 
-def drift(p, u, v, w, q, r, theta):
-    """Model drift ``f0`` of eq. (3): body accelerations with no control and no
-    disturbance.
+def rk4_step(c, X, M, N, tau_ext, disturbance, segment, t, state, h):
+    """One classic fourth-order Runge-Kutta step of :func:`derivatives`.
 
-    ``nu' = f0 + (X/m1, 0, 0, M/m4, N/m5) + tau_d / M``. The controller uses the
-    surge, pitch and yaw components as ``f(v)`` of (20) and (33).
-
-    Parameters
-    ----------
-    p : VehicleParams
-    u, v, w : float
-        Body velocities [m/s].
-    q, r : float
-        Pitch and yaw rates [rad/s].
-    theta : float
-        Pitch [rad] (restoring moment ``W_GML sin(theta)``).
-
-    Returns
-    -------
-    tuple of float
-        ``(f_u, f_v, f_w, f_q, f_r)`` [m/s^2, m/s^2, m/s^2, rad/s^2, rad/s^2].
-    """
-    m1, m2, m3 = p.m1, p.m2, p.m3
-    return ((m2 * v * r - m3 * w * q - p.d1 * u) / m1,
-            (-m1 * u * r - p.d2 * v) / m2,
-            (m1 * u * q - p.d3 * w) / m3,
-            (-(m1 - m3) * u * w - p.d4 * q - p.W_GML * math.sin(theta)) / p.m4,
-            ((m1 - m2) * u * v - p.d5 * r) / p.m5)
-
-
-def derivatives(p, state, X, M, N, tau_d):
-    """Right-hand side of (2)-(3) for the 10-element plant state.
+    ``k1 = F(t, y)``, ``k2 = F(t + h/2, y + h/2 k1)``, ``k3 = F(t + h/2, y + h/2 k2)``,
+    ``k4 = F(t + h, y + h k3)``, ``y(t + h) = y + h/6 (k1 + 2 (k2 + k3) + k4)``, with
+    the controls and ``tau_ext`` held and the disturbance evaluated at each stage's time.
 
     Parameters
     ----------
-    p : VehicleParams
-    state : sequence of float
-        ``(x, y, z, theta, psi, u, v, w, q, r)`` [SI units].
+    c : tuple of float
+        :func:`coefficients` of the vehicle.
     X : float
-        Surge force [N].
+        Surge force [N], held.
     M, N : float
-        Pitch and yaw moments [N.m].
-    tau_d : sequence of float
-        ``(tau_du, tau_dv, tau_dw, tau_dq, tau_dr)`` [N, N, N, N.m, N.m].
+        Pitch and yaw moments [N.m], held.
+    tau_ext : tuple of 5 float
+        Additive disturbance ``(tau_du, ..., tau_dr)`` [N, N, N, N.m, N.m], held.
+    disturbance : callable
+        ``disturbance(t, segment)`` -> the 5 components of the time-varying
+        disturbance ``tau_d(t)`` [N, N, N, N.m, N.m], evaluated with the formula
+        of ``segment`` (:data:`auvplant.disturbances.Scenario`), smooth over the step.
+    segment : int
+        Passed to ``disturbance``.
+    t : float
+        Time at the start of the step [s].
+    state : tuple of 10 float
+        ``(x, y, z, theta, psi, u, v, w, q, r)`` at ``t``.
+    h : float
+        Step [s].
 
     Returns
     -------
-    tuple of float
-        Time derivative of ``state``.
+    state : tuple of 10 float
+        The state at ``t + h``.
+    t_end : float
+        ``t + h`` [s].
+    tau_d_end : tuple of 5 float
+        ``disturbance(t + h, segment)``, evaluated by the last stage.
     """
-    _, _, _, theta, psi, u, v, w, q, r = state
-    fu, fv, fw, fq, fr = drift(p, u, v, w, q, r, theta)
-    du, dv, dw, dq, dr = tau_d
-    return kinematics(theta, psi, u, v, w, q, r) + (
-        fu + (X + du) / p.m1,
-        fv + dv / p.m2,
-        fw + dw / p.m3,
-        fq + (M + dq) / p.m4,
-        fr + (N + dr) / p.m5)
+    e0, e1, e2, e3, e4 = tau_ext
+    h2 = 0.5 * h
+    x0, y0, z0, th0, ps0, u0, v0, w0, q0, r0 = state
+    d0, d1, d2, d3, d4 = disturbance(t, segment)
+    a0, a1, a2, a3, a4, a5, a6, a7, a8, a9 = derivatives(
+        c, th0, ps0, u0, v0, w0, q0, r0,
+        X + (d0 + e0), d1 + e1, d2 + e2, M + (d3 + e3), N + (d4 + e4))
+    d0, d1, d2, d3, d4 = disturbance(t + h2, segment)
+    X_u, Y_v, Z_w, M_q, N_r = X + (d0 + e0), d1 + e1, d2 + e2, M + (d3 + e3), N + (d4 + e4)
+    th, ps = th0 + h2 * a3, ps0 + h2 * a4
+    b0, b1, b2, b3, b4, b5, b6, b7, b8, b9 = derivatives(
+        c, th, ps, u0 + h2 * a5, v0 + h2 * a6, w0 + h2 * a7,
+        q0 + h2 * a8, r0 + h2 * a9, X_u, Y_v, Z_w, M_q, N_r)
+    th, ps = th0 + h2 * b3, ps0 + h2 * b4
+    c0, c1, c2, c3, c4, c5, c6, c7, c8, c9 = derivatives(
+        c, th, ps, u0 + h2 * b5, v0 + h2 * b6, w0 + h2 * b7,
+        q0 + h2 * b8, r0 + h2 * b9, X_u, Y_v, Z_w, M_q, N_r)
+    t_end = t + h
+    tau_d_end = disturbance(t_end, segment)
+    d0, d1, d2, d3, d4 = tau_d_end
+    th, ps = th0 + h * c3, ps0 + h * c4
+    k0, k1, k2, k3, k4, k5, k6, k7, k8, k9 = derivatives(
+        c, th, ps, u0 + h * c5, v0 + h * c6, w0 + h * c7,
+        q0 + h * c8, r0 + h * c9,
+        X + (d0 + e0), d1 + e1, d2 + e2, M + (d3 + e3), N + (d4 + e4))
+    h6 = h / 6.0
+    return ((x0 + h6 * (a0 + 2.0 * (b0 + c0) + k0),
+             y0 + h6 * (a1 + 2.0 * (b1 + c1) + k1),
+             z0 + h6 * (a2 + 2.0 * (b2 + c2) + k2),
+             th0 + h6 * (a3 + 2.0 * (b3 + c3) + k3),
+             ps0 + h6 * (a4 + 2.0 * (b4 + c4) + k4),
+             u0 + h6 * (a5 + 2.0 * (b5 + c5) + k5),
+             v0 + h6 * (a6 + 2.0 * (b6 + c6) + k6),
+             w0 + h6 * (a7 + 2.0 * (b7 + c7) + k7),
+             q0 + h6 * (a8 + 2.0 * (b8 + c8) + k8),
+             r0 + h6 * (a9 + 2.0 * (b9 + c9) + k9)),
+            t_end, tau_d_end)
