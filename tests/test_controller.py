@@ -79,6 +79,22 @@ def test_non_finite_input_is_rejected_and_state_kept():
     assert ctl.state.to_dict() == before
 
 
+@pytest.mark.parametrize("method", [1, 2, 3, 4])
+def test_non_finite_output_is_named_and_state_kept(method):
+    """Finite inputs whose products overflow (v r = 1e400 in the surge drift of (3)):
+    the step is refused with the output named, the inputs listed, the state kept."""
+    ctl = Controller(ControllerParams(method=method))
+    meas, ref = [-5, 45, 3, 0, 0, 0.15, 0, 0, 0, 0], spiral_44(0.0)
+    ctl.step(meas, ref, 0.01)
+    before = ctl.state.to_dict()
+    meas[6] = meas[9] = 1e200
+    with pytest.raises(ValueError, match=r"^output X = -inf is not finite \(inputs \{'x': -5, "):
+        ctl.step(meas, ref, 0.01)
+    with pytest.raises(ValueError, match=r"^output X = -inf is not finite"):
+        ctl.evaluate(meas, ref)
+    assert ctl.state.to_dict() == before
+
+
 @pytest.mark.parametrize("name,value,match", [
     ("NTSMC_p", 1.0, r"NTSMC_p = 1.0 must lie in the open interval \(0, 1\)"),
     ("Proposed_q", 0.0, r"Proposed_q = 0.0 must lie"),

@@ -1,4 +1,4 @@
-"""DSC filters (10)-(14), super-twisting observer (21) and ESO (A3)."""
+"""DSC filters (10)-(14), super-twisting observer (21) and ESO (A3), on three channels."""
 import math
 
 import numpy as np
@@ -7,15 +7,23 @@ from scipy.integrate import solve_ivp
 
 from auvctl import dsc, observers
 
+ONE = (1.0, 1.0, 1.0)
+
+
+def triple(x):
+    return (x, x, x)
+
 
 def test_filter_advance_is_exact_first_order_response():
-    # T v' + v = v_d with v_d held: v(t) = v_d + (v0 - v_d) exp(-t/T)
-    T, v_d, v0 = 0.1, 2.0, -1.0
+    # T v' + v = v_d with v_d held: v(t) = v_d + (v0 - v_d) exp(-t/T), per channel
+    T, v_d, v0 = (0.1, 0.2, 0.05), (2.0, -1.0, 0.5), (-1.0, 0.0, 0.5)
     v = v0
+    decay = dsc.filter_decay(T, 0.01)
     for _ in range(50):
-        v = dsc.filter_advance(v_d, v, T, 0.01)
-    assert v == pytest.approx(v_d + (v0 - v_d) * math.exp(-0.5 / T), rel=1e-13)
-    assert dsc.filter_rate(v_d, v0, T) == pytest.approx(30.0)
+        v = dsc.filter_advance(v_d, v, decay)
+    for i in range(3):
+        assert v[i] == pytest.approx(v_d[i] + (v0[i] - v_d[i]) * math.exp(-0.5 / T[i]), rel=1e-13)
+    assert dsc.filter_rate(v_d, v0, T) == pytest.approx((30.0, -5.0, 0.0))
 
 
 @pytest.mark.parametrize("T", [0.05, 0.1, 0.3])
@@ -24,13 +32,14 @@ def test_filter_error_respects_theorem1_bound(T):
     plus the O(h v_bar) of sampling: the filter sees v_d through a zero-order hold."""
     A, omega, h = 1.5, 2.0, 1e-3
     v_bar = A * omega                       # bound of |v_d'| for v_d = A sin(omega t)
-    v_df, worst = 0.0, 0.0
+    v_df, worst = triple(0.0), 0.0
+    decay = dsc.filter_decay(triple(T), h)
     for k in range(int(20.0 / h)):
         t = k * h
         v_d = A * math.sin(omega * t)
         if t > 10 * T:
-            worst = max(worst, abs(v_df - v_d))
-        v_df = dsc.filter_advance(v_d, v_df, T, h)
+            worst = max(worst, abs(v_df[0] - v_d))
+        v_df = dsc.filter_advance(triple(v_d), v_df, decay)
     assert worst <= (T + h) * v_bar
     # and the bound is not vacuous: the error reaches a sizeable fraction of it
     assert worst >= 0.5 * T * v_bar / math.sqrt(1 + (omega * T) ** 2)
@@ -38,24 +47,30 @@ def test_filter_error_respects_theorem1_bound(T):
 
 def simulate(observer, delta, T_end=10.0, h=0.01, a=0.5, b=0.2, lambdas=(1.5, 5.0)):
     """Scalar plant nu' = -a nu + b + Delta(t), integrated exactly between samples;
-    the observer sees nu_k, the drift f_k = -a nu_k and the control b held."""
-    l1, l2 = lambdas
-    nu, nu_hat, D, z1, z2 = 0.3, 0.3, 0.0, 0.3, 0.0
+    the observer sees nu_k, the drift f_k = -a nu_k and the control b held; the same
+    plant in all three channels (unit mass), which must give three equal estimates."""
+    l1, l2 = triple(lambdas[0]), triple(lambdas[1])
+    constants = observers.sto_implicit_constants(h, l1, l2)
+    nu = 0.3
+    nu_hat, D, z1, z2 = triple(0.3), triple(0.0), triple(0.3), triple(0.0)
     pred = None
     out = []
     for k in range(int(round(T_end / h))):
         t = k * h
         if observer == "implicit" and pred is not None:
-            nu_hat, D = observers.sto_correct_implicit(pred, nu, D, h, l1, l2)
+            nu_hat, D = observers.sto_correct_implicit(pred, triple(nu), D, constants)
         est = {"implicit": D, "explicit": D, "eso": z2}[observer]
-        out.append((t, est, delta(t)))
-        f = -a * nu
+        assert est[0] == est[1] == est[2]
+        out.append((t, est[0], delta(t)))
+        f = triple(-a * nu)
         if observer == "implicit":
-            pred = observers.sto_predict(nu_hat, f, b, D, h)
+            pred = observers.sto_predict(nu_hat, f, triple(b), ONE, D, h)
         elif observer == "explicit":
-            nu_hat, D = observers.sto_advance_explicit(nu_hat, nu, f, b, D, h, l1, l2)
+            nu_hat, D = observers.sto_advance_explicit(nu_hat, triple(nu), f, triple(b), ONE, D, h,
+                                                       l1, l2)
         else:
-            z1, z2 = observers.eso_advance(z1, z2, nu, f, b, h, 2.0, 20.0)
+            z1, z2 = observers.eso_advance(z1, z2, triple(nu), f, triple(b), ONE, h, triple(2.0),
+                                           triple(20.0))
         sol = solve_ivp(lambda tt, y: -a * y + b + delta(tt), (t, t + h), [nu],
                         rtol=1e-12, atol=1e-14)
         nu = sol.y[0, -1]
@@ -106,14 +121,16 @@ def test_eso_converges_asymptotically_with_lag():
 
 def test_implicit_correction_branches():
     h, l1, l2 = 0.01, 1.5, 5.0
-    # inside the band |w| <= h^2 lambda2: exact, sgn = w / b
-    nu_hat, D = observers.sto_correct_implicit(1.0 + 2e-4, 1.0, 0.1, h, l1, l2)
-    assert nu_hat == 1.0 and D == pytest.approx(0.1 - h * l2 * 2e-4 / (h * h * l2))
-    # outside: e solves |e| + h l1 |e|^(1/2) = |w| - b
-    nu_hat, D = observers.sto_correct_implicit(1.5, 1.0, 0.1, h, l1, l2)
-    e = nu_hat - 1.0
+    constants = observers.sto_implicit_constants(h, triple(l1), triple(l2))
+    # channel u inside the band |w| <= h^2 lambda2: exact, sgn = w / b; channel q outside:
+    # e solves |e| + h l1 |e|^(1/2) = |w| - b; channel r outside, below the measurement
+    nu_hat, D = observers.sto_correct_implicit((1.0 + 2e-4, 1.5, 0.5), ONE, triple(0.1),
+                                               constants)
+    assert nu_hat[0] == 1.0 and D[0] == pytest.approx(0.1 - h * l2 * 2e-4 / (h * h * l2))
+    e = nu_hat[1] - 1.0
     assert e > 0 and e + h * l1 * math.sqrt(e) == pytest.approx(0.5 - h * h * l2, rel=1e-12)
-    assert D == pytest.approx(0.1 - h * l2)
+    assert D[1] == pytest.approx(0.1 - h * l2)
+    assert nu_hat[2] == pytest.approx(2.0 - nu_hat[1], rel=1e-12) and D[2] == pytest.approx(0.1 + h * l2)
 
 
 @pytest.mark.parametrize("l1,l2,d,ok", [(1.5, 5.0, 0.1, True), (1.5, 5.0, 0.0, True),

@@ -5,12 +5,26 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from auvctl.kinematic import kinematic_law, reference_angles, tracking_errors
-from auvctl.signals import wrap_angle
+from auvctl.kinematic import kinematic_law, reference_angles, yaw_rate_terms
 from auvplant.trajectories import helix_46, spiral_44
-from auvmodel.vehicle import kinematics
+from auvmodel.vehicle import VehicleParams, coefficients, derivatives
 
 GAINS = dict(k_x=0.6, k_y=0.5, k_z=0.45, k_theta=5.0, k_psi=3.0, o=1.0)
+GAIN_TUPLE = tuple(GAINS.values())
+#: reference velocity along earth x at 1 m/s: theta_r = psi_r = 0, no rates
+ALONG_X = (1.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+def tracking_errors(x, y, z, theta, psi, reference):
+    """Errors (4) as the controller computes them (:func:`kinematic_law`)."""
+    return kinematic_law(GAIN_TUPLE, False, (x, y, z, theta, psi, 0.0, 0.0, 0.0, 0.0, 0.0),
+                         reference)[1]
+
+
+def kinematics(theta, psi, u, v, w, q, r):
+    """Earth-frame rates of (2) (:func:`auvmodel.vehicle.derivatives`)."""
+    return derivatives(coefficients(VehicleParams()), theta, psi, u, v, w, q, r,
+                       0.0, 0.0, 0.0, 0.0, 0.0)[:5]
 
 
 def test_reference_angles_hand_values():
@@ -35,7 +49,7 @@ def test_reference_rates_match_numerical_derivative(traj, t):
     (th_p, ps_p), (th_m, ps_m) = angles(t + dt), angles(t - dt)
     _, _, _, dth, dps = reference_angles(*traj(t)[3:9])
     assert dth == pytest.approx((th_p - th_m) / (2 * dt), abs=1e-8)
-    assert dps == pytest.approx(wrap_angle(ps_p - ps_m) / (2 * dt), abs=1e-8)
+    assert dps == pytest.approx(math.remainder(ps_p - ps_m, 2 * math.pi) / (2 * dt), abs=1e-8)
 
 
 def test_vertical_reference_is_finite():
@@ -46,18 +60,20 @@ def test_vertical_reference_is_finite():
 @pytest.mark.parametrize("theta,psi", [(0.0, 0.0), (0.3, -2.0), (-0.7, 3.1), (1.2, 0.9)])
 def test_R1_is_earth_to_body_rotation(theta, psi):
     d = np.array([1.5, -2.0, 0.7])
-    x_e, y_e, z_e, _, _ = tracking_errors(*d, theta, psi, 0.0, 0.0, 0.0, 0.0, 0.0)
+    x_e, y_e, z_e, _, _ = tracking_errors(*d, theta, psi, (0.0, 0.0, 0.0) + ALONG_X)
     R_body_to_earth = Rotation.from_euler("ZY", [psi, theta]).as_matrix()
     np.testing.assert_allclose([x_e, y_e, z_e], R_body_to_earth.T @ d, atol=1e-14)
     # consistent with the kinematics (2): R1 maps J(eta) nu back to (u, v, w)
     rates = kinematics(theta, psi, 0.4, -0.2, 0.1, 0.0, 0.0)[:3]
-    back = tracking_errors(*rates, theta, psi, 0.0, 0.0, 0.0, 0.0, 0.0)[:3]
+    back = tracking_errors(*rates, theta, psi, (0.0, 0.0, 0.0) + ALONG_X)[:3]
     np.testing.assert_allclose(back, [0.4, -0.2, 0.1], atol=1e-15)
 
 
 def test_errors_at_known_pose():
-    # psi = pi/2, theta = 0: body x points along earth y
-    e = tracking_errors(1.0, 2.0, 3.0, 0.0, math.pi / 2, 0.0, 0.0, 0.0, 0.1, 3.0)
+    # psi = pi/2, theta = 0: body x points along earth y; reference pitch 0.1 (climbing,
+    # z' < 0), reference yaw 3.0
+    ref_velocity = (math.cos(3.0), math.sin(3.0), -math.tan(0.1))
+    e = tracking_errors(1.0, 2.0, 3.0, 0.0, math.pi / 2, (0.0, 0.0, 0.0, *ref_velocity, 0, 0, 0))
     np.testing.assert_allclose(e[:3], [2.0, -1.0, 3.0], atol=1e-15)
     assert e[3] == pytest.approx(-0.1)
     assert e[4] == pytest.approx(math.pi / 2 - 3.0)
@@ -65,27 +81,62 @@ def test_errors_at_known_pose():
 
 @pytest.mark.parametrize("a,expected", [(3.0, 3.0), (math.pi, math.pi), (-math.pi, math.pi),
                                         (6.0, 6.0 - 2 * math.pi), (-7.0, -7.0 + 2 * math.pi)])
-def test_wrap_angle(a, expected):
-    assert wrap_angle(a) == pytest.approx(expected, abs=1e-15)
+def test_yaw_error_is_wrapped(a, expected):
+    """psi_e = psi - psi_r wrapped to (-pi, pi] (4), with psi_r = 0."""
+    assert tracking_errors(0.0, 0.0, 0.0, 0.0, a, (0.0, 0.0, 0.0) + ALONG_X)[4] == \
+        pytest.approx(expected, abs=1e-15)
 
 
-@pytest.mark.parametrize("case,expected", [
-    # theta = theta_r = psi_e = theta_e = 0, x_e = 1, y_e = 2, z_e = -1, v_p = 2:
+@pytest.mark.parametrize("measurement,reference,expected", [
+    # theta = theta_r = psi_e = theta_e = 0, x_e = 1, y_e = 2, z_e = -1, v_p = 2,
+    # theta_r' = 0.05, psi_r' = 0.02 (from P_r'' = (0, 0.04, -0.1)):
     # u_d = -0.6 + 2 - 0.5*2*1/(1+1) = 0.9; q_d = 0.05 + 2*(-1) = -1.95 (sign(sin 0) = 0);
     # r_d = 0.02 - 2*2 = -3.98
-    (dict(x_e=1.0, y_e=2.0, z_e=-1.0, theta_e=0.0, psi_e=0.0, theta=0.0, v_p=2.0, theta_r=0.0,
-          theta_r_dot=0.05, psi_r_term=0.02), (0.9, -1.95, -3.98)),
-    # theta_e = pi/2 (sin = 1), psi_e = pi/2 (cos = 0, sin = 1), x_e = -3, z_e = 2, y_e = 0:
+    ((1.0, 2.0, -1.0, 0.0, 0.0), (0.0, 0.0, 0.0, 2.0, 0.0, 0.0, 0.0, 0.04, -0.1),
+     (0.9, -1.95, -3.98)),
+    # vertical reference P_r' = (0, 0, 1): theta_r = -pi/2, so theta_e = pi/2 (sin = 1);
+    # psi = pi/2, psi_r = 0: psi_e = pi/2 (cos = 0, sin = 1); x_e = -3, y_e = 0, z_e = 2:
     # u_d = 1.8 + 0 + 0 - 0 = 1.8; q_d = -5 + 0 + 0 - 0.45*2*1/(1+1) = -5.45; r_d = -3
-    (dict(x_e=-3.0, y_e=0.0, z_e=2.0, theta_e=math.pi / 2, psi_e=math.pi / 2, theta=0.0, v_p=1.0,
-          theta_r=0.0, theta_r_dot=0.0, psi_r_term=0.0), (1.8, -5.45, -3.0)),
-    # theta = theta_r = pi/3, others 0, v_p = 2: u_d = 2 (sin^2 + cos^2) = 2; q_d = 0; r_d = 0
-    (dict(x_e=0.0, y_e=0.0, z_e=0.0, theta_e=0.0, psi_e=0.0, theta=math.pi / 3, v_p=2.0,
-          theta_r=math.pi / 3, theta_r_dot=0.0, psi_r_term=0.0), (2.0, 0.0, 0.0)),
+    ((0.0, -3.0, 2.0, 0.0, math.pi / 2), (0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0),
+     (1.8, -5.45, -3.0)),
+    # theta = theta_r = pi/3 (P_r' = (1, 0, -sqrt 3), v_p = 2), errors 0:
+    # u_d = 2 (sin^2 + cos^2) = 2; q_d = 0; r_d = 0
+    ((0.0, 0.0, 0.0, math.pi / 3, 0.0), (0.0, 0.0, 0.0, 1.0, 0.0, -math.sqrt(3.0), 0.0, 0.0, 0.0),
+     (2.0, 0.0, 0.0)),
 ])
-def test_kinematic_law_hand_values(case, expected):
-    got = kinematic_law(**GAINS, **case)
-    np.testing.assert_allclose(got, expected, atol=1e-14)
+def test_kinematic_law_hand_values(measurement, reference, expected):
+    v_d, _ = kinematic_law(GAIN_TUPLE, False, measurement + (0.0,) * 5, reference)
+    np.testing.assert_allclose(v_d, expected, atol=1e-14)
+
+
+def test_yaw_reference_term_readings():
+    """psi_r'/cos(theta_r) of (7): d psi_r/dt (default) or divided by cos(theta_r) (literal)."""
+    # climbing reference: theta_r = pi/4, psi_r' = 0.3 rad/s
+    reference = (0.0, 0.0, 0.0, 1.0, 0.0, -1.0, 0.0, 0.3, 0.0)
+    v_p, theta_r, _, _, psi_r_dot = reference_angles(*reference[3:])
+    assert psi_r_dot == pytest.approx(0.3) and theta_r == pytest.approx(math.pi / 4)
+    measurement = (0.0,) * 10
+    r_default = kinematic_law(GAIN_TUPLE, False, measurement, reference)[0][2]
+    r_literal = kinematic_law(GAIN_TUPLE, True, measurement, reference)[0][2]
+    assert r_default == pytest.approx(0.3) and r_literal == pytest.approx(0.3 * math.sqrt(2.0))
+    assert yaw_rate_terms(3.0, 0.2, 0.3, True, v_p, 0.5, math.cos(theta_r)) == pytest.approx(
+        (-3.0 * math.sin(0.2), 0.3 * math.sqrt(2.0), -v_p * 0.5 * math.cos(math.pi / 4)))
+
+
+@pytest.mark.parametrize("literal", [False, True])
+def test_yaw_rate_command_is_the_sum_of_its_terms(literal):
+    """r_d of kinematic_law is (sum of yaw_rate_terms) cos(theta), bit for bit."""
+    rng = np.random.default_rng(11)
+    for _ in range(200):
+        ref = (*rng.normal(0, 5, 3), *rng.normal(0, 2, 6))
+        meas = (*(np.array(ref[:3]) + rng.normal(0, 3, 3)), rng.uniform(-1, 1), rng.uniform(-4, 4),
+                *rng.normal(0, 1, 5))
+        meas, ref = tuple(map(float, meas)), tuple(map(float, ref))
+        (_, _, r_d), (_, y_e, _, _, psi_e) = kinematic_law(GAIN_TUPLE, literal, meas, ref)
+        v_p, theta_r, _, _, psi_r_dot = reference_angles(*ref[3:])
+        a, b, c = yaw_rate_terms(GAINS["k_psi"], psi_e, psi_r_dot, literal, v_p, y_e,
+                                 math.cos(theta_r))
+        assert r_d == (a + b + c) * math.cos(meas[3])
 
 
 @pytest.mark.parametrize("seed", range(6))
@@ -101,15 +152,12 @@ def test_lyapunov_derivative_matches_eq8(seed):
     v, w = rng.uniform(-0.3, 0.3, 2)
 
     def errors(P, th, ps, tt):
-        r = traj(tt)
-        _, th_r, ps_r, _, _ = reference_angles(*r[3:9])
-        return tracking_errors(*P, th, ps, *r[:3], th_r, ps_r)
+        return tracking_errors(*P, th, ps, tuple(traj(tt)))
 
     x_e, y_e, z_e, th_e, ps_e = errors(pose, theta, psi, t0)
     v_p, th_r, _, dth_r, dps_r = reference_angles(*ref0[3:9])
-    u_d, q_d, r_d = kinematic_law(**GAINS, x_e=x_e, y_e=y_e, z_e=z_e, theta_e=th_e, psi_e=ps_e,
-                                  theta=theta, v_p=v_p, theta_r=th_r, theta_r_dot=dth_r,
-                                  psi_r_term=dps_r)
+    (u_d, q_d, r_d), _ = kinematic_law(GAIN_TUPLE, False, (*pose, theta, psi, 0, 0, 0, 0, 0),
+                                       tuple(ref0))
     rates = np.array(kinematics(theta, psi, u_d, v, w, q_d, r_d))
 
     def V(dt):
@@ -125,3 +173,32 @@ def test_lyapunov_derivative_matches_eq8(seed):
            - g["k_z"] * abs(z_e) * abs(math.sin(th_e)) / (g["o"] + abs(math.sin(th_e)))
            + z_e * (w + v_p * math.sin(th_r) * math.cos(theta) * (1 - math.cos(ps_e))))
     assert Vdot == pytest.approx(eq8, abs=1e-6 * max(1.0, abs(eq8)))
+
+
+@pytest.mark.parametrize("controller", [{}, {"k_psi": 6.0}, {"k_psi": 1.5, "yaw_reference_term": 2}])
+def test_report_split_of_r_d_adds_up_to_the_controller_output(controller):
+    """harness.study_report.r_d_terms splits the r_d a controller output with the run's
+    parameters: (sum of the terms) cos(theta) is the r_d of that step."""
+    from auvctl.controller import Controller
+    from auvctl.params import ControllerParams, OUTPUT_NAMES, INPUT_NAMES
+    from harness.cases import METHODS, PRESETS
+    from harness.master import RunSpec
+    from harness.study_report import r_d_terms
+
+    spec = RunSpec(case=2, method="Proposed", controller=controller)
+    ctl = Controller(ControllerParams(**{**PRESETS[spec.preset], "method": METHODS[spec.method],
+                                         **spec.controller}))
+    meas = (45.0, 5.0, 0.0, 0.1, 2.0, 0.5, 0.2, 0.2, 0.0, 0.0)
+    ref = tuple(helix_46(3.0))
+    out = dict(zip(OUTPUT_NAMES, ctl.step(meas, ref, 0.01)))
+    columns = {**dict(zip(INPUT_NAMES, meas + ref)), **out}
+
+    class Result:
+        pass
+    res = Result()
+    res.spec = spec
+    res.column = lambda name: np.array([columns[name]])
+    terms = r_d_terms(res)
+    assert (terms[0] + terms[1] + terms[2]) * math.cos(meas[3]) == pytest.approx(out["r_d"],
+                                                                                 rel=1e-12)
+    assert terms[0] == pytest.approx(-ctl.params.k_psi * math.sin(out["psi_e"]))

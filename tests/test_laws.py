@@ -1,4 +1,5 @@
-"""Dynamic-level laws (A1), (A4), (31)-(33) and elementary functions."""
+"""Dynamic-level laws (A1), (A4), (31)-(33) on the three channels, sign(0) = 0 and the
+actuator limits."""
 import math
 import warnings
 
@@ -6,49 +7,77 @@ import numpy as np
 import pytest
 
 from auvctl import laws
-from auvctl.signals import sig, sign
+
+ONE = (1.0, 1.0, 1.0)
+ZERO = (0.0, 0.0, 0.0)
+
+
+def triple(x):
+    return (x, x, x)
 
 
 def test_sign_of_zero_is_zero():
-    assert sign(0.0) == 0.0 and sign(-0.0) == 0.0
-    assert sign(3.2) == 1.0 and sign(-1e-300) == -1.0
-    assert sig(0.0, 5 / 7) == 0.0
-    assert sig(-8.0, 1 / 3) == pytest.approx(-2.0)
+    """v_e = 0 (also -0.0) gives sign(s) = 0: BSMC leaves only v_d' - f0."""
+    s, tau = laws.bsmc((0.0, -0.0, 0.3), (0.0, 0.0, 0.3), triple(0.5), ZERO, triple(10.0),
+                       triple(9.0), ONE)
+    assert s == [0.0, 0.0, 0.0] and tau == [0.5, 0.5, 0.5]
+    s, tau = laws.bsmc(triple(1e-300), ZERO, ZERO, ZERO, ONE, triple(9.0), ONE)
+    assert tau == pytest.approx(triple(-9.0))
 
 
 def test_ntsmc_fraction_limit_at_zero_velocity_error():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        s, a = laws.ntsmc(0.0, 0.7, 0.5, 5 / 7, 20.0, 13.0, 5 / 7)
-        frac = laws.ntsmc_fraction(0.0, 0.3, 0.5, 5 / 7, 20.0, 13.0, 5 / 7)
-    assert s == 0.0
-    assert a == 0.7          # the fraction is 0, only v_df' remains
-    assert frac == 0.0       # limit of num / (1 + k_v p |v_e|^(p-1)) as v_e -> 0
-    # continuity: tiny v_e gives a tiny fraction, never NaN
-    tiny = laws.ntsmc_fraction(1e-300, 1e-300, 0.5, 5 / 7, 20.0, 13.0, 5 / 7)
-    assert math.isfinite(tiny) and abs(tiny) < 1e-80
+        s, tau = laws.ntsmc(ZERO, ZERO, triple(0.7), ZERO, None, triple(0.5), 5 / 7, triple(20.0),
+                            triple(13.0), 5 / 7, ONE)
+    assert s == [0.0, 0.0, 0.0]
+    assert tau == [0.7, 0.7, 0.7]   # the fraction is its limit 0, only v_df' remains
+    # continuity: a tiny v_e gives a tiny fraction, never NaN
+    s, tau = laws.ntsmc(triple(1e-300), ZERO, ZERO, ZERO, None, triple(0.5), 5 / 7, triple(20.0),
+                        triple(13.0), 5 / 7, ONE)
+    assert all(math.isfinite(t) and abs(t) < 1e-80 for t in tau)
 
 
 @pytest.mark.parametrize("seed", range(20))
-def test_ntsmc_fraction_equals_printed_form(seed):
+def test_ntsmc_equals_printed_form(seed):
+    """(31)-(33) against the printed fraction (-k1 s - k2 |s|^q sign s)/(1 + k_v p |v_e|^(p-1)),
+    per channel with different gains, drift, masses and estimates."""
     rng = np.random.default_rng(seed)
-    v_e = rng.choice([-1, 1]) * 10 ** rng.uniform(-6, 1)
-    k_v, p, k1, k2, q = rng.uniform(0.1, 2), rng.uniform(0.05, 0.95), rng.uniform(1, 30), \
-        rng.uniform(1, 20), rng.uniform(0.05, 0.95)
+    v_e = rng.choice([-1, 1], 3) * 10 ** rng.uniform(-6, 1, 3)
+    k_v, k1, k2 = rng.uniform(0.1, 2, 3), rng.uniform(1, 30, 3), rng.uniform(1, 20, 3)
+    p, q = rng.uniform(0.05, 0.95, 2)
+    v_ref, v_ref_dot, f, D = (rng.normal(0, 1, 3) for _ in range(4))
+    M = rng.uniform(5, 300, 3)
+    nu = v_ref + v_e
     s = v_e + k_v * abs(v_e) ** p * np.sign(v_e)
-    printed = (-k1 * s - k2 * abs(s) ** q * np.sign(s)) / (1 + k_v * p * abs(v_e) ** (p - 1))
-    assert laws.ntsmc_fraction(v_e, s, k_v, p, k1, k2, q) == pytest.approx(printed, rel=1e-12)
-    assert laws.ntsmc(v_e, 0.25, k_v, p, k1, k2, q) == pytest.approx((s, printed + 0.25), rel=1e-12)
+    frac = (-k1 * s - k2 * abs(s) ** q * np.sign(s)) / (1 + k_v * p * abs(v_e) ** (p - 1))
+    args = [tuple(map(float, a)) for a in (nu, v_ref, v_ref_dot, f)]
+    gains = [tuple(map(float, k_v)), float(p), tuple(map(float, k1)), tuple(map(float, k2)),
+             float(q), tuple(map(float, M))]
+    s_got, tau = laws.ntsmc(*args, None, *gains)                      # NTSMC (A5)-(A6)
+    np.testing.assert_allclose(s_got, s, rtol=1e-9)
+    np.testing.assert_allclose(tau, M * (frac + v_ref_dot - f), rtol=1e-9, atol=1e-9)
+    _, tau = laws.ntsmc(*args, tuple(map(float, D)), *gains)          # Proposed (33)
+    np.testing.assert_allclose(tau, M * (frac + v_ref_dot - D - f), rtol=1e-9, atol=1e-9)
 
 
 def test_bsmc_and_bdsc_eso_hand_values():
-    # s = v_e = 0.2: a = -10*0.2 - 9*1 + 0.5 = -10.5
-    assert laws.bsmc(0.2, 0.5, 10.0, 9.0) == pytest.approx((0.2, -10.5))
-    assert laws.bsmc(0.0, 0.5, 10.0, 9.0) == (0.0, 0.5)
+    # s = v_e = 0.2: a = -10*0.2 - 9*1 + 0.5 = -10.5; tau = M (a - f0) with f0 = 0.1
+    s, tau = laws.bsmc(triple(0.2), ZERO, triple(0.5), triple(0.1), triple(10.0), triple(9.0),
+                       (215.0, 80.0, 2.0))
+    assert s == pytest.approx(triple(0.2))
+    assert tau == pytest.approx((215.0 * -10.6, 80.0 * -10.6, 2.0 * -10.6))
     # ESO estimate z2 = 0.3 fed forward: -10.5 - 0.3
-    assert laws.bdsc_eso(0.2, 0.5, 10.0, 9.0, 0.3) == pytest.approx((0.2, -10.8))
+    s, tau = laws.bdsc_eso(triple(0.2), ZERO, triple(0.5), ZERO, triple(0.3), triple(10.0),
+                           triple(9.0), ONE)
+    assert s == pytest.approx(triple(0.2)) and tau == pytest.approx(triple(-10.8))
 
 
-def test_proposed_subtracts_the_estimate():
-    s, a = laws.ntsmc(-0.4, 0.1, 0.5, 5 / 7, 5.0, 3.0, 5 / 7)
-    assert laws.proposed(-0.4, 0.1, 0.5, 5 / 7, 5.0, 3.0, 5 / 7, 0.25) == pytest.approx((s, a - 0.25))
+def test_backward_difference():
+    assert laws.backward_difference((1.0, 2.0, 3.0), (0.5, 2.0, 4.0), 0.1) == \
+        pytest.approx((5.0, 0.0, -10.0))
+
+
+def test_saturate_clips_only_where_a_limit_is_set():
+    assert laws.saturate((500.0, -30.0, 7.0), (300.0, 20.0, 0.0)) == [300.0, -20.0, 7.0]
+    assert laws.saturate((-500.0, 10.0, -1e9), (300.0, 20.0, 0.0)) == [-300.0, 10.0, -1e9]

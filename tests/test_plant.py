@@ -11,30 +11,45 @@ from auvplant.disturbances import SCENARIOS, disturbance
 from auvplant.interface import CASE_INITIAL_STATES, PLANT_INPUTS
 from auvplant.plant import Plant
 from auvplant.trajectories import helix_46, reference, spiral_44
-from auvmodel.vehicle import PRESETS, VehicleParams, derivatives, drift
+from auvmodel.vehicle import PRESETS, VehicleParams, coefficients, derivatives
 from fmu_helpers import run_job
 
 P = VehicleParams()
 
 
+def rhs(p, state, X, M, N, tau_d):
+    """(2)-(3) for the state vector, controls and disturbance (what RK4 integrates)."""
+    _, _, _, theta, psi, u, v, w, q, r = state
+    du, dv, dw, dq, dr = tau_d
+    return derivatives(coefficients(p), theta, psi, u, v, w, q, r, X + du, dv, dw, M + dq, N + dr)
+
+
+def unforced(u, v, w, q, r, theta):
+    """Body accelerations of (3) with no force: the model drift f0, all five rows."""
+    return rhs(P, (0, 0, 0, theta, 0, u, v, w, q, r), 0, 0, 0, (0,) * 5)[5:]
+
+
 def test_drift_hand_values():
     # at rest, pitched 30 deg: only the restoring moment, q' = -W_GML sin(theta) / m4
-    assert drift(P, 0, 0, 0, 0, 0, math.pi / 6) == pytest.approx((0, 0, 0, -36.26 * 0.5 / 80, 0))
+    assert unforced(0, 0, 0, 0, 0, math.pi / 6) == pytest.approx((0, 0, 0, -36.26 * 0.5 / 80, 0))
     # pure surge u = 2: u' = -d1 u / m1
-    assert drift(P, 2, 0, 0, 0, 0, 0)[0] == pytest.approx(-70 * 2 / 215)
+    assert unforced(2, 0, 0, 0, 0, 0)[0] == pytest.approx(-70 * 2 / 215)
     # u = 2, r = 0.1: sway v' = -m1/m2 u r; yaw r' = -d5 r / m5 (m1 - m2 term needs v)
-    f = drift(P, 2, 0, 0, 0, 0.1, 0)
+    f = unforced(2, 0, 0, 0, 0.1, 0)
     assert f[1] == pytest.approx(-215 / 265 * 0.2) and f[4] == pytest.approx(-50 * 0.1 / 80)
     # u = 1, w = 0.5: Munk moment -(m1 - m3) u w / m4 = +50 * 0.5 / 80
-    assert drift(P, 1, 0, 0.5, 0, 0, 0)[3] == pytest.approx(50 * 0.5 / 80)
+    assert unforced(1, 0, 0.5, 0, 0, 0)[3] == pytest.approx(50 * 0.5 / 80)
+    # u = 1, v = 0.5: (m1 - m2) u v / m5 = -50 * 0.5 / 80; heave m1 u q / m3
+    assert unforced(1, 0.5, 0, 0.2, 0, 0)[4] == pytest.approx(-50 * 0.5 / 80)
+    assert unforced(1, 0.5, 0, 0.2, 0, 0)[2] == pytest.approx(215 * 0.2 / 265)
 
 
 def test_derivatives_inputs_enter_as_eq3():
     s = (0, 0, 0, 0, 0, 0, 0, 0, 0, 0)
-    d = derivatives(P, s, 215.0, 80.0, 160.0, (0, 265.0, 530.0, 0, 0))
+    d = rhs(P, s, 215.0, 80.0, 160.0, (0, 265.0, 530.0, 0, 0))
     assert d[5:] == pytest.approx((1.0, 1.0, 2.0, 1.0, 2.0))
     # kinematics (2): heading 90 deg, surge 1 m/s moves along +y; pitched up climbs (z' < 0)
-    d = derivatives(P, (0, 0, 0, 0.3, math.pi / 2, 1.0, 0, 0, 0, 0.2), 0, 0, 0, (0,) * 5)
+    d = rhs(P, (0, 0, 0, 0.3, math.pi / 2, 1.0, 0, 0, 0, 0.2), 0, 0, 0, (0,) * 5)
     assert d[:5] == pytest.approx((0.0, math.cos(0.3), -math.sin(0.3), 0.0, 0.2 / math.cos(0.3)))
 
 
@@ -64,6 +79,23 @@ def test_disturbance_scenarios():
         assert all(v[1] == v[2] == 0.0 for v in (sc.value(t, sc.segment(t)) for t in (1, 60, 120)))
 
 
+@pytest.mark.parametrize("scenario", sorted(SCENARIOS))
+def test_disturbance_after_a_step_equals_the_scenario_value(scenario):
+    """Plant.disturbance() reuses the value the last RK4 stage evaluated at t + h;
+    it must be the scenario's value at the new time, also across the switches."""
+    rng = np.random.default_rng(scenario)
+    sc = SCENARIOS[scenario]
+    reused = 0
+    for t0 in (0.0, 49.97, 49.999999999, 99.99, 100.0, 123.4):
+        plant = Plant(P, CASE_INITIAL_STATES[1], scenario, int(rng.integers(1, 4)), t0)
+        for _ in range(8):
+            plant.step(*rng.normal(0, 20, 3), float(rng.choice([0.01, 0.037, 0.05])),
+                       tuple(rng.normal(0, 1, 5)))
+            reused += plant._last_value[0] == plant.t
+            assert plant.disturbance() == sc.value(plant.t, sc.segment(plant.t))
+    assert reused > 20
+
+
 def feedback(p, state):
     """A stabilising state feedback held over each step (keeps |theta| small)."""
     _, _, _, theta, _, u, _, _, q, r = state
@@ -81,7 +113,7 @@ def scipy_zoh(vehicle, x0, scenario, t0, h, n):
         cuts = [a0] + [c for c in sc.breakpoints if a0 < c < b0] + [b0]
         for a, b in zip(cuts[:-1], cuts[1:]):
             seg = sc.segment(0.5 * (a + b))
-            y = solve_ivp(lambda t, s: derivatives(vehicle, s, *tau, sc.value(t, seg)), (a, b), y,
+            y = solve_ivp(lambda t, s: rhs(vehicle, s, *tau, sc.value(t, seg)), (a, b), y,
                           method="DOP853", rtol=1e-12, atol=1e-12).y[:, -1]
     return y
 
