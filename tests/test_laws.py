@@ -18,10 +18,10 @@ def triple(x):
 
 def test_sign_of_zero_is_zero():
     """v_e = 0 (also -0.0) gives sign(s) = 0: BSMC leaves only v_d' - f0."""
-    s, tau = laws.bsmc((0.0, -0.0, 0.3), (0.0, 0.0, 0.3), triple(0.5), ZERO, triple(10.0),
-                       triple(9.0), ONE)
+    s, tau = laws.bsmc((0.0, -0.0, 0.3), (0.0, 0.0, 0.3), (-0.5, -0.5, -0.2), 1.0, ZERO,
+                       triple(10.0), triple(9.0), ONE)
     assert s == [0.0, 0.0, 0.0] and tau == [0.5, 0.5, 0.5]
-    s, tau = laws.bsmc(triple(1e-300), ZERO, ZERO, ZERO, ONE, triple(9.0), ONE)
+    s, tau = laws.bsmc(triple(1e-300), ZERO, None, 1.0, ZERO, ONE, triple(9.0), ONE)
     assert tau == pytest.approx(triple(-9.0))
 
 
@@ -63,8 +63,8 @@ def test_ntsmc_equals_printed_form(seed):
 
 def test_bsmc_and_bdsc_eso_hand_values():
     # s = v_e = 0.2: a = -10*0.2 - 9*1 + 0.5 = -10.5; tau = M (a - f0) with f0 = 0.1
-    s, tau = laws.bsmc(triple(0.2), ZERO, triple(0.5), triple(0.1), triple(10.0), triple(9.0),
-                       (215.0, 80.0, 2.0))
+    s, tau = laws.bsmc(triple(0.2), ZERO, triple(-0.05), 0.1, triple(0.1), triple(10.0),
+                       triple(9.0), (215.0, 80.0, 2.0))
     assert s == pytest.approx(triple(0.2))
     assert tau == pytest.approx((215.0 * -10.6, 80.0 * -10.6, 2.0 * -10.6))
     # ESO estimate z2 = 0.3 fed forward: -10.5 - 0.3
@@ -73,9 +73,12 @@ def test_bsmc_and_bdsc_eso_hand_values():
     assert s == pytest.approx(triple(0.2)) and tau == pytest.approx(triple(-10.8))
 
 
-def test_backward_difference():
-    assert laws.backward_difference((1.0, 2.0, 3.0), (0.5, 2.0, 4.0), 0.1) == \
-        pytest.approx((5.0, 0.0, -10.0))
+def test_bsmc_backward_difference_of_the_command():
+    """v_d' of (A1) is (v_d,k - v_d,k-1) / h_{k-1}; 0 on the first step (v_d_prev None)."""
+    v_d = (1.0, 2.0, 3.0)
+    _, tau = laws.bsmc(v_d, v_d, (0.5, 2.0, 4.0), 0.1, ZERO, ONE, ONE, ONE)
+    assert tau == pytest.approx((5.0, 0.0, -10.0))
+    assert laws.bsmc(v_d, v_d, None, 0.1, ZERO, ONE, ONE, ONE)[1] == [0.0, 0.0, 0.0]
 
 
 def test_saturate_clips_only_where_a_limit_is_set():

@@ -26,7 +26,7 @@ import math
 from auvmodel.vehicle import coefficients, drift
 from .dsc import filter_advance, filter_decay, filter_rate
 from .kinematic import kinematic_law
-from .laws import backward_difference, bdsc_eso, bsmc, ntsmc, saturate
+from .laws import bdsc_eso, bsmc, ntsmc, saturate
 from .observers import (eso_advance, sto_advance_explicit, sto_correct_implicit,
                         sto_implicit_constants, sto_predict)
 from .params import (INPUT_NAMES, METHODS, OUTPUT_NAMES, ControllerParams, method_gains,
@@ -240,10 +240,9 @@ class Controller:
         st = self.state
         # 1. kinematic level
         v_d, errors, nu, f = self._kinematic_level(measurement, reference)
-        # 3. reference velocity (no observer: no step 2)
-        v_d_rate = _ZEROS if st.k == 0 else backward_difference(v_d, st.v_d_prev, st.h_prev)
-        # 4. law and force
-        s, tau = bsmc(nu, v_d, v_d_rate, f, self._k1, self._k2, self._M)
+        # 3.-4. reference velocity v_d, its backward difference, law and force (no step 2)
+        s, tau = bsmc(nu, v_d, None if st.k == 0 else st.v_d_prev, st.h_prev, f, self._k1,
+                      self._k2, self._M)
         if self._limited:
             tau = saturate(tau, self._limits)
         out = self._output(tau, _ZEROS, v_d, v_d, errors, s, measurement, reference)

@@ -15,21 +15,25 @@ These are the functions the controller executes (SPEC section 4, step 4).
 ``sign`` is written out as ``1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)``,
 i.e. ``sign(0) = 0`` (SPEC 3.3).
 """
-__all__ = ["backward_difference", "bsmc", "bdsc_eso", "ntsmc", "saturate"]
+__all__ = ["bsmc", "bdsc_eso", "ntsmc", "saturate"]
 
 
-def backward_difference(v_d, v_d_prev, h_prev):
-    """BSMC's ``v_d'`` of (A1) by backward difference: ``(v_d,k - v_d,k-1) / h_{k-1}``
-    [m/s^2 or rad/s^2] (SPEC 3.3: (A1) prints ``v_d''``)."""
-    return ((v_d[0] - v_d_prev[0]) / h_prev, (v_d[1] - v_d_prev[1]) / h_prev,
-            (v_d[2] - v_d_prev[2]) / h_prev)
+def bsmc(nu, v_d, v_d_prev, h_prev, f, k1, k2, M):
+    """Backstepping sliding mode, eq. (A1): ``v_ref = v_d``, ``s = v_e = nu - v_d``,
+    ``tau = M (-k1 s - k2 sign(s) + v_d' - f0)``, with ``v_d'`` the backward
+    difference ``(v_d,k - v_d,k-1) / h_{k-1}`` of the sampled command (0 on the first
+    step; (A1) prints ``v_d''``, SPEC 3.3).
 
-
-def bsmc(nu, v_ref, v_ref_dot, f, k1, k2, M):
-    """Backstepping sliding mode, eq. (A1): ``s = v_e``,
-    ``tau = M (-k1 s - k2 sign(s) + v_d' - f0)``.
-
-    ``k1`` [1/s], ``k2`` [m/s^2 or rad/s^2] per channel.
+    Parameters
+    ----------
+    v_d_prev : triple of float or None
+        ``v_d,k-1``; None on the first step.
+    h_prev : float
+        ``h_{k-1}`` [s].
+    k1 : triple of float
+        [1/s] per channel.
+    k2 : triple of float
+        [m/s^2 or rad/s^2] per channel.
 
     Returns
     -------
@@ -39,10 +43,11 @@ def bsmc(nu, v_ref, v_ref_dot, f, k1, k2, M):
     s = [0.0, 0.0, 0.0]
     tau = [0.0, 0.0, 0.0]
     for i in (0, 1, 2):
-        v_e = nu[i] - v_ref[i]
+        v_d_dot = 0.0 if v_d_prev is None else (v_d[i] - v_d_prev[i]) / h_prev
+        v_e = nu[i] - v_d[i]
         sgn = 1.0 if v_e > 0.0 else (-1.0 if v_e < 0.0 else 0.0)
         s[i] = v_e
-        tau[i] = M[i] * (-k1[i] * v_e - k2[i] * sgn + v_ref_dot[i] - f[i])
+        tau[i] = M[i] * (-k1[i] * v_e - k2[i] * sgn + v_d_dot - f[i])
     return s, tau
 
 

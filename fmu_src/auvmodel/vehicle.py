@@ -9,11 +9,11 @@ tau_dr)`` [N, N, N, N.m, N.m] enters as in (3).
 This module is the single place of the vehicle equations, and its functions
 are the ones the FMUs execute: the plant FMU advances the state with
 :func:`rk4_step`, the classic Runge-Kutta step of :func:`derivatives` (eqs.
-(2)-(3)); :func:`derivatives` takes the body accelerations from
-:func:`drift`, the model drift ``f0`` of (3), which is also the controller's
-nominal model (the ``C(v)v + D(v)v + g(eta)`` of (33), divided by ``-M``).
-The constants they need are computed once per parameter set by
-:func:`coefficients`. Standard library only, because it runs inside FMUs
+(2)-(3)); :func:`derivatives` takes the surge, pitch and yaw accelerations
+from :func:`drift`, the model drift ``f0`` of (3) on the actuated channels,
+which is also the controller's nominal model (the ``C(v)v + D(v)v + g(eta)``
+of (33), divided by ``-M``). The constants they need are computed once per
+parameter set by :func:`coefficients`. Standard library only, because it runs inside FMUs
 (see the FMU documentation).
 """
 from dataclasses import dataclass, fields
@@ -194,7 +194,10 @@ def derivatives(c, theta, psi, u, v, w, q, r, X, Y, Z, M, N):
         rad/s, m/s^2, m/s^2, m/s^2, rad/s^2, rad/s^2].
     """
     m1, m2, m3, m4, m5, d1, d2, d3, d4, d5, W_GML, m1_neg, m13_neg, m12 = c
-    ct, st, cp, sp = _cos(theta), _sin(theta), _cos(psi), _sin(psi)
+    ct = _cos(theta)
+    st = _sin(theta)
+    cp = _cos(psi)
+    sp = _sin(psi)
     f_u, f_q, f_r = drift(c, u, v, w, q, r, st)
     return (u * cp * ct - v * sp + w * cp * st,
             u * sp * ct + v * cp + w * sp * st,
@@ -255,7 +258,11 @@ def rk4_step(c, X, M, N, tau_ext, disturbance, segment, t, state, h):
         c, th0, ps0, u0, v0, w0, q0, r0,
         X + (d0 + e0), d1 + e1, d2 + e2, M + (d3 + e3), N + (d4 + e4))
     d0, d1, d2, d3, d4 = disturbance(t + h2, segment)
-    X_u, Y_v, Z_w, M_q, N_r = X + (d0 + e0), d1 + e1, d2 + e2, M + (d3 + e3), N + (d4 + e4)
+    X_u = X + (d0 + e0)
+    Y_v = d1 + e1
+    Z_w = d2 + e2
+    M_q = M + (d3 + e3)
+    N_r = N + (d4 + e4)
     th, ps = th0 + h2 * a3, ps0 + h2 * a4
     b0, b1, b2, b3, b4, b5, b6, b7, b8, b9 = derivatives(
         c, th, ps, u0 + h2 * a5, v0 + h2 * a6, w0 + h2 * a7,

@@ -72,22 +72,27 @@ class Plant:
             self._coeff = coefficients(self.vehicle)
             self._coeff_of = self.vehicle
         c = self._coeff
-        value, segment = sc.value, sc.segment
         y = self.state
         n = self.n_substeps
-        cuts = [t0]
-        for b in sc.breakpoints:
-            if lo < b < hi:
-                cuts.append(b)
-        cuts.append(t1)
         a = t0
-        for b in cuts[1:]:   # the pieces [a, b] between switching instants
-            seg = segment(0.5 * (a + b))
-            hs = (b - a) / n
-            for j in range(n):
-                y, t_end, d_end = rk4_step(c, X, M, N, tau_ext, value, seg, a + j * hs, y, hs)
-            a = b
+        for b in sc.breakpoints:   # a switching instant inside the step ends a piece there
+            if lo < b < hi:
+                y, t_end, d_end, seg = _piece(c, X, M, N, tau_ext, sc, n, a, b, y)
+                a = b
+        y, t_end, d_end, seg = _piece(c, X, M, N, tau_ext, sc, n, a, t1, y)
         self._last_value = (t_end, seg, d_end, sc)
         self.state = y
         self.t = t1
         return y
+
+
+def _piece(c, X, M, N, tau_ext, scenario, n, a, b, y):
+    """Integrate ``[a, b]`` (no switching instant inside) with ``n`` RK4 steps using the
+    formula of the segment at the midpoint; returns the state, ``b`` as reached, the
+    disturbance there and the segment."""
+    seg = scenario.segment(0.5 * (a + b))
+    value = scenario.value
+    hs = (b - a) / n
+    for j in range(n):
+        y, t_end, d_end = rk4_step(c, X, M, N, tau_ext, value, seg, a + j * hs, y, hs)
+    return y, t_end, d_end, seg
