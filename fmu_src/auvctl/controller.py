@@ -42,6 +42,28 @@ _isfinite, _sin, _sum = math.isfinite, math.sin, sum
 _new_output = tuple.__new__
 
 
+def _check_inputs(measurement, reference):
+    """Refuse non-finite inputs, naming the first one: ``ValueError``."""
+    try:
+        finite = _isfinite(_sum(measurement) + _sum(reference))
+    except TypeError:
+        finite = False
+    if not finite:  # find and name the offending input (or overflow only)
+        for name, value in zip(INPUT_NAMES, (*measurement, *reference)):
+            if not _isfinite(value):
+                raise ValueError(f"input {name} = {value!r} is not finite")
+
+
+def _checked(out, measurement, reference):
+    """Refuse a step whose output is not finite, naming the first such output and
+    listing the inputs: ``ValueError``; otherwise return ``out``."""
+    for name, value in zip(OUTPUT_NAMES, out):
+        if not _isfinite(value):
+            inputs = dict(zip(INPUT_NAMES, (*measurement, *reference)))
+            raise ValueError(f"output {name} = {value!r} is not finite (inputs {inputs})")
+    return out   # only an overflow of the sum: every output is finite
+
+
 def _refuse_state():
     """A step whose advanced filter/observer state is not finite is refused (the
     state is then left as it was): ``ValueError``."""
@@ -184,11 +206,18 @@ class Controller:
         """
         if not (h > 0.0 and _isfinite(h)):
             raise ValueError(f"communication step h = {h!r} must be finite and > 0")
+        try:
+            finite = _isfinite(_sum(measurement) + _sum(reference))
+        except TypeError:
+            finite = False
+        if not finite:
+            _check_inputs(measurement, reference)
         return self._kernel(self, measurement, reference, h)
 
     def evaluate(self, measurement, reference):
         """``tau_k`` and outputs for the current inputs without changing the
         state (initialization mode, SPEC section 4)."""
+        _check_inputs(measurement, reference)
         return self._kernel(self, measurement, reference, None)
 
     # ------------------------------------------------------------------
@@ -199,35 +228,8 @@ class Controller:
     #   4. dynamic-level law and force tau = M (a - f0), limited;
     #   5. (step only, after the outputs proved finite) advance filters and
     #      observers to t_k + h with tau held.
-    # ``h is None`` is evaluate(): steps 1-4 only.
+    # ``h is None`` is evaluate(): steps 1-4 only. The inputs are checked finite before.
     # ------------------------------------------------------------------
-    def _kinematic_level(self, measurement, reference):
-        """Step 1 after checking the inputs: ``(v_d, errors, nu, f)``."""
-        try:
-            finite = _isfinite(_sum(measurement) + _sum(reference))
-        except TypeError:
-            finite = False
-        if not finite:  # find and name the offending input (or overflow only)
-            for name, value in zip(INPUT_NAMES, (*measurement, *reference)):
-                if not _isfinite(value):
-                    raise ValueError(f"input {name} = {value!r} is not finite")
-        v_d, errors = kinematic_law(self._kin, self._literal_yaw, measurement, reference)
-        x, y, z, theta, psi, u, v, w, q, r = measurement
-        f = drift(self._vehicle, u, v, w, q, r, _sin(theta))
-        return v_d, errors, (u, q, r), f
-
-    def _output(self, tau, est, v_d, v_ref, errors, s, measurement, reference):
-        """The :class:`ControllerOutput` (``tau_d_hat = M est``), checked finite."""
-        M = self._M
-        out = _new_output(ControllerOutput, (
-            *tau, M[0] * est[0], M[1] * est[1], M[2] * est[2], *v_d, *v_ref, *errors, *s))
-        if not _isfinite(_sum(out)):  # find and name the offending output (or overflow only)
-            for name, value in zip(OUTPUT_NAMES, out):
-                if not _isfinite(value):
-                    inputs = dict(zip(INPUT_NAMES, (*measurement, *reference)))
-                    raise ValueError(f"output {name} = {value!r} is not finite (inputs {inputs})")
-        return out
-
     def _decay(self, h):
         """:func:`~auvctl.dsc.filter_decay` of ``h``, cached per step size."""
         if h != self._decay_h:
@@ -237,15 +239,20 @@ class Controller:
 
     def _step_bsmc(self, measurement, reference, h):
         """BSMC, eq. (A1): ``v_ref = v_d``, ``v_ref'`` the backward difference of ``v_d``."""
-        st = self.state
-        # 1. kinematic level
-        v_d, errors, nu, f = self._kinematic_level(measurement, reference)
+        st, M = self.state, self._M
+        # 1. errors (4), virtual velocities (7), model drift f0 of (3)
+        v_d, errors = kinematic_law(self._kin, self._literal_yaw, measurement, reference)
+        x, y, z, theta, psi, u, v, w, q, r = measurement
+        nu = (u, q, r)
+        f = drift(self._vehicle, u, v, w, q, r, _sin(theta))
         # 3.-4. reference velocity v_d, its backward difference, law and force (no step 2)
         s, tau = bsmc(nu, v_d, None if st.k == 0 else st.v_d_prev, st.h_prev, f, self._k1,
-                      self._k2, self._M)
+                      self._k2, M)
         if self._limited:
             tau = saturate(tau, self._limits)
-        out = self._output(tau, _ZEROS, v_d, v_d, errors, s, measurement, reference)
+        out = _new_output(ControllerOutput, (*tau, 0.0, 0.0, 0.0, *v_d, *v_d, *errors, *s))
+        if not _isfinite(_sum(out)):   # outputs of SPEC 6; tau_d_hat = M x estimate
+            out = _checked(out, measurement, reference)
         # 5. advance
         if h is not None:
             st.v_d_prev[:] = v_d
@@ -255,24 +262,30 @@ class Controller:
 
     def _step_bdsc_eso(self, measurement, reference, h):
         """BDSC-ESO, eqs. (A2)-(A4): DSC filters (10)-(13) and the ESO (A3)."""
-        st = self.state
+        st, M = self.state, self._M
         first = st.k == 0
-        # 1. kinematic level
-        v_d, errors, nu, f = self._kinematic_level(measurement, reference)
+        # 1. errors (4), virtual velocities (7), model drift f0 of (3)
+        v_d, errors = kinematic_law(self._kin, self._literal_yaw, measurement, reference)
+        x, y, z, theta, psi, u, v, w, q, r = measurement
+        nu = (u, q, r)
+        f = drift(self._vehicle, u, v, w, q, r, _sin(theta))
         # 2. observer: the ESO corrects in step 5 (at k = 0: z1 = nu, z2 = 0)
         z1, z2 = (nu, _ZEROS) if first else (tuple(st.z1), tuple(st.z2))
         # 3. reference velocity: DSC filter state (at k = 0: v_df = v_d)
         v_ref = v_d if first else tuple(st.v_df)
         v_ref_dot = filter_rate(v_d, v_ref, self._T)
         # 4. law and force
-        s, tau = bdsc_eso(nu, v_ref, v_ref_dot, f, z2, self._k1, self._k2, self._M)
+        s, tau = bdsc_eso(nu, v_ref, v_ref_dot, f, z2, self._k1, self._k2, M)
         if self._limited:
             tau = saturate(tau, self._limits)
-        out = self._output(tau, z2, v_d, v_ref, errors, s, measurement, reference)
+        out = _new_output(ControllerOutput, (*tau, M[0] * z2[0], M[1] * z2[1], M[2] * z2[2],
+                                                 *v_d, *v_ref, *errors, *s))
+        if not _isfinite(_sum(out)):   # outputs of SPEC 6; tau_d_hat = M x estimate
+            out = _checked(out, measurement, reference)
         # 5. advance
         if h is not None:
             v_df = filter_advance(v_d, v_ref, self._decay(h))
-            z1, z2 = eso_advance(z1, z2, nu, f, tau, self._M, h, self._lambda1, self._lambda2)
+            z1, z2 = eso_advance(z1, z2, nu, f, tau, M, h, self._lambda1, self._lambda2)
             if not _isfinite(_sum(z2, _sum(z1, _sum(v_df)))):
                 _refuse_state()
             st.v_df[:], st.z1[:], st.z2[:] = v_df, z1, z2
@@ -282,18 +295,23 @@ class Controller:
 
     def _step_ntsmc(self, measurement, reference, h):
         """NTSMC, eqs. (A5)-(A6): DSC filters (10)-(13), no observer."""
-        st = self.state
-        # 1. kinematic level
-        v_d, errors, nu, f = self._kinematic_level(measurement, reference)
+        st, M = self.state, self._M
+        # 1. errors (4), virtual velocities (7), model drift f0 of (3)
+        v_d, errors = kinematic_law(self._kin, self._literal_yaw, measurement, reference)
+        x, y, z, theta, psi, u, v, w, q, r = measurement
+        nu = (u, q, r)
+        f = drift(self._vehicle, u, v, w, q, r, _sin(theta))
         # 3. reference velocity: DSC filter state (at k = 0: v_df = v_d); no step 2
         v_ref = v_d if st.k == 0 else tuple(st.v_df)
         v_ref_dot = filter_rate(v_d, v_ref, self._T)
         # 4. law and force
         s, tau = ntsmc(nu, v_ref, v_ref_dot, f, None, self._k_v, self._p, self._k1, self._k2,
-                       self._q, self._M)
+                       self._q, M)
         if self._limited:
             tau = saturate(tau, self._limits)
-        out = self._output(tau, _ZEROS, v_d, v_ref, errors, s, measurement, reference)
+        out = _new_output(ControllerOutput, (*tau, 0.0, 0.0, 0.0, *v_d, *v_ref, *errors, *s))
+        if not _isfinite(_sum(out)):   # outputs of SPEC 6; tau_d_hat = M x estimate
+            out = _checked(out, measurement, reference)
         # 5. advance
         if h is not None:
             v_df = filter_advance(v_d, v_ref, self._decay(h))
@@ -307,10 +325,13 @@ class Controller:
     def _step_proposed(self, measurement, reference, h):
         """Proposed, eq. (33): NTSMC (31)-(32), DSC filters (10)-(13) and the
         super-twisting observer (21)."""
-        st = self.state
+        st, M = self.state, self._M
         first = st.k == 0
-        # 1. kinematic level
-        v_d, errors, nu, f = self._kinematic_level(measurement, reference)
+        # 1. errors (4), virtual velocities (7), model drift f0 of (3)
+        v_d, errors = kinematic_law(self._kin, self._literal_yaw, measurement, reference)
+        x, y, z, theta, psi, u, v, w, q, r = measurement
+        nu = (u, q, r)
+        f = drift(self._vehicle, u, v, w, q, r, _sin(theta))
         # 2. observer correction (at k = 0: nu_hat = nu, D = 0)
         if first:
             nu_hat, D = nu, _ZEROS
@@ -326,20 +347,23 @@ class Controller:
         v_ref_dot = filter_rate(v_d, v_ref, self._T)
         # 4. law and force
         s, tau = ntsmc(nu, v_ref, v_ref_dot, f, D, self._k_v, self._p, self._k1, self._k2,
-                       self._q, self._M)
+                       self._q, M)
         if self._limited:
             tau = saturate(tau, self._limits)
-        out = self._output(tau, D, v_d, v_ref, errors, s, measurement, reference)
+        out = _new_output(ControllerOutput, (*tau, M[0] * D[0], M[1] * D[1], M[2] * D[2],
+                                                 *v_d, *v_ref, *errors, *s))
+        if not _isfinite(_sum(out)):   # outputs of SPEC 6; tau_d_hat = M x estimate
+            out = _checked(out, measurement, reference)
         # 5. advance
         if h is not None:
             v_df = filter_advance(v_d, v_ref, self._decay(h))
             if self._implicit:   # keep the corrected estimates and predict for step 2
-                pred = sto_predict(nu_hat, f, tau, self._M, D, h)
+                pred = sto_predict(nu_hat, f, tau, M, D, h)
                 if not _isfinite(_sum(v_df) + (_sum(nu_hat) + _sum(D) + _sum(pred))):
                     _refuse_state()
                 st.pred[:] = pred
             else:
-                nu_hat, D = sto_advance_explicit(nu_hat, nu, f, tau, self._M, D, h,
+                nu_hat, D = sto_advance_explicit(nu_hat, nu, f, tau, M, D, h,
                                                  self._lambda1, self._lambda2)
                 if not _isfinite(_sum(v_df) + (_sum(nu_hat) + _sum(D))):
                     _refuse_state()
