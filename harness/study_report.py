@@ -51,21 +51,19 @@ def _f(x, nd=3):
 def r_d_terms(res, k=0):
     """The three terms of the yaw-rate command of (7) at sample ``k`` [rad/s]:
     ``-k_psi sin(psi_e)``, ``psi_r_term`` and ``-v_p y_e cos(theta_r)`` (before the factor
-    ``cos(theta)``), from the run's reference and error columns, computed by the
-    controller's own law (:func:`auvctl.kinematic.yaw_rate_terms` and
-    :func:`~auvctl.kinematic.reference_angles`) with the run's controller parameters
-    (``k_psi``, ``yaw_reference_term``)."""
+    ``cos(theta)``), computed by the controller's own law
+    (:func:`auvctl.kinematic.kinematic_law`) from the run's measurement and reference at
+    that sample, with the run's controller parameters (``k_psi``, ``yaw_reference_term``)."""
     from auvctl.controller import PAPER_LITERAL
-    from auvctl.kinematic import reference_angles, yaw_rate_terms
-    from auvctl.params import ControllerParams
+    from auvctl.kinematic import kinematic_law
+    from auvctl.params import INPUT_NAMES, ControllerParams
     spec = res.spec
     p = ControllerParams(**{**PRESETS[spec.preset], "method": METHODS[spec.method],
                             **spec.controller})
-    v_p, theta_r, _, _, psi_r_dot = reference_angles(*(
-        float(res.column(n)[k]) for n in ("xd_r", "yd_r", "zd_r", "xdd_r", "ydd_r", "zdd_r")))
-    return yaw_rate_terms(p.k_psi, float(res.column("psi_e")[k]), psi_r_dot,
-                          p.yaw_reference_term == PAPER_LITERAL, v_p,
-                          float(res.column("y_e")[k]), math.cos(theta_r))
+    inputs = [float(res.column(n)[k]) for n in INPUT_NAMES]
+    return kinematic_law((p.k_x, p.k_y, p.k_z, p.k_theta, p.k_psi, p.o),
+                         p.yaw_reference_term == PAPER_LITERAL, inputs[:10], inputs[10:],
+                         yaw_terms=True)
 
 
 def sliding_rmse(t, err, window):

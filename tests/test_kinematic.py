@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from auvctl.kinematic import kinematic_law, reference_angles, yaw_rate_terms
+from auvctl.kinematic import kinematic_law, reference_angles
 from auvplant.trajectories import helix_46, spiral_44
 from auvmodel.vehicle import VehicleParams, coefficients, derivatives
 
@@ -119,13 +119,17 @@ def test_yaw_reference_term_readings():
     r_default = kinematic_law(GAIN_TUPLE, False, measurement, reference)[0][2]
     r_literal = kinematic_law(GAIN_TUPLE, True, measurement, reference)[0][2]
     assert r_default == pytest.approx(0.3) and r_literal == pytest.approx(0.3 * math.sqrt(2.0))
-    assert yaw_rate_terms(3.0, 0.2, 0.3, True, v_p, 0.5, math.cos(theta_r)) == pytest.approx(
-        (-3.0 * math.sin(0.2), 0.3 * math.sqrt(2.0), -v_p * 0.5 * math.cos(math.pi / 4)))
+    # the terms of r_d, vehicle 0.5 m to the right of the reference (earth y = -0.5),
+    # yawed by 0.2 rad: y_e = -0.5 cos(0.2), psi_e = 0.2, v_p = sqrt(2), theta_r = pi/4
+    measurement = (0.0, -0.5, 0.0, 0.0, 0.2, 0.0, 0.0, 0.0, 0.0, 0.0)
+    assert kinematic_law(GAIN_TUPLE, True, measurement, reference, yaw_terms=True) == \
+        pytest.approx((-3.0 * math.sin(0.2), 0.3 * math.sqrt(2.0), 0.5 * math.cos(0.2)))
 
 
 @pytest.mark.parametrize("literal", [False, True])
 def test_yaw_rate_command_is_the_sum_of_its_terms(literal):
-    """r_d of kinematic_law is (sum of yaw_rate_terms) cos(theta), bit for bit."""
+    """r_d of kinematic_law is (sum of its yaw_terms) cos(theta), bit for bit, and the
+    terms are those of (7)."""
     rng = np.random.default_rng(11)
     for _ in range(200):
         ref = (*rng.normal(0, 5, 3), *rng.normal(0, 2, 6))
@@ -134,9 +138,11 @@ def test_yaw_rate_command_is_the_sum_of_its_terms(literal):
         meas, ref = tuple(map(float, meas)), tuple(map(float, ref))
         (_, _, r_d), (_, y_e, _, _, psi_e) = kinematic_law(GAIN_TUPLE, literal, meas, ref)
         v_p, theta_r, _, _, psi_r_dot = reference_angles(*ref[3:])
-        a, b, c = yaw_rate_terms(GAINS["k_psi"], psi_e, psi_r_dot, literal, v_p, y_e,
-                                 math.cos(theta_r))
+        a, b, c = kinematic_law(GAIN_TUPLE, literal, meas, ref, yaw_terms=True)
         assert r_d == (a + b + c) * math.cos(meas[3])
+        assert (a, b, c) == pytest.approx((-GAINS["k_psi"] * math.sin(psi_e),
+                                           psi_r_dot / math.cos(theta_r) if literal else psi_r_dot,
+                                           -v_p * y_e * math.cos(theta_r)), rel=1e-12, abs=1e-15)
 
 
 @pytest.mark.parametrize("seed", range(6))

@@ -2,15 +2,15 @@
 virtual velocities (7) of Yuan et al. (2026).
 
 :func:`kinematic_law` is what the controller executes once per step (SPEC
-section 4, step 1); it calls :func:`reference_angles` (SPEC section 2) and
-:func:`yaw_rate_terms`, which the harness also calls to split the yaw-rate
-command of a run into its terms. Standard library only (it runs inside the
+section 4, step 1); it calls :func:`reference_angles` (SPEC section 2). The
+harness calls it too, with ``yaw_terms=True``, to split the yaw-rate command of
+a run into its terms. Standard library only (it runs inside the
 FMU). ``sign`` is written out as ``1.0 if x > 0.0 else (-1.0 if x < 0.0 else
 0.0)``, i.e. ``sign(0) = 0`` (SPEC section 3.3).
 """
 import math
 
-__all__ = ["reference_angles", "yaw_rate_terms", "kinematic_law"]
+__all__ = ["reference_angles", "kinematic_law"]
 
 _sin, _cos, _sqrt, _atan2, _remainder = math.sin, math.cos, math.sqrt, math.atan2, math.remainder
 _PI, _TWO_PI = math.pi, 2.0 * math.pi
@@ -61,40 +61,7 @@ def reference_angles(xd_r, yd_r, zd_r, xdd_r, ydd_r, zdd_r):
     return _sqrt(v2), theta_r, psi_r, theta_r_dot, psi_r_dot
 
 
-def yaw_rate_terms(k_psi, psi_e, psi_r_dot, literal_yaw, v_p, y_e, cos_theta_r):
-    """The three terms of the yaw-rate command of (7), before the factor ``cos(theta)``:
-    ``r_d = (-k_psi sin(psi_e) + psi_r_term - v_p y_e cos(theta_r)) cos(theta)``.
-
-    Parameters
-    ----------
-    k_psi : float
-        Yaw gain of (7) [rad/s].
-    psi_e : float
-        Yaw error of (4) [rad].
-    psi_r_dot : float
-        ``d psi_r / dt`` [rad/s] (:func:`reference_angles`).
-    literal_yaw : bool
-        The reading of ``psi_r' / cos(theta_r)`` in (4) and (7) (SPEC 2): False
-        (``yaw_reference_term = 1``, default) gives ``psi_r_term = d psi_r/dt``,
-        the consistent term for ``psi_r = atan2(y_r', x_r')``; True
-        (``yaw_reference_term = 2``) the printed ``(d psi_r/dt) / cos(theta_r)``.
-    v_p : float
-        Reference speed [m/s].
-    y_e : float
-        Lateral error of (4) [m].
-    cos_theta_r : float
-        ``cos(theta_r)`` of the reference pitch.
-
-    Returns
-    -------
-    heading, reference, lateral : float
-        ``-k_psi sin(psi_e)``, ``psi_r_term`` and ``-v_p y_e cos(theta_r)`` [rad/s].
-    """
-    psi_r_term = psi_r_dot / cos_theta_r if literal_yaw else psi_r_dot
-    return -k_psi * _sin(psi_e), psi_r_term, -v_p * y_e * cos_theta_r
-
-
-def kinematic_law(gains, literal_yaw, measurement, reference):
+def kinematic_law(gains, literal_yaw, measurement, reference, yaw_terms=False):
     """Tracking errors (4) and the virtual velocities ``v_d = (u_d, q_d, r_d)`` of (7).
 
     Errors (4): ``[x_e, y_e, z_e] = R1 (P - P_r)`` with ``R1`` the earth-to-body
@@ -110,7 +77,12 @@ def kinematic_law(gains, literal_yaw, measurement, reference):
     - k_z |z_e| sign(sin theta_e) / (o + |sin theta_e|)``
 
     ``r_d = (-k_psi sin(psi_e) + psi_r_term - v_p y_e cos(theta_r)) cos(theta)``
-    (:func:`yaw_rate_terms`).
+
+    where ``psi_r_term`` reads the ``psi_r' / cos(theta_r)`` of (4) and (7) as
+    ``d psi_r/dt`` (``literal_yaw`` False, ``yaw_reference_term = 1``, the
+    default: the consistent term for ``psi_r = atan2(y_r', x_r')``) or as the
+    printed ``(d psi_r/dt) / cos(theta_r)`` (``literal_yaw`` True,
+    ``yaw_reference_term = 2``; SPEC 2).
 
     Parameters
     ----------
@@ -120,11 +92,13 @@ def kinematic_law(gains, literal_yaw, measurement, reference):
         gains [rad/s], and the small positive constant ``o`` of (7) [m or 1]
         keeping the denominators non-zero.
     literal_yaw : bool
-        The reading of ``psi_r' / cos(theta_r)`` (:func:`yaw_rate_terms`).
+        The reading of ``psi_r' / cos(theta_r)`` (above).
     measurement : sequence of 10 float
         ``(x, y, z, theta, psi, u, v, w, q, r)`` [m, rad, m/s, rad/s].
     reference : sequence of 9 float
         ``(x_r, y_r, z_r, xd_r, yd_r, zd_r, xdd_r, ydd_r, zdd_r)`` [m, m/s, m/s^2].
+    yaw_terms : bool, optional
+        Return the three terms of ``r_d`` instead (used to explain a run).
 
     Returns
     -------
@@ -132,6 +106,12 @@ def kinematic_law(gains, literal_yaw, measurement, reference):
         ``(u_d, q_d, r_d)`` [m/s, rad/s, rad/s].
     errors : tuple of float
         ``(x_e, y_e, z_e, theta_e, psi_e)`` [m, m, m, rad, rad].
+
+    or, with ``yaw_terms``,
+
+    heading, reference, lateral : float
+        ``-k_psi sin(psi_e)``, ``psi_r_term`` and ``-v_p y_e cos(theta_r)`` [rad/s],
+        whose sum times ``cos(theta)`` is ``r_d``.
 
     Notes
     -----
@@ -166,7 +146,10 @@ def kinematic_law(gains, literal_yaw, measurement, reference):
            - k_y * abs(y_e) * sign_x_e / (o + abs(x_e)))
     q_d = (-k_theta * s_te + theta_r_dot + v_p * z_e * c_pe
            - k_z * abs(z_e) * sign_s_te / (o + abs(s_te)))
-    heading, reference_term, lateral = yaw_rate_terms(k_psi, psi_e, psi_r_dot, literal_yaw,
-                                                      v_p, y_e, ct_r)
-    r_d = (heading + reference_term + lateral) * ct
+    heading = -k_psi * _sin(psi_e)
+    psi_r_term = psi_r_dot / ct_r if literal_yaw else psi_r_dot
+    lateral = -v_p * y_e * ct_r
+    if yaw_terms:
+        return heading, psi_r_term, lateral
+    r_d = (heading + psi_r_term + lateral) * ct
     return (u_d, q_d, r_d), (x_e, y_e, z_e, theta_e, psi_e)
