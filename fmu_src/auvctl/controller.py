@@ -17,7 +17,7 @@ Typical use (one communication step ``h``)::
 
 ``measurement`` is ``(x, y, z, theta, psi, u, v, w, q, r)`` and ``reference``
 is ``(x_r, y_r, z_r, xd_r, yd_r, zd_r, xdd_r, ydd_r, zdd_r)``, in the order of
-:data:`auvctl.params.INPUTS`. The controller imports :mod:`math` only.
+:data:`auvctl.params.INPUTS`. Standard library only (:mod:`math`).
 """
 from collections import namedtuple
 from dataclasses import dataclass, field, asdict

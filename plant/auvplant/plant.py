@@ -77,9 +77,14 @@ class Plant:
         a = t0
         for b in sc.breakpoints:   # a switching instant inside the step ends a piece there
             if lo < b < hi:
-                y, t_end, d_end, seg = _piece(c, X, M, N, tau_ext, sc, n, a, b, y)
+                y, _, _, _ = _piece(c, X, M, N, tau_ext, sc, n, a, b, y)
                 a = b
-        y, t_end, d_end, seg = _piece(c, X, M, N, tau_ext, sc, n, a, t1, y)
+        # the last (mostly the only) piece [a, t1], as in _piece
+        seg = sc.segment(0.5 * (a + t1))
+        value = sc.value
+        hs = (t1 - a) / n
+        for j in range(n):
+            y, t_end, d_end = rk4_step(c, X, M, N, tau_ext, value, seg, a + j * hs, y, hs)
         self._last_value = (t_end, seg, d_end, sc)
         self.state = y
         self.t = t1
