@@ -7,10 +7,10 @@ import pytest
 from fmpy.validation import validate_fmu
 from scipy.integrate import solve_ivp
 
-from auvplant.disturbances import SCENARIOS, disturbance
+from auvplant.disturbances import SCENARIOS
 from auvplant.interface import CASE_INITIAL_STATES, PLANT_INPUTS
 from auvplant.plant import Plant
-from auvplant.trajectories import helix_46, reference, spiral_44
+from auvplant.trajectories import SHAPES, helix_46, spiral_44
 from auvmodel.vehicle import PRESETS, VehicleParams, coefficients, derivatives
 from fmu_helpers import run_job
 
@@ -64,7 +64,13 @@ def test_trajectory_derivatives_are_analytic(traj, t):
 def test_trajectory_values():
     assert spiral_44(0.0)[:3] == (0.0, 40.0, 0.0)
     assert helix_46(10.0)[:3] == pytest.approx((40 * math.cos(0.5), 40 * math.sin(0.5), -4.0))
-    assert reference(2, 0.0)[3:6] == (-0.0, 2.0, -0.2)
+    assert SHAPES[2](0.0)[3:6] == (-0.0, 2.0, -0.2) and SHAPES[1] is spiral_44
+
+
+def disturbance(scenario, t):
+    """``tau_d`` of ``scenario`` at ``t``: the formula of the segment containing ``t``."""
+    sc = SCENARIOS[scenario]
+    return sc.value(t, sc.segment(t))
 
 
 def test_disturbance_scenarios():

@@ -11,7 +11,7 @@ next formula (right-continuous). ``tau_dv`` and ``tau_dw`` are 0 in both.
 from collections import namedtuple
 import math
 
-__all__ = ["Scenario", "SCENARIOS", "disturbance"]
+__all__ = ["Scenario", "SCENARIOS"]
 
 Scenario = namedtuple("Scenario", "name breakpoints segment value")
 Scenario.__doc__ = """A disturbance scenario.
@@ -74,8 +74,3 @@ SCENARIOS = {
     2: Scenario("case 2, eq. (47)", (50.0, 100.0), _case2_segment, _case2_value),
 }
 
-
-def disturbance(scenario, t):
-    """``tau_d`` of ``scenario`` (0, 1 or 2) at time ``t`` [s]."""
-    sc = SCENARIOS[scenario]
-    return sc.value(t, sc.segment(t))

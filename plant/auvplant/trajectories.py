@@ -5,7 +5,7 @@ zdd_r)`` [m, m/s, m/s^2] at time ``t`` [s] (earth frame, z positive down).
 """
 import math
 
-__all__ = ["spiral_44", "helix_46", "SHAPES", "reference"]
+__all__ = ["spiral_44", "helix_46", "SHAPES"]
 
 
 def spiral_44(t):
@@ -30,7 +30,3 @@ def helix_46(t):
 #: ``shape`` parameter of ReferenceTrajectory.fmu -> trajectory function.
 SHAPES = {1: spiral_44, 2: helix_46}
 
-
-def reference(shape, t):
-    """Reference of trajectory ``shape`` (1 = eq. 44, 2 = eq. 46) at ``t``."""
-    return SHAPES[shape](t)
