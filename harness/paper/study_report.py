@@ -53,16 +53,20 @@ def _f(x, nd=3):
 # -- analysis helpers ------------------------------------------------------------------
 def r_d_terms(res, k=0):
     """The three terms of the yaw-rate command of (7) at sample ``k`` [rad/s]:
-    ``-k_psi sin(psi_e)``, ``psi_r'`` and ``-v_p y_e cos(theta_r)`` (before the factor
-    ``cos(theta)``), from the run's reference and error columns."""
-    xd, yd, zd = (res.column(n)[k] for n in ("xd_r", "yd_r", "zd_r"))
-    xdd, ydd = res.column("xdd_r")[k], res.column("ydd_r")[k]
-    h2 = xd * xd + yd * yd
-    v_p = math.sqrt(h2 + zd * zd)
-    theta_r = -math.atan2(zd, math.sqrt(h2))
-    k_psi = res.spec.controller.get("k_psi", 3.0)
-    return (-k_psi * math.sin(res.column("psi_e")[k]), (xd * ydd - yd * xdd) / h2,
-            -v_p * res.column("y_e")[k] * math.cos(theta_r))
+    ``-k_psi sin(psi_e)``, ``psi_r_term`` and ``-v_p y_e cos(theta_r)`` (before the factor
+    ``cos(theta)``), computed by the controller's own law
+    (:func:`auvctl.kinematic.kinematic_law`) from the run's measurement and reference at
+    that sample, with the run's controller parameters (``k_psi``, ``yaw_reference_term``)."""
+    from auvctl.controller import PAPER_LITERAL
+    from auvctl.kinematic import kinematic_law
+    from auvctl.params import INPUT_NAMES, ControllerParams
+    spec = res.spec
+    p = ControllerParams(**{**PRESETS[spec.preset], "method": METHODS[spec.method],
+                            **spec.controller})
+    inputs = [float(res.column(n)[k]) for n in INPUT_NAMES]
+    return kinematic_law((p.k_x, p.k_y, p.k_z, p.k_theta, p.k_psi, p.o),
+                         p.yaw_reference_term == PAPER_LITERAL, inputs[:10], inputs[10:],
+                         yaw_terms=True)
 
 
 def sliding_rmse(t, err, window):
