@@ -56,16 +56,18 @@ def bundle_files(spec):
         spec.script.read_text(encoding="utf-8"), 0, bundled, spec.script.name).encode()
     files["resources/python/__init__.py"] = (
         f'"""Python code of {spec.name}.fmu, imported by the FMU\'s C layer under a package\n'
-        f'name unique to this build (see fmu_src/runtime/fmi2/ of the project)."""\n'
+        f'name unique to this build (see fmu_src/runtime/ of the project)."""\n'
         f"from .{spec.script.stem} import create_slave  # noqa: F401\n").encode()
     return files
 
 
 
 
-def guid(spec, deps, files):
+def guid(spec, deps, files, fmi=2):
+    """The GUID (FMI 2.0) or instantiation token (FMI 3.0): a hash of the model
+    description, the Python code and the C layer's sources."""
     h = hashlib.sha256()
-    h.update(model_description(spec, deps, "{}"))
+    h.update(model_description(spec, deps, "{}", fmi))
     for name in sorted(files):
         h.update(name.encode() + b"\0" + files[name])
     h.update(layer_digest().encode())

@@ -1,9 +1,10 @@
-"""Compiling the project's FMI layer (``fmu_src/runtime/fmi2/``) with the system C
-compiler against the FMI 2.0 headers that fmpy ships and the headers of the Python
-running the build: per FMU ``binaries/linux64/<id>.so`` (the FMI API and the runtime
-loader; no Python symbol, nothing exported but the ``fmi2`` functions), shared by all
-FMUs ``fmi2_python_bridge.so`` (CPython's stable ABI) and
-``libauvfmu_process_lock.so.1``.
+"""Compiling the project's FMI layer (``fmu_src/runtime/``: the front-ends
+``fmi2/fmi2_layer.c`` and ``fmi3/fmi3_layer.c`` over ``common/``) with the system C
+compiler against the FMI 2.0 and 3.0 headers that fmpy ships and the headers of the
+Python running the build: per FMU ``binaries/linux64/<id>.so`` (the FMI API of its
+version and the runtime loader; no Python symbol, nothing exported but the ``fmi2``
+or ``fmi3`` functions), shared by all FMUs of both versions ``auvfmu_python_bridge.so``
+(CPython's stable ABI) and ``libauvfmu_process_lock.so.1``.
 """
 import hashlib
 import os
@@ -13,7 +14,7 @@ import sys
 import sysconfig
 from pathlib import Path
 
-from .specs import BRIDGE_FILE, LAYER, LOCK_FILE, PYTHON_RANGE, BuildError
+from .specs import BRIDGE_FILE, FRONT_ENDS, LAYER, LOCK_FILE, PYTHON_RANGE, RUNTIME, BuildError
 
 __all__ = ["compile_bridge", "compile_layer", "layer_digest", "bridge_symbol", "libpython"]
 
@@ -21,8 +22,9 @@ __all__ = ["compile_bridge", "compile_layer", "layer_digest", "bridge_symbol", "
 def _fmi_headers():
     import fmpy
     d = Path(fmpy.__file__).parent / "c-code"
-    if not (d / "fmi2Functions.h").is_file():
-        raise BuildError(f"fmpy ships no FMI 2.0 headers in {d}")
+    for header in ("fmi2Functions.h", "fmi3Functions.h"):
+        if not (d / header).is_file():
+            raise BuildError(f"fmpy ships no {header} in {d}")
     return d
 
 
@@ -49,8 +51,8 @@ def _run(cmd, what):
 
 def layer_digest():
     h = hashlib.sha256()
-    for p in sorted(LAYER.glob("*.[ch]")):
-        h.update(p.name.encode() + p.read_bytes())
+    for p in sorted(RUNTIME.glob("*/*.[ch]")):
+        h.update(p.relative_to(RUNTIME).as_posix().encode() + p.read_bytes())
     return h.hexdigest()
 
 
@@ -68,7 +70,7 @@ def compile_bridge(tmp):
     include = sysconfig.get_paths()["include"]
     _run([_cc(), "-shared", "-fPIC", "-O2", "-fvisibility=hidden", *_WARN,
           "-Werror=implicit-function-declaration", f"-I{include}", f"-I{LAYER}",
-          f"-DBRIDGE_SYMBOL={bridge_symbol()}", str(LAYER / "fmi2_bridge.c"), "-o", str(out),
+          f"-DBRIDGE_SYMBOL={bridge_symbol()}", str(LAYER / "python_bridge.c"), "-o", str(out),
           "-ldl"], BRIDGE_FILE)
     lock = Path(tmp) / LOCK_FILE
     _run([_cc(), "-shared", "-fPIC", "-O2", "-fvisibility=hidden", *_WARN,
@@ -77,10 +79,12 @@ def compile_bridge(tmp):
     return out
 
 
-def compile_layer(spec, guid, package, tmp):
-    """Stage 1 (the FMI API and the runtime loader) of ``spec``; it must reference no
-    Python symbol and export nothing but the ``fmi2`` functions."""
-    out = Path(tmp) / f"{spec.name}.so"
+def compile_layer(spec, guid, package, tmp, fmi=2):
+    """Stage 1 (the FMI ``fmi`` = 2 or 3 API and the runtime loader) of ``spec``; it
+    must reference no Python symbol and export nothing but the ``fmi2`` (``fmi3``)
+    functions."""
+    out = Path(tmp) / f"fmi{fmi}" / f"{spec.name}.so"
+    out.parent.mkdir(exist_ok=True)
 
     def s(x):
         return '"' + str(x).replace("\\", "\\\\").replace('"', '\\"') + '"'
@@ -90,7 +94,7 @@ def compile_layer(spec, guid, package, tmp):
           f"-DBRIDGE_FILE={s(BRIDGE_FILE)}", f"-DBRIDGE_SYMBOL={bridge_symbol()}",
           f"-DLIBPYTHON_BUILD={s(libpython())}", f"-DPYTHONHOME_BUILD={s(sys.base_prefix)}",
           f"-DPY_MINOR_MIN={PYTHON_RANGE[0][1]}", f"-DPY_MINOR_MAX={PYTHON_RANGE[1][1]}",
-          str(LAYER / "fmi2_layer.c"), str(LAYER / "runtime.c"), "-o", str(out),
+          str(FRONT_ENDS[fmi]), str(LAYER / "runtime.c"), "-o", str(out),
           "-Wl,-Bsymbolic", f"-L{tmp}", f"-l:{LOCK_FILE}", "-Wl,-rpath,$ORIGIN",
           "-ldl", "-lpthread", "-lm"], out.name)
     nm = shutil.which("nm")
@@ -102,9 +106,9 @@ def compile_layer(spec, guid, package, tmp):
                              "Python could not load it")
         r = subprocess.run([nm, "-D", "--defined-only", str(out)], capture_output=True, text=True)
         exported = [ln.split()[-1] for ln in r.stdout.splitlines()
-                    if ln.split()[1] in "TDBR" and not ln.split()[-1].startswith("fmi2")]
+                    if ln.split()[1] in "TDBR" and not ln.split()[-1].startswith(f"fmi{fmi}")]
         if exported:
-            raise BuildError(f"{out.name} exports {exported}: only the fmi2 functions may be "
+            raise BuildError(f"{out.name} exports {exported}: only the fmi{fmi} functions may be "
                              "visible to other FMU binaries")
     return out
 

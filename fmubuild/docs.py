@@ -16,7 +16,7 @@ from .compile import libpython
 from .specs import PYTHON_RANGE_TEXT, UNITS, BuildError
 
 __all__ = ["documentation", "external_dependencies", "icon_png", "osp_model_description",
-           "write_osp_model_description", "OSP_GROUPS", "OSP_EXTRA", "HOST_HTML"]
+           "write_osp_model_description", "fmi3_text", "OSP_GROUPS", "OSP_EXTRA", "HOST_HTML"]
 
 HOST_HTML = """
 <h2>Running this FMU</h2>
@@ -24,7 +24,7 @@ HOST_HTML = """
 written in C: it implements the FMI state machine, the argument checks, the value buffer
 and the FMU states, and runs the model's Python code (<code>resources/python/</code>,
 standard library only, no numpy) in CPython {pyrange} through
-<code>fmi2_python_bridge.so</code>, which is written against CPython's stable ABI: one
+<code>auvfmu_python_bridge.so</code>, which is written against CPython's stable ABI: one
 binary for every supported version. Nothing needs to be installed with pip.</p>
 <ul>
 <li><b>Python hosts</b> (fmpy, PyFMI, libcosimpy) running CPython {pyrange}: the FMU joins
@@ -90,13 +90,52 @@ start values).</li>
 """
 
 
-def interface_table(spec):
+#: The FMI 2.0 names of HOST_HTML and EXTERNAL_DEPENDENCIES and their FMI 3.0 counterparts
+#: (the FMI 3.0 layer keeps the FMI 2.0 layer's rules; fmu_src/runtime/fmi3/fmi3_layer.c).
+FMI3_NAMES = (
+    ("fmi2Instantiate", "fmi3InstantiateCoSimulation"),
+    ("<code>fmi2GetBooleanStatus(fmi2Terminated)</code> is false",
+     "<code>fmi3DoStep</code> returns <code>terminateSimulation</code> = false"),
+    ("The instance is then in state\nStepFailed, as FMI 2.0 prescribes",
+     "The instance is then in state\nStepDiscarded, as FMI 3.0 prescribes"),
+    ("fmi2GetFMUstate", "fmi3GetFMUState"), ("fmi2SetFMUstate", "fmi3SetFMUState"),
+    ("fmi2SetupExperiment", "fmi3EnterInitializationMode"),
+    ("GUID", "instantiation token"),
+    ("FMI 2.0", "FMI 3.0"), ("fmi2", "fmi3"), ("linux64", "x86_64-linux"),
+)
+
+FMI3_HTML = """
+<h2>FMI 3.0</h2>
+<p>This is the FMI 3.0 co-simulation variant of {name}: the same Python model, variables
+(value references, names, units, start values, bounds, descriptions) and results, bit for
+bit, as the FMI 2.0 FMU; Real variables are <code>Float64</code>, the selectors
+<code>Int32</code> with min/max, and the independent variable <code>time</code> (FMI 3.0
+requires one) has the value reference after the last variable. Co-simulation only
+(<code>fmi3InstantiateModelExchange</code> and <code>fmi3InstantiateScheduledExecution</code>
+return NULL with a log line); no event mode, clocks, intermediate update or early return:
+<code>fmi3DoStep</code> returns <code>eventHandlingNeeded</code>,
+<code>terminateSimulation</code> and <code>earlyReturn</code> false and
+<code>lastSuccessfulTime</code> the FMU's time after the step. The communication step may
+change from step to step (<code>canHandleVariableCommunicationStepSize</code>);
+<code>fixedInternalStepSize</code> is not declared.</p>
+"""
+
+
+def fmi3_text(text):
+    """``text`` (about the FMI 2.0 layer) with the FMI 3.0 names of :data:`FMI3_NAMES`."""
+    for old, new in FMI3_NAMES:
+        text = text.replace(old, new)
+    return text
+
+
+def interface_table(spec, fmi=2):
     rows = []
     for causality, table in (("input", spec.inputs), ("output", spec.outputs),
                              ("parameter", spec.parameters)):
         for v in table:
             start = "" if v.start is None else v.start
-            kind = "Integer" if v.kind == "integer" else "Real"
+            kind = (("Integer" if v.kind == "integer" else "Real") if fmi == 2 else
+                    ("Int32" if v.kind == "integer" else "Float64"))
             var = v.variability if causality == "parameter" else "continuous"
             disp = UNITS.get(v.unit, (None, None))[1] if v.unit else None
             unit = v.unit + (f" (display {disp})" if disp else "")
@@ -105,14 +144,15 @@ def interface_table(spec):
             rows.append(f"<tr><td><code>{v.name}</code></td><td>{causality}</td><td>{kind}</td>"
                         f"<td>{var}</td><td>{html.escape(unit)}</td><td>{start}{bounds}</td>"
                         f"<td>{html.escape(desc)}</td></tr>")
-    selectors = "".join(f"<li><code>{v.name}</code> (FMI Integer): {html.escape(choices_text(v))}</li>"
+    itype = "FMI Integer" if fmi == 2 else "FMI 3.0 Int32"
+    selectors = "".join(f"<li><code>{v.name}</code> ({itype}): {html.escape(choices_text(v))}</li>"
                         for v in spec.parameters if v.choices)
     counts = (f"{len(spec.inputs)} inputs, {len(spec.outputs)} outputs, "
               f"{len(spec.parameters)} parameters")
     return (f"<h2>Interface</h2><p>{counts}.</p><table border='1' cellspacing='0' cellpadding='3'>"
             "<tr><th>name</th><th>causality</th><th>type</th><th>variability</th><th>unit</th>"
             f"<th>start [min, max]</th><th>description</th></tr>{''.join(rows)}</table>"
-            "<h3>Selectors</h3><p>Selectors are FMI Integer parameters, not Enumerations "
+            f"<h3>Selectors</h3><p>Selectors are {itype} parameters, not Enumerations "
             "(libcosim and ecos drop Enumeration variables):</p>"
             f"<ul>{selectors}</ul>")
 
@@ -133,15 +173,16 @@ def presets_table(spec):
             f"<tr><th>preset</th>{head}</tr>{rows}</table>")
 
 
-def documentation(spec):
+def documentation(spec, fmi=2):
+    """``documentation/index.html`` of the FMI ``fmi`` (2 or 3) FMU of ``spec``."""
     body = spec.doc.read_text(encoding="utf-8")
+    host = HOST_HTML.format(name=spec.name, pyrange=PYTHON_RANGE_TEXT,
+                            libpython=html.escape(libpython()), home=html.escape(sys.base_prefix))
+    if fmi == 3:
+        host = FMI3_HTML.format(name=spec.name) + fmi3_text(host)
     return ("<!DOCTYPE html><html><head><meta charset='utf-8'>"
             f"<title>{spec.name}</title></head><body>"
-            f"{body}{interface_table(spec)}{presets_table(spec)}"
-            + HOST_HTML.format(name=spec.name, pyrange=PYTHON_RANGE_TEXT,
-                               libpython=html.escape(libpython()),
-                               home=html.escape(sys.base_prefix))
-            + "</body></html>")
+            f"{body}{interface_table(spec, fmi)}{presets_table(spec)}{host}</body></html>")
 
 
 def icon_png(spec):
@@ -269,7 +310,7 @@ EXTERNAL_DEPENDENCIES = """{name}.fmu: external dependencies
 The model's code is Python (resources/python/, standard library only, no
 numpy, nothing to install with pip). The FMI layer in
 binaries/linux64/{name}.so runs it in CPython {pyrange} (one binary for all:
-the bridge binaries/linux64/fmi2_python_bridge.so uses CPython's stable ABI):
+the bridge binaries/linux64/auvfmu_python_bridge.so uses CPython's stable ABI):
 
 * in a Python host (fmpy, PyFMI, libcosimpy), the host's interpreter, which
   must be CPython {pyrange}; another version is refused at fmi2Instantiate
@@ -291,10 +332,11 @@ See documentation/index.html, "Running this FMU".
 """
 
 
-def external_dependencies(spec):
+def external_dependencies(spec, fmi=2):
     """``documentation/externalDependencies.txt``: the interpreter / libpython
     requirement (the facts of :data:`HOST_HTML`)."""
-    return EXTERNAL_DEPENDENCIES.format(name=spec.name, pyrange=PYTHON_RANGE_TEXT,
+    text = EXTERNAL_DEPENDENCIES if fmi == 2 else fmi3_text(EXTERNAL_DEPENDENCIES)
+    return text.format(name=spec.name, pyrange=PYTHON_RANGE_TEXT,
                                         libpython=libpython(),
                                         home=sys.base_prefix)
 

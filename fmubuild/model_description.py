@@ -77,8 +77,10 @@ def _num(x):
     return repr(float(x)) if isinstance(x, float) else str(x)
 
 
-def model_description(spec, deps, guid):
-    """``modelDescription.xml`` of ``spec`` as bytes."""
+def model_description(spec, deps, guid, fmi=2):
+    """``modelDescription.xml`` of ``spec`` for FMI ``fmi`` (2 or 3) as bytes."""
+    if fmi == 3:
+        return model_description3(spec, deps, guid)
     root = ET.Element("fmiModelDescription", {
         "fmiVersion": "2.0", "modelName": spec.name, "guid": guid,
         "description": spec.description, "author": "AUV STO-NTSMC project", "version": VERSION,
@@ -145,3 +147,86 @@ def model_description(spec, deps, guid):
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
 
 
+
+
+def _units(root, spec, extra=()):
+    table = (*spec.inputs, *spec.outputs, *spec.parameters)
+    used = sorted({v.unit for v in table if v.unit} | set(extra))
+    unknown = [u for u in used if u not in UNITS]
+    if unknown:
+        raise BuildError(f"{spec.name}: no definition for unit(s) {unknown}")
+    units = ET.SubElement(root, "UnitDefinitions")
+    for u in used:
+        base, display = UNITS[u]
+        el = ET.SubElement(units, "Unit", name=u)
+        ET.SubElement(el, "BaseUnit", {k: str(e) for k, e in base.items()})
+        if display:
+            ET.SubElement(el, "DisplayUnit", name=display, factor=repr(DEG))
+
+
+def model_description3(spec, deps, token):
+    """FMI 3.0 ``modelDescription.xml`` of ``spec`` as bytes: the same variables (value
+    references, names, descriptions, units, start values, bounds) as the FMI 2.0 one,
+    Real as ``Float64`` and Integer (the selectors) as ``Int32``, plus the independent
+    variable ``time`` (value reference after the last variable), which FMI 3.0 requires.
+    ``ModelStructure`` lists the same dependencies, by value reference.
+
+    Co-simulation without event mode, clocks or intermediate update. The step size
+    may change from step to step (every model steps by the communication step ``h``:
+    the plant by RK4 substeps of ``h / n_substeps``, the controller and the trajectory
+    at the communication points), so ``fixedInternalStepSize`` is not declared."""
+    root = ET.Element("fmiModelDescription", {
+        "fmiVersion": "3.0", "modelName": spec.name, "instantiationToken": token,
+        "description": spec.description, "author": "AUV STO-NTSMC project", "version": VERSION,
+        "license": "MIT", "generationTool": f"auv-sto-ntsmc build_fmu.py {VERSION}",
+        "variableNamingConvention": "flat"})
+    ET.SubElement(root, "CoSimulation", {
+        "modelIdentifier": spec.name, "needsExecutionTool": "false",
+        "canBeInstantiatedOnlyOncePerProcess": "false", "canGetAndSetFMUState": "true",
+        "canSerializeFMUState": "true", "providesDirectionalDerivatives": "false",
+        "providesAdjointDerivatives": "false", "providesPerElementDependencies": "false",
+        "canHandleVariableCommunicationStepSize": "true", "maxOutputDerivativeOrder": "0",
+        "providesIntermediateUpdate": "false", "mightReturnEarlyFromDoStep": "false",
+        "canReturnEarlyAfterIntermediateUpdate": "false", "hasEventMode": "false",
+        "providesEvaluateDiscreteStates": "false"})
+    _units(root, spec, extra=("s",))
+    cats = ET.SubElement(root, "LogCategories")
+    for name, what in LOG_CATEGORIES:
+        ET.SubElement(cats, "Category", name=name, description=what)
+    ET.SubElement(root, "DefaultExperiment", startTime="0.0", stopTime="150.0", stepSize="0.01")
+    variables = ET.SubElement(root, "ModelVariables")
+    table = (*spec.inputs, *spec.outputs, *spec.parameters)
+    ET.SubElement(variables, "Float64", {
+        "name": "time", "valueReference": str(len(table)), "description": "Simulation time",
+        "causality": "independent", "variability": "continuous", "unit": "s"})
+    for vr, v in enumerate(table):
+        causality = ("input" if vr < len(spec.inputs) else
+                     "output" if vr < len(spec.inputs) + len(spec.outputs) else "parameter")
+        attrs = {"name": v.name, "valueReference": str(vr), "description": v.description,
+                 "causality": causality}
+        if causality == "parameter":
+            attrs.update(variability=v.variability, initial="exact")
+        else:
+            attrs["variability"] = "continuous"
+            if causality == "output":
+                attrs["initial"] = "calculated"
+        if causality != "output":
+            attrs["start"] = _num(float(v.start) if v.kind == "real" else int(v.start))
+        if v.min is not None:
+            attrs["min"] = _num(v.min)
+        if v.max is not None:
+            attrs["max"] = _num(v.max)
+        if v.kind == "real" and v.unit:
+            attrs["unit"] = v.unit
+            if UNITS[v.unit][1]:
+                attrs["displayUnit"] = UNITS[v.unit][1]
+        ET.SubElement(variables, "Float64" if v.kind == "real" else "Int32", attrs)
+    ms = ET.SubElement(root, "ModelStructure")
+    first_out = len(spec.inputs)
+    for i, _ in enumerate(spec.outputs):
+        ET.SubElement(ms, "Output", valueReference=str(first_out + i), dependencies="")
+    for i, _ in enumerate(spec.outputs):
+        ET.SubElement(ms, "InitialUnknown", valueReference=str(first_out + i),
+                      dependencies=" ".join(str(d) for d in deps[i]))
+    ET.indent(root)
+    return ET.tostring(root, encoding="UTF-8", xml_declaration=True)

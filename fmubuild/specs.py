@@ -18,7 +18,7 @@ import fmislave
 from auvctl import params as ctl_if
 from auvplant import interface as plant_if
 
-__all__ = ["ROOT", "LAYER", "FMUS", "FmuSpec", "BuildError", "PLATFORM", "BRIDGE_FILE",
+__all__ = ["ROOT", "RUNTIME", "LAYER", "FRONT_ENDS", "FMI_VERSIONS", "FMI_FOLDER", "PLATFORM_FOLDER", "FMUS", "FmuSpec", "BuildError", "PLATFORM", "BRIDGE_FILE",
            "LOCK_FILE", "PYTHON_RANGE", "PYTHON_RANGE_TEXT", "VERSION", "UNITS", "DEG",
            "LOG_CATEGORIES", "floor_specs", "load_adapter"]
 
@@ -27,7 +27,13 @@ _HERE = Path(__file__).resolve().parents[1]
 #: the data files the wheel installs under ``<prefix>/share/auv-sto-ntsmc``.
 ROOT = (_HERE if (_HERE / "fmu_src" / "runtime" / "fmi2").is_dir()
         else Path(sys.prefix) / "share" / "auv-sto-ntsmc")
-LAYER = ROOT / "fmu_src" / "runtime" / "fmi2"
+#: The C layer: the shared runtime and bridge (``common``), the FMI 2.0 and FMI 3.0 front-ends.
+RUNTIME = ROOT / "fmu_src" / "runtime"
+LAYER = RUNTIME / "common"
+FRONT_ENDS = {2: RUNTIME / "fmi2" / "fmi2_layer.c", 3: RUNTIME / "fmi3" / "fmi3_layer.c"}
+#: The FMI versions the build writes, and the sub-folder of the output folder for each.
+FMI_VERSIONS = (2, 3)
+FMI_FOLDER = {2: "", 3: "fmi3"}
 #: The FMU-side packages each FMU bundles, as imported (installed, or editable from a tree).
 PKG = {m.__name__: Path(m.__file__).parent for m in (auvctl, auvmodel, auvplant, fmislave)}
 
@@ -46,10 +52,12 @@ def _check_packages():
 
 _check_packages()
 PLATFORM = "linux64"
-BRIDGE_FILE = "fmi2_python_bridge.so"
-#: The process-wide lock every FMU binary links by this SONAME (fmu_src/runtime/fmi2/process_lock.c).
+#: The platform folder of the binaries, per FMI version (FMI 3.0 names it <arch>-<os>).
+PLATFORM_FOLDER = {2: "linux64", 3: "x86_64-linux"}
+BRIDGE_FILE = "auvfmu_python_bridge.so"
+#: The process-wide lock every FMU binary links by this SONAME (fmu_src/runtime/common/process_lock.c).
 LOCK_FILE = "libauvfmu_process_lock.so.1"
-#: CPython versions the FMUs run in: the layer refuses others (passed to fmu_src/runtime/fmi2/runtime.c
+#: CPython versions the FMUs run in: the layer refuses others (passed to fmu_src/runtime/common/runtime.c
 #: as PY_MINOR_MIN, PY_MINOR_MAX; tests/test_python_versions.py runs every one).
 PYTHON_RANGE = ((3, 9), (3, 13))
 PYTHON_RANGE_TEXT = "{}.{} to {}.{}".format(*PYTHON_RANGE[0], *PYTHON_RANGE[1])

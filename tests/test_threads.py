@@ -176,7 +176,7 @@ def test_c_host_threads_under_valgrind(fmus, copies, thread_exe, tmp_path):
     assert len(r.stdout.splitlines()) == 3, r.stdout
 
 
-OUR_CODE = ("fmi2_python_bridge.so", "AUVController.so", "AUVPlant.so", "ReferenceTrajectory.so",
+OUR_CODE = ("auvfmu_python_bridge.so", "AUVController.so", "AUVPlant.so", "ReferenceTrajectory.so",
             "libauvfmu_process_lock.so.1", "thread_host.c")
 
 

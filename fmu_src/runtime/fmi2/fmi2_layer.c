@@ -20,7 +20,7 @@
  *   model's state): fmi2GetFMUstate into an existing state reuses it,
  *   fmi2SetFMUstate is all or nothing, serialised states of another FMU or
  *   build are refused;
- * - loading (runtime.c): libpython is found and loaded (RTLD_GLOBAL) only
+ * - loading (../common/runtime.c): libpython is found and loaded (RTLD_GLOBAL) only
  *   when the host process has no Python, so hosts need no LD_PRELOAD; a
  *   Python host's own interpreter (CPython 3.9 to 3.13) is used as it is,
  *   and a second libpython is never loaded; the interpreter is started once
@@ -414,8 +414,8 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         LOG_ERROR(c, "fmi2Instantiate: %s", load_why);
         goto fail;
     }
-    c->slave = c->bridge->create(bundle, BUNDLE_PACKAGE, c->name, res, FMU_GUID, bridge_log, c,
-                              &c->values, &c->n, &c->table);
+    c->slave = c->bridge->create(bundle, BUNDLE_PACKAGE, c->name, res, FMU_GUID, 2, bridge_log, c,
+                                 &c->values, &c->n, &c->table);
     if (!c->slave) goto fail;
     runtime_instance_created();
     c->inputs_dirty = c->params_dirty = 1;

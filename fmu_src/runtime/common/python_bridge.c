@@ -73,6 +73,7 @@ struct BridgeSlave {
     unsigned char *table;
     bridge_log_fn log;
     void *env;
+    int fmi;                /* 0: an FMI 2.0 front-end, 1: FMI 3.0 (names in messages) */
 };
 
 static PyObject *helpers = NULL;   /* dict of the helper functions below */
@@ -107,9 +108,16 @@ static const char *HELPER_CODE =
 static const char *METHODS[CALL_COUNT] = {
     "setup_experiment", "enter_initialization_mode", "refresh", "exit_initialization_mode",
     "do_step", "reset", "terminate"};
-static const char *FMI_NAMES[CALL_COUNT] = {
-    "fmi2SetupExperiment", "fmi2EnterInitializationMode", "fmi2GetXXX (initial outputs)",
-    "fmi2ExitInitializationMode", "fmi2DoStep", "fmi2Reset", "fmi2Terminate"};
+/* the FMI function of each call, as the front-end (FMI 2.0 or 3.0) names it */
+static const char *FMI_NAMES[2][CALL_COUNT] = {
+    {"fmi2SetupExperiment", "fmi2EnterInitializationMode", "fmi2GetXXX (initial outputs)",
+     "fmi2ExitInitializationMode", "fmi2DoStep", "fmi2Reset", "fmi2Terminate"},
+    {"fmi3EnterInitializationMode", "fmi3EnterInitializationMode",
+     "fmi3GetXXX (initial outputs)", "fmi3ExitInitializationMode", "fmi3DoStep", "fmi3Reset",
+     "fmi3Terminate"}};
+static const char *FMI_GET_STATE[2] = {"fmi2GetFMUstate", "fmi3GetFMUState"};
+static const char *FMI_SET_STATE[2] = {"fmi2SetFMUstate", "fmi3SetFMUState"};
+static const char *FMI_FREE[2] = {"fmi2FreeInstance", "fmi3FreeInstance"};
 
 static int finalizing(void)
 {
@@ -284,13 +292,15 @@ static int bridge_init(char *err, size_t errlen)
 
 static BridgeSlave *bridge_create(const char *bundle_dir, const char *package,
                                   const char *instance_name, const char *resource_dir,
-                                  const char *guid, bridge_log_fn log, void *env,
-                                  double **values, size_t *n, const unsigned char **table)
+                                  const char *guid, int fmi_version, bridge_log_fn log,
+                                  void *env, double **values, size_t *n,
+                                  const unsigned char **table)
 {
     PyGILState_STATE g = PyGILState_Ensure();
     BridgeSlave *s = calloc(1, sizeof(BridgeSlave));
     PyObject *mod = NULL, *factory = NULL, *tab = NULL, *r = NULL;
     if (!s) goto fail;
+    s->fmi = fmi_version == 3 ? 1 : 0;
     s->log = log;
     s->env = env;
     PyObject *load = PyDict_GetItemString(helpers, "load");   /* borrowed */
@@ -401,7 +411,7 @@ static int bridge_call(BridgeSlave *s, int what, double a, double b, int flag)
     } else {
         r = PyObject_CallMethod(s->obj, METHODS[what], NULL);
     }
-    int st = status_of(s, r, FMI_NAMES[what]);
+    int st = status_of(s, r, FMI_NAMES[s->fmi][what]);
     drain(s);
     PyGILState_Release(g);
     return st;
@@ -413,7 +423,7 @@ static int bridge_get_state(BridgeSlave *s, char **data, size_t *size)
     int st = BRIDGE_ERROR;
     PyObject *r = PyObject_CallMethod(s->obj, "get_state", NULL);
     if (!r) {
-        log_exception(s->log, s->env, "fmi2GetFMUstate");
+        log_exception(s->log, s->env, FMI_GET_STATE[s->fmi]);
     } else if (!PyBytes_Check(r)) {
         log_to(s->log, s->env, BRIDGE_ERROR, "logStatusError", "get_state must return bytes");
     } else {
@@ -435,7 +445,7 @@ static int bridge_set_state(BridgeSlave *s, const char *data, size_t size)
     PyGILState_STATE g = PyGILState_Ensure();
     PyObject *b = PyBytes_FromStringAndSize(data, (Py_ssize_t)size);
     PyObject *r = b ? PyObject_CallMethod(s->obj, "set_state", "O", b) : NULL;
-    int st = status_of(s, r, "fmi2SetFMUstate");
+    int st = status_of(s, r, FMI_SET_STATE[s->fmi]);
     Py_XDECREF(b);
     drain(s);
     PyGILState_Release(g);
@@ -449,7 +459,7 @@ static void bridge_destroy(BridgeSlave *s)
     if (!finalizing()) {
         PyGILState_STATE g = PyGILState_Ensure();
         PyObject *r = PyObject_CallMethod(s->obj, "close", NULL);
-        if (!r) log_exception(s->log, s->env, "fmi2FreeInstance");
+        if (!r) log_exception(s->log, s->env, FMI_FREE[s->fmi]);
         Py_XDECREF(r);
         drain(s);
         r = PyObject_CallMethod(s->raw_view, "release", NULL);

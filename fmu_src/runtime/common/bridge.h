@@ -1,12 +1,14 @@
 /*
- * Interface between the two stages of the project's FMI 2.0 layer.
+ * Interface between the two stages of the project's FMI layer.
  *
- * Stage 1 (fmi2_layer.c, compiled once per FMU as binaries/<platform>/<modelIdentifier>.so)
- * implements the FMI 2.0 co-simulation API in plain C: the state machine, the
- * value buffer, argument checks, FMU states and logging. It references no
- * Python symbol, so any host can dlopen it.
+ * Stage 1 (a front-end, ../fmi2/fmi2_layer.c or ../fmi3/fmi3_layer.c, with
+ * runtime.c, compiled once per FMU as binaries/<platform>/<modelIdentifier>.so)
+ * implements the FMI 2.0 or FMI 3.0 co-simulation API in plain C: the state
+ * machine, the value buffer, argument checks, FMU states and logging. It
+ * references no Python symbol, so any host can dlopen it. Both front-ends use
+ * the same bridge, the same calls and the same Python model.
  *
- * Stage 2 (fmi2_bridge.c, binaries/<platform>/fmi2_python_bridge.so) joins or
+ * Stage 2 (python_bridge.c, binaries/<platform>/auvfmu_python_bridge.so) joins or
  * starts CPython and runs the FMU's bundled Python code. Stage 1 loads it
  * after making sure libpython is loaded into the process (globally), and
  * reaches it only through the table below, which it gets from the exported
@@ -21,9 +23,9 @@
 
 #include <stddef.h>
 
-#define BRIDGE_ABI_VERSION 2
+#define BRIDGE_ABI_VERSION 3
 
-/* statuses returned by bridge calls (same numbers as fmi2Status) */
+/* statuses returned by bridge calls (same numbers as fmi2Status and fmi3Status) */
 enum { BRIDGE_OK = 0, BRIDGE_WARNING = 1, BRIDGE_DISCARD = 2, BRIDGE_ERROR = 3 };
 
 /* what bridge_call runs (methods of the Python slave object) */
@@ -56,10 +58,12 @@ typedef struct {
      * create the slave and its value buffer. On success returns the slave and
      * sets *values (n doubles, owned by the bridge) and *table (3 n bytes:
      * type, causality, variability of each value reference). NULL on failure,
-     * with the reason logged. */
+     * with the reason logged. fmi_version (2 or 3) names the FMI functions in
+     * messages. */
     BridgeSlave *(*create)(const char *bundle_dir, const char *package, const char *instance_name,
-                           const char *resource_dir, const char *guid, bridge_log_fn log, void *env,
-                           double **values, size_t *n, const unsigned char **table);
+                           const char *resource_dir, const char *guid, int fmi_version,
+                           bridge_log_fn log, void *env, double **values, size_t *n,
+                           const unsigned char **table);
     int (*call)(BridgeSlave *s, int what, double a, double b, int flag);
     /* Python part of an FMU state: a malloc'd copy in *data, *size bytes. */
     int (*get_state)(BridgeSlave *s, char **data, size_t *size);
