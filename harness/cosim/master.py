@@ -32,10 +32,13 @@ import numpy as np
 from ..cases import CASES, METHODS, PRESETS, SELECTORS, STATE_NAMES, method_name, selector_value
 from .fmu import FMUError, Slave
 
-__all__ = ["RunSpec", "RunResult", "CoSimulation", "COLUMNS", "FMU_NAMES", "MAX_H",
+__all__ = ["RunSpec", "RunResult", "CoSimulation", "fmu_folder", "FMI_VERSIONS", "COLUMNS",
+           "FMU_NAMES", "MAX_H",
            "MAX_STEPS", "MEMORY_LIMIT_BYTES", "read_csv", "find_fmus", "FMUS_ENV"]
 
 FMU_NAMES = ("AUVController", "AUVPlant", "ReferenceTrajectory")
+#: The FMI versions the harness runs (``make fmus`` builds both; FMI 3.0 in ``build/fmi3``).
+FMI_VERSIONS = (2, 3)
 #: Environment variable naming the folder of the built FMUs (see :func:`find_fmus`).
 FMUS_ENV = "AUV_FMUS"
 REF_NAMES = ("x_r", "y_r", "z_r", "xd_r", "yd_r", "zd_r", "xdd_r", "ydd_r", "zdd_r")
@@ -274,15 +277,39 @@ def find_fmus(fmu_dir=None):
                             f"or {FMUS_ENV}=DIR")
 
 
+def fmu_folder(fmu_dir=None, fmi=2):
+    """The folder of the three FMUs of FMI version ``fmi`` (2 or 3): :func:`find_fmus`,
+    and for FMI 3.0 its ``fmi3/`` sub-folder when that holds all three (``make fmus``
+    writes the FMI 3.0 FMUs there), else the folder itself (which must then hold FMI
+    3.0 FMUs)."""
+    if fmi not in FMI_VERSIONS:
+        raise ValueError(f"unknown FMI version {fmi!r}; choose 2 or 3")
+    folder = find_fmus(fmu_dir)
+    if fmi == 3 and _complete(folder / "fmi3"):
+        return folder / "fmi3"
+    return folder
+
+
 class CoSimulation:
     """The three FMUs of ``fmu_dir`` (default: :func:`find_fmus`), loaded once and
-    reused across runs."""
+    reused across runs; ``fmi = 3`` runs the FMI 3.0 FMUs (:func:`fmu_folder`) with the
+    same master, the FMI 3.0 functions in place of the FMI 2.0 ones."""
 
-    def __init__(self, fmu_dir=None):
-        fmu_dir = find_fmus(fmu_dir)
-        self.ctl = Slave(fmu_dir / "AUVController.fmu", "controller")
-        self.plant = Slave(fmu_dir / "AUVPlant.fmu", "plant")
-        self.traj = Slave(fmu_dir / "ReferenceTrajectory.fmu", "trajectory")
+    def __init__(self, fmu_dir=None, fmi=2):
+        fmu_dir = fmu_folder(fmu_dir, fmi)
+        self.fmi = fmi
+        self.fmu_dir = fmu_dir
+        self.ctl = Slave(fmu_dir / "AUVController.fmu", "controller", fmi)
+        try:
+            self.plant = Slave(fmu_dir / "AUVPlant.fmu", "plant", fmi)
+            try:
+                self.traj = Slave(fmu_dir / "ReferenceTrajectory.fmu", "trajectory", fmi)
+            except Exception:
+                self.plant.free()
+                raise
+        except Exception:
+            self.ctl.free()
+            raise
         self._used = False
         self._meas_vr = self.plant.refs(STATE_NAMES + TRUE_NAMES)
         self._ref_vr = self.traj.refs(REF_NAMES)
@@ -345,10 +372,9 @@ class CoSimulation:
         ctl.setup(0.0, p_ctl)
         plant.setup(0.0, p_plant)
         traj.setup(0.0, p_traj)
-        cf, pf, tf = ctl.fmu, plant.fmu, traj.fmu
-        meas, ref = pf.getReal(self._meas_vr), tf.getReal(self._ref_vr)
-        cf.setReal(self._ctl_in_vr, meas[:10] + ref)
-        pf.setReal(self._plant_in_vr, cf.getReal(self._ctl_out_vr)[:3])
+        meas, ref = plant.get_real(self._meas_vr), traj.get_real(self._ref_vr)
+        ctl.set_real(self._ctl_in_vr, meas[:10] + ref)
+        plant.set_real(self._plant_in_vr, ctl.get_real(self._ctl_out_vr)[:3])
         for s in (traj, plant, ctl):
             s.initialize()
         return data, spec.steps, spec.h
@@ -396,10 +422,13 @@ class CoSimulation:
         prev = ctypes.addressof(self._tau0)         # Jacobi: tau_0 of initialization mode
         zero_buf = (ctypes.c_double * max(n_cx, n_cr, n_tau))()
         zeros = ctypes.addressof(zero_buf)          # jacobi-zero-start: inputs of the first step
+        GET, SET, STEP = (f"fmi{self.fmi}{f}" for f in (("GetReal", "SetReal", "DoStep")
+                                                        if self.fmi == 2 else
+                                                        ("GetFloat64", "SetFloat64", "DoStep")))
         if jacobi:
             st = c.get(c.comp, vr_out, n_out, prev)
             if st > 1:
-                c.fail("fmi2GetReal", st)
+                c.fail(GET, st)
         c_get, c_set, c_step, cc = c.get, c.set, c.step, c.comp
         p_get, p_set, p_step, pc = p.get, p.set, p.step, p.comp
         r_get, r_step, rc = r.get, r.step, r.comp
@@ -413,10 +442,10 @@ class CoSimulation:
                 j = k * ncol
                 st = p_get(pc, vr_meas, n_meas, a + o_meas)
                 if st > 1:
-                    p.fail("fmi2GetReal", st)
+                    p.fail(GET, st)
                 st = r_get(rc, vr_ref, n_ref, a + o_ref)
                 if st > 1:
-                    r.fail("fmi2GetReal", st)
+                    r.fail(GET, st)
                 flat[j] = t
                 err = dist((flat[j + 1], flat[j + 2], flat[j + 3]),
                            (flat[j + i_ref], flat[j + i_ref + 1], flat[j + i_ref + 2]))
@@ -428,31 +457,31 @@ class CoSimulation:
                 if jacobi:
                     st = p_set(pc, vr_tau, n_tau, zeros if zero_start and k == 0 else prev)
                     if st > 1:
-                        p.fail("fmi2SetReal", st)
+                        p.fail(SET, st)
                 if zero_start and k == 0:     # fmpy.ssp: every connector starts at 0
                     st = c_set(cc, vr_cx, n_cx, zeros) or c_set(cc, vr_cr, n_cr, zeros)
                 else:
                     st = c_set(cc, vr_cx, n_cx, a + o_meas) or c_set(cc, vr_cr, n_cr, a + o_ref)
                 if st > 1:
-                    c.fail("fmi2SetReal", st)
+                    c.fail(SET, st)
                 st = c_step(cc, t, h, 1)
                 if st > 1:
-                    c.fail(f"fmi2DoStep(t={t!r}, h={h!r})", st)
+                    c.fail(f"{STEP}(t={t!r}, h={h!r})", st)
                 st = c_get(cc, vr_out, n_out, a + o_out)
                 if st > 1:
-                    c.fail("fmi2GetReal", st)
+                    c.fail(GET, st)
                 if jacobi:
                     prev = a + o_out
                 else:
                     st = p_set(pc, vr_tau, n_tau, a + o_out)
                     if st > 1:
-                        p.fail("fmi2SetReal", st)
+                        p.fail(SET, st)
                 st = p_step(pc, t, h, 1)
                 if st > 1:
-                    p.fail(f"fmi2DoStep(t={t!r}, h={h!r})", st)
+                    p.fail(f"{STEP}(t={t!r}, h={h!r})", st)
                 st = r_step(rc, t, h, 1)
                 if st > 1:
-                    r.fail(f"fmi2DoStep(t={t!r}, h={h!r})", st)
+                    r.fail(f"{STEP}(t={t!r}, h={h!r})", st)
                 if progress is not None and k % 500 == 0:
                     progress(k, n)
         except FMUError as e:
@@ -466,13 +495,22 @@ _GET_SET = ctypes.PYFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, cty
                             ctypes.c_void_p)
 _DO_STEP = ctypes.PYFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_double,
                             ctypes.c_int)
+# FMI 3.0: fmi3GetFloat64 / fmi3SetFloat64 take nValues, fmi3DoStep four outputs
+_GET_SET3 = ctypes.PYFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t,
+                             ctypes.c_void_p, ctypes.c_size_t)
+_DO_STEP3 = ctypes.PYFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_double,
+                             ctypes.c_bool, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p,
+                             ctypes.c_void_p)
 _STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
 
 
 class _Raw:
-    """fmi2GetReal / fmi2SetReal / fmi2DoStep of one :class:`harness.cosim.fmu.Slave` as raw
-    C function pointers taking plain addresses (no per-call allocation), failing with
-    the messages of :meth:`harness.cosim.fmu.Slave._call`."""
+    """fmi2GetReal / fmi2SetReal / fmi2DoStep (FMI 3.0: fmi3GetFloat64 / fmi3SetFloat64 /
+    fmi3DoStep) of one :class:`harness.cosim.fmu.Slave` as raw C function pointers taking
+    plain addresses (no per-call allocation), failing with the messages of
+    :meth:`harness.cosim.fmu.Slave._call`. The FMI 3.0 functions are called with the
+    FMI 2.0 calls' arguments (nValues = nValueReferences; fmi3DoStep's outputs into
+    preallocated flags, which the master does not read: the FMUs never set them)."""
 
     def __init__(self, slave):
         self.slave = slave
@@ -480,9 +518,20 @@ class _Raw:
 
         def fn(name, proto):
             return proto(ctypes.cast(getattr(dll, name), ctypes.c_void_p).value)
-        self.get = fn("fmi2GetReal", _GET_SET)
-        self.set = fn("fmi2SetReal", _GET_SET)
-        self.step = fn("fmi2DoStep", _DO_STEP)
+        if slave.fmi == 2:
+            self.get = fn("fmi2GetReal", _GET_SET)
+            self.set = fn("fmi2SetReal", _GET_SET)
+            self.step = fn("fmi2DoStep", _DO_STEP)
+        else:
+            get, set_, step = (fn("fmi3GetFloat64", _GET_SET3), fn("fmi3SetFloat64", _GET_SET3),
+                               fn("fmi3DoStep", _DO_STEP3))
+            self._flags = (ctypes.c_bool * 3)()
+            self._last = ctypes.c_double()
+            e, ts, er = (ctypes.addressof(self._flags) + i for i in range(3))
+            last = ctypes.addressof(self._last)
+            self.get = lambda comp, vr, n, values: get(comp, vr, n, values, n)
+            self.set = lambda comp, vr, n, values: set_(comp, vr, n, values, n)
+            self.step = lambda comp, t, h, no_set: step(comp, t, h, no_set, e, ts, er, last)
         comp = slave.fmu.component
         self.comp = comp.value if isinstance(comp, ctypes.c_void_p) else comp
 
