@@ -18,3 +18,9 @@ def fmus():
                        capture_output=True, text=True)
     assert r.returncode == 0, f"make fmus failed:\n{r.stdout[-2000:]}\n{r.stderr[-3000:]}"
     return {n: BUILD / f"{n}.fmu" for n in FMU_NAMES}
+
+
+@pytest.fixture(scope="session")
+def fmus3(fmus):
+    """Paths of the three FMI 3.0 FMUs (``build/fmi3/``, written by the same ``make fmus``)."""
+    return {n: BUILD / "fmi3" / f"{n}.fmu" for n in FMU_NAMES}

@@ -5,7 +5,8 @@
 1. each FMU's reference result (``extra/org.fmi-standard.fmi-ls-ref/``) is recorded
    by running the freshly built FMUs (:mod:`harness.cosim.refresults`: the closed
    loop of case 1 through the harness's master, then ``fmpy.simulate_fmu``) and
-   added to the FMUs;
+   added to the FMUs, the FMI 2.0 ones and the FMI 3.0 ones (``fmi3/``), each
+   recorded by running its own version;
 2. the closed loop is packaged for other tools: ``osp/case<N>_<method>/
    OspSystemStructure.xml`` (:mod:`harness.cosim.osp`) and ``AUVClosedLoop.ssp``
    (:mod:`harness.cosim.ssp`), which carries the FMUs with their reference results.
@@ -26,10 +27,12 @@ def postbuild(fmu_dir, log=print):
     """Record the reference results into the FMUs of ``fmu_dir`` and write the OSP system
     structures and the SSP package; returns the written package paths."""
     fmu_dir = Path(fmu_dir)
-    files = record(fmu_dir)
-    add_to_fmus(fmu_dir, files)
-    log(f"recorded the reference results ({LS_REF}/) of "
-        + ", ".join(f"{m}.fmu" for m in files))
+    folders = [(fmu_dir, 2)] + ([(fmu_dir / "fmi3", 3)] if (fmu_dir / "fmi3").is_dir() else [])
+    for folder, fmi in folders:
+        files = record(folder, fmi)
+        add_to_fmus(folder, files)
+        log(f"recorded the reference results ({LS_REF}/) of "
+            + ", ".join(f"{m}.fmu" for m in files) + f" (FMI {fmi}.0, {folder})")
     paths = [*write_system_structures(fmu_dir), write_ssp(fmu_dir)]
     log(f"wrote {len(paths) - 1} OspSystemStructure.xml under {fmu_dir / 'osp'} and {paths[-1]}")
     return paths

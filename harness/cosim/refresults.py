@@ -72,12 +72,13 @@ def _structured(names, rows):
     return np.array([tuple(r) for r in rows], dtype=[(n, np.float64) for n in names])
 
 
-def record(fmu_dir):
-    """``{model: {file name: bytes}}``: the reference files of the FMUs in ``fmu_dir``."""
+def record(fmu_dir, fmi=2):
+    """``{model: {file name: bytes}}``: the reference files of the FMUs (FMI ``fmi`` = 2
+    or 3) in ``fmu_dir``."""
     from fmpy import read_model_description, simulate_fmu
     from .master import CoSimulation, RunSpec
     fmu_dir = Path(fmu_dir)
-    with CoSimulation(fmu_dir) as sim:
+    with CoSimulation(fmu_dir, fmi) as sim:
         loop = sim.run(RunSpec(case=1, method="Proposed", T=STOP_TIME, h=STEP))
     if loop.status != "ok":
         raise RuntimeError(f"closed loop of case 1 failed: {loop.message}")

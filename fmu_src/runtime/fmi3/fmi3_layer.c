@@ -717,6 +717,15 @@ static State *checked_state(Instance *c, const char *fn, fmi3FMUState s)
     return st;
 }
 
+/* the GUID field of a blob header as printable text (a corrupted blob holds any bytes) */
+static void printable_guid(const BlobHeader *h, char out[65])
+{
+    size_t i = 0;
+    for (; i < sizeof h->guid && h->guid[i]; i++)
+        out[i] = (h->guid[i] >= 0x20 && h->guid[i] < 0x7f) ? h->guid[i] : '?';
+    out[i] = '\0';
+}
+
 static const BlobHeader *checked_blob(Instance *c, const char *fn, const char *blob, size_t size)
 {
     const BlobHeader *h = (const BlobHeader *)blob;
@@ -730,8 +739,10 @@ static const BlobHeader *checked_blob(Instance *c, const char *fn, const char *b
         return NULL;
     }
     if (strncmp(h->guid, FMU_GUID, sizeof h->guid) != 0) {
-        LOG_ERROR(c, "%s: the state belongs to an FMU with instantiation token %.64s, not %s", fn,
-                  h->guid, FMU_GUID);
+        char shown[65];
+        printable_guid(h, shown);
+        LOG_ERROR(c, "%s: the state belongs to an FMU with instantiation token %s, not %s", fn,
+                  shown, FMU_GUID);
         return NULL;
     }
     if (h->n != c->n || h->py_size > size ||
