@@ -179,6 +179,7 @@ def documentation(spec, fmi=2):
     host = HOST_HTML.format(name=spec.name, pyrange=PYTHON_RANGE_TEXT,
                             libpython=html.escape(libpython()), home=html.escape(sys.base_prefix))
     if fmi == 3:
+        body = fmi3_text(body)
         host = FMI3_HTML.format(name=spec.name) + fmi3_text(host)
     return ("<!DOCTYPE html><html><head><meta charset='utf-8'>"
             f"<title>{spec.name}</title></head><body>"

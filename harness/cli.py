@@ -219,10 +219,13 @@ def cmd_run(args):
                    dynamic_ncols=True, file=sys.stderr)
     try:
         if args.master == "libcosim":
+            if args.fmi == 3:
+                raise CLIError("--master libcosim runs FMI 2.0 FMUs only (libcosim reads FMI 1.0 "
+                               "and 2.0); use --fmi 2, or the fmpy master for --fmi 3")
             from .cosim.osp import run_libcosim
             res = run_libcosim(spec, args.fmus)
         else:
-            with CoSimulation(args.fmus) as sim:
+            with CoSimulation(args.fmus, fmi=args.fmi) as sim:
                 res = sim.run(spec, progress=None if bar is None else (lambda k, n: bar.update(k - bar.n)))
     except FMUError as e:
         raise CLIError(_fmu_rejection(e)) from None
@@ -282,6 +285,9 @@ def add_run(sub):
                    help="default: gauss-seidel (fmpy master), jacobi (libcosim)")
     r.add_argument("--master", default="fmpy", choices=["fmpy", "libcosim"],
                    help="fmpy: the harness's own master; libcosim: OSP's (harness/cosim/osp.py)")
+    r.add_argument("--fmi", type=int, default=2, choices=[2, 3],
+                   help="FMI version of the FMUs: 2 (the FMUs' folder) or 3 (its fmi3/ sub-folder, "
+                        "which make fmus writes); the results are the same bit for bit (default 2)")
     r.add_argument("--out", default=RUN_OUT,
                    help=f"folder of the CSV (default {RUN_OUT}; an existing file is never replaced)")
     r.add_argument("--tag", default="", help="suffix of the CSV name")

@@ -287,6 +287,11 @@ def fmu_folder(fmu_dir=None, fmi=2):
     folder = find_fmus(fmu_dir)
     if fmi == 3 and _complete(folder / "fmi3"):
         return folder / "fmi3"
+    if fmi == 3:
+        from fmpy import read_model_description
+        if not read_model_description(str(folder / "AUVController.fmu")).fmiVersion.startswith("3"):
+            raise FileNotFoundError(f"no FMI 3.0 FMUs in {folder / 'fmi3'} (and those in {folder} "
+                                    "are FMI 2.0); build them with 'make fmus'")
     return folder
 
 
