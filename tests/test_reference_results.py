@@ -71,8 +71,12 @@ def test_manifest_attributes_validate_against_fmi3_manifest_schema(fmus, tmp_pat
         assert schema.validate(doc), (model, schema.error_log)
 
 
+@pytest.mark.parametrize("fmi", [2, 3])
 @pytest.mark.parametrize("model", MODELS)
-def test_reference_result_replays_in_fmpy(fmus, tmp_path, model):
+def test_reference_result_replays_in_fmpy(fmus, fmus3, tmp_path, model, fmi):
+    """Each FMU's reference result, replayed by fmpy from its own reference inputs; the
+    FMI 3.0 FMU's own files (recorded by running the FMI 3.0 FMUs) are replayed in it."""
+    fmus = fmus if fmi == 2 else fmus3
     folder = _extract(fmus[model], tmp_path)
     files = _manifest(folder)
     assert files["result"].name == f"{model}_out.csv"
@@ -90,13 +94,24 @@ def test_reference_result_replays_in_fmpy(fmus, tmp_path, model):
     else:
         assert "input" not in files
     res = simulate_fmu(str(fmus[model]), stop_time=STOP_TIME, output_interval=STEP, input=signals,
-                       output=outputs)
+                       output=outputs, fmi_type="CoSimulation")
     assert len(res) == len(ref)
     worst = max(float(np.max(np.abs(res[n] - ref[n]))) for n in ["time"] + outputs)
     print(f"{model}: replay vs reference, max abs difference {worst:.3g}")
     assert worst <= TOL
     # the reference is not trivial: outputs move
     assert any(np.ptp(ref[n]) > 0.1 for n in outputs)
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_fmi3_reference_files_equal_fmi2(fmus, fmus3, model):
+    """The FMI 3.0 FMUs' reference files, recorded by running the FMI 3.0 FMUs, are the
+    FMI 2.0 FMUs' byte for byte (and those are pinned to tests/golden/ below)."""
+    with zipfile.ZipFile(fmus[model]) as a, zipfile.ZipFile(fmus3[model]) as b:
+        names = sorted(n for n in a.namelist() if n.startswith(LS_REF + "/"))
+        assert names and names == sorted(n for n in b.namelist() if n.startswith(LS_REF + "/"))
+        for n in names:
+            assert a.read(n) == b.read(n), n
 
 
 def _golden_rows(name, t_max):
