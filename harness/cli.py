@@ -144,11 +144,12 @@ def _slug(value):
     return re.sub(r"[^A-Za-z0-9.+-]", "-", text)
 
 
-def run_stem(spec, tag="", master="fmpy"):
+def run_stem(spec, tag="", master="fmpy", fmi=2):
     """The file stem of a CLI run: ``run_name`` plus every ``--set`` value, a
-    non-default ``h`` or ``T``, a non-default scheme and a master other than fmpy,
-    e.g. ``case2_NTSMC_remus100_o=2_plant.m1=230_T30`` or ``case1_Proposed_benchmark_libcosim``
-    (libcosim always steps Jacobi, so its name carries the master only)."""
+    non-default ``h`` or ``T``, a non-default scheme, a master other than fmpy and
+    FMI 3.0 FMUs (``fmi3``), e.g. ``case2_NTSMC_remus100_o=2_plant.m1=230_T30`` or
+    ``case1_Proposed_benchmark_libcosim`` (libcosim always steps Jacobi, so its name
+    carries the master only)."""
     parts = [run_name(spec.case, spec.method, spec.preset)]
     for fmu, prefix in (("controller", ""), ("plant", "plant."), ("trajectory", "trajectory.")):
         for k, v in sorted(getattr(spec, fmu).items()):
@@ -164,6 +165,8 @@ def run_stem(spec, tag="", master="fmpy"):
         parts.append(master)
     elif spec.scheme != "gauss-seidel":
         parts.append(spec.scheme)
+    if fmi != 2:
+        parts.append(f"fmi{fmi}")
     if tag:
         parts.append(_slug(tag))
     stem = "_".join(parts)
@@ -233,7 +236,7 @@ def cmd_run(args):
         if bar is not None:
             bar.close()
     m = run_metrics(res)
-    csv = claim_path(out, run_stem(spec, args.tag, args.master))
+    csv = claim_path(out, run_stem(spec, args.tag, args.master, args.fmi))
     res.write_csv(csv)
     m["csv"] = str(csv)
     doc = json.dumps(m, indent=1, default=str)

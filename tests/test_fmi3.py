@@ -207,7 +207,9 @@ def test_cli_run_fmi3(fmus3, tmp_path):
                             "NTSMC", "--T", "2", "--fmi", fmi, "--out", str(d)], cwd=ROOT,
                            capture_output=True, text=True, timeout=TIMEOUT)
         assert p.returncode == 0, p.stderr[-2000:]
-        outs[fmi] = next(d.glob("case1_NTSMC_*.csv")).read_bytes()
+        csv = next(d.glob("case1_NTSMC_*.csv"))
+        assert csv.stem.endswith("_fmi3") == (fmi == "3"), csv.name
+        outs[fmi] = csv.read_bytes()
     assert outs["2"] == outs["3"] and len(outs["3"]) > 1000
     p = subprocess.run([sys.executable, "-m", "harness", "run", "--fmi", "4"], cwd=ROOT,
                        capture_output=True, text=True, timeout=TIMEOUT)

@@ -1,4 +1,5 @@
-"""Python side of the project's FMI 2.0 layer (``fmu_src/runtime/fmi2/``), shared by every FMU.
+"""Python side of the project's FMI layer (``fmu_src/runtime/``: FMI 2.0 and 3.0), shared by
+every FMU.
 
 :mod:`fmislave.variables` holds the :data:`Variable` record that every FMU's
 interface table is written in; :mod:`fmislave.slave` is the run-time protocol

@@ -1,7 +1,8 @@
-"""The run-time protocol between the C layer (``fmu_src/runtime/fmi2/``) and a model.
+"""The run-time protocol between the C layer (``fmu_src/runtime/``) and a model.
 
-The C layer implements FMI 2.0 itself (state machine, argument checks, value
-buffer, FMU states) and calls Python only for what a model does. It creates
+The C layer implements FMI 2.0 and FMI 3.0 itself (state machine, argument
+checks, value buffer, FMU states; one front-end per version over one bridge)
+and calls Python only for what a model does. It creates
 one :class:`TableSlave` per instance through the bundle's ``create_slave``,
 gives it the value buffer of all variables (a memoryview of doubles, value
 reference = index; Integer values are exact doubles) and calls:
@@ -18,6 +19,10 @@ fmi2Reset                         :meth:`TableSlave.reset`
 fmi2Get/SetFMUstate               :meth:`TableSlave.get_state` / ``set_state``
 fmi2FreeInstance                  :meth:`TableSlave.close`
 ================================  ==========================================
+
+The FMI 3.0 front-end makes the same calls (``fmi3EnterInitializationMode``
+both ``setup_experiment`` and ``enter_initialization_mode``); its statuses
+are the same numbers (fmi3Error, fmi3Discard).
 
 A :class:`ModelError` (invalid parameters, a corrupted state) reaches the host
 as fmi2Error with its message; any other exception as fmi2Error with its
