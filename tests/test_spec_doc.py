@@ -125,7 +125,8 @@ def _sections():
 def test_spec_keeps_the_section_numbering():
     s = _sections()
     want = {"1": "Plant", "2": "Reference", "3": "Controllers", "4": "Discretisation",
-            "5": "Scenarios", "6": "FMU interfaces", "6.1": "Extensions", "7": "Metrics"}
+            "5": "Scenarios", "6": "FMU interfaces", "6.1": "Extensions", "6.2": "The FMI 3.0",
+            "7": "Metrics"}
     for n, word in want.items():
         assert n in s and s[n].startswith(word), (n, s.get(n))
 
@@ -213,7 +214,7 @@ def test_citation_check_can_fail():
     assert list(_expand("2-4")) == ["2", "3", "4"] and _expand("3, 4 and 6") == ["3", "4", "6"]
     m = _CITE.match("SPEC sections 3, 4\n    and 6) to")
     assert m and _expand(m.group(3)) == ["3", "4", "6"]
-    assert "9" not in _sections() and "6.2" not in _sections()
+    assert "9" not in _sections() and "6.9" not in _sections()
 
 
 def test_readme_says_what_spec_means():
