@@ -1,7 +1,10 @@
-"""A Python model of the project's FMI 2.0 co-simulation layer, used as the
-oracle of the hostile-host tests (``tests/hostile_host.py``).
+"""A Python model of the project's FMI 2.0 and FMI 3.0 co-simulation layers, used
+as the oracle of the hostile-host tests (``tests/hostile_host.py``).
 
-It mirrors what ``fmu_src/runtime/fmi2/fmi2_layer.c`` implements, in the style of the
+It mirrors what ``fmu_src/runtime/fmi2/fmi2_layer.c`` implements (and
+``fmu_src/runtime/fmi3/fmi3_layer.c``, the same machine in FMI 3.0 terms: StepMode
+and StepDiscarded have the bits of StepComplete and StepFailed; what differs is
+marked ``fmi == 3`` below), in the style of the
 Modelica Reference-FMUs' state machine: each function has a mask of the
 states it is allowed in (``MASK`` below, the same masks as the C file); a call
 outside its mask is ``fmi2Error`` and changes nothing; invalid arguments are
@@ -149,12 +152,15 @@ class Var:
 
 @dataclass
 class Spec:
-    """Interface of one FMU plus the fuzzer's candidate variables."""
+    """Interface of one FMU plus the fuzzer's candidate variables. ``fmi``: 2 or 3; an
+    FMI 3.0 FMU's independent variable ``time`` (value reference ``n``) is not in
+    ``vars``."""
     name: str
     guid: str
     vars: list
     n: int
     facts: ModelFacts
+    fmi: int = 2
     real_set: list = field(default_factory=list)   # (vr, domain)
     int_set: list = field(default_factory=list)
     get_vrs: list = field(default_factory=list)
@@ -171,15 +177,20 @@ class Spec:
 def read_spec(fmu_path):
     md = read_model_description(str(fmu_path))
     name = md.coSimulation.modelIdentifier
+    fmi = 3 if md.fmiVersion.startswith("3") else 2
     vs = []
     for v in md.modelVariables:
-        t = "r" if v.type == "Real" else "i"
+        if v.causality == "independent":
+            continue
+        t = "r" if v.type in ("Real", "Float64") else "i"
         start = float(v.start) if v.start is not None else 0.0
         vs.append(Var(v.name, v.valueReference, t, v.causality, v.variability, start))
     vs.sort(key=lambda v: v.vr)
     assert [v.vr for v in vs] == list(range(len(vs))), "value references are not 0..n-1"
     facts = MODELS[name]
-    spec = Spec(name, md.guid, vs, len(vs), facts)
+    spec = Spec(name, md.guid if fmi == 2 else md.instantiationToken, vs, len(vs), facts, fmi)
+    if fmi == 3:
+        assert {v.name: v.valueReference for v in md.modelVariables}["time"] == len(vs)
     by_name = {v.name: v for v in vs}
     outputs = [v for v in vs if v.causality == "output"]
     reals = [v for v in vs if v.type == "r"]
@@ -189,7 +200,7 @@ def read_spec(fmu_path):
     for pname, dom in facts.domains.items():
         v = by_name[pname]
         (spec.real_set if v.type == "r" else spec.int_set).append((v.vr, dom))
-    bad = (len(vs),) + BAD_VRS
+    bad = (len(vs),) + ((len(vs) + 1,) if fmi == 3 else ()) + BAD_VRS   # FMI 3.0: n is time
     # error candidates: outputs, the other type, value references that do not exist
     for vr in ([v.vr for v in outputs[:2]] + [v.vr for v in ints[:1]] + list(bad)):
         spec.real_set.append((vr, (1.0,)))
@@ -230,6 +241,7 @@ class Oracle:
 
     def __init__(self, spec):
         self.spec = spec
+        self.fmi = spec.fmi
         self.m = None                 # Machine, None before fmi2Instantiate succeeded
         self.logging_on = True
         self.categories = ALL_CATEGORIES
@@ -289,6 +301,14 @@ class Oracle:
         self.m.inputs_dirty = self.m.params_dirty = True
         return Expect(OK)
 
+    def enter3(self, start, stop_defined, stop):
+        """fmi3EnterInitializationMode: fmi2SetupExperiment and
+        fmi2EnterInitializationMode in one call (nothing changes on an error)."""
+        if not self._allowed(MASK["enter"]):
+            return self._err()
+        e = self.setup(start, stop_defined, stop)
+        return e if e.status != OK else self.enter()
+
     def exit(self):
         if not self._allowed(MASK["exit"]):
             return self._err()
@@ -313,11 +333,12 @@ class Oracle:
         self.m = Machine(values=self._fresh_values())
         return Expect(OK)
 
-    def set(self, kind, vrs, values, null):
-        """fmi2SetReal (kind "r") / fmi2SetInteger (kind "i")."""
+    def set(self, kind, vrs, values, null, n_values_ok=True):
+        """fmi2SetReal (kind "r") / fmi2SetInteger (kind "i"); FMI 3.0: fmi3SetFloat64 /
+        fmi3SetInt32, whose ``nValues`` must equal the number of value references."""
         if not self._allowed(MASK["set"]):
             return self._err()
-        if null and vrs:
+        if (null and vrs) or not n_values_ok:
             return self._err()
         by_vr = self.spec.by_vr
         for vr in vrs:
@@ -335,19 +356,22 @@ class Oracle:
                 self.m.inputs_dirty = True
         return Expect(OK)
 
-    def get(self, kind, vrs, null):
+    def get(self, kind, vrs, null, n_values_ok=True):
         if not self._allowed(MASK["get"]):
             return self._err()
-        if null and vrs:
+        if (null and vrs) or not n_values_ok:
             return self._err()
         by_vr = self.spec.by_vr
+        time_vr = self.spec.n if self.fmi == 3 else None
         for vr in vrs:
             v = by_vr.get(vr)
+            if vr == time_vr and kind == "r":
+                continue
             if v is None or v.type != kind:
                 return self._err()
         if vrs and self.m.state == INIT:
             self.m.inputs_dirty = self.m.params_dirty = False
-        expected = [self.m.values.get(vr) for vr in vrs]
+        expected = [self.m.time if vr == time_vr else self.m.values.get(vr) for vr in vrs]
         if kind == "i":
             expected = [None if x is None else int(x) for x in expected]
         return Expect(OK, value=expected)
@@ -375,19 +399,24 @@ class Oracle:
         if m.params_dirty:
             if not facts.valid(p):
                 m.state = STEP_FAILED
-                return Expect(DISCARD, log=True)
+                return Expect(DISCARD, log=True, value=self._step_outputs())
             if facts.warns(p):
                 self.warned = True
         if facts.rejects(self._inputs(), p, h):
             m.state = STEP_FAILED
             self.warned = False          # a rejected step reports Discard, not a warning later
-            return Expect(DISCARD, log=True)
+            return Expect(DISCARD, log=True, value=self._step_outputs())
         m.time = t + h
         m.inputs_dirty = m.params_dirty = False
         if self.warned:
             self.warned = False
-            return Expect(WARNING, log=self._logs(WARNING))
-        return Expect(OK)
+            return Expect(WARNING, log=self._logs(WARNING), value=self._step_outputs())
+        return Expect(OK, value=self._step_outputs())
+
+    def _step_outputs(self):
+        """FMI 3.0: fmi3DoStep's eventHandlingNeeded, terminateSimulation, earlyReturn
+        and lastSuccessfulTime (FMI 2.0: nothing)."""
+        return [0, 0, 0, self.m.time] if self.fmi == 3 else None
 
     def status(self, fn, kind):
         if not self._allowed(MASK["status"]):

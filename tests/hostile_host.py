@@ -1,5 +1,6 @@
 """Hostile-host fuzzing of the project's FMUs through fmpy's raw ``fmi2*`` ctypes
-functions.
+functions, and of the FMI 3.0 FMUs (``build/fmi3/``) through their raw ``fmi3*``
+functions (the same abstract cases; :func:`plan_op` maps them to FMI 3.0 calls).
 
 A *case* is one fresh instance of one FMU driven by a sequence of valid and
 invalid FMI 2.0 calls (wrong state, bad value references, wrong types,
@@ -19,11 +20,18 @@ fmi2LastSuccessfulTime) was returned.
 
 As a script::
 
-    python tests/hostile_host.py --cases 2000 [--seed 0] [--batch 20]
+    python tests/hostile_host.py --cases 2000 [--seed 0] [--batch 20] [--build build/fmi3]
 
 runs about that many cases, split evenly over the three FMUs, and prints the
 counts per outcome and per status. The FMUs are taken from ``build/`` (run
-``make fmus`` first).
+``make fmus`` first), or the FMI 3.0 FMUs from ``--build build/fmi3``.
+
+What FMI 3.0 changes in the cases: ``setup`` and ``enter`` become
+``fmi3EnterInitializationMode`` (which takes the start and stop time); there are no
+status functions (``fmi3DoStep``'s outputs are checked instead: never an event,
+termination or early return, ``lastSuccessfulTime`` the oracle's time); getters and
+setters also get a wrong ``nValues``; the value reference after the last variable is
+the independent variable ``time`` (readable, never settable).
 """
 import argparse
 import collections
@@ -64,7 +72,15 @@ BLOB_KINDS = ("own", "own", "own", "json", "truncated", "magic", "version", "gui
               "extra", "random", "randlen", "empty", "null", "foreign0", "foreign1")
 N_SLOTS = 3          # FMU state slots per case; slot N_SLOTS is a bogus (non-state) pointer
 N_BSLOTS = 2
-HEADER = 136         # sizeof(BlobHeader) in fmi2_layer.c
+HEADER = 136         # sizeof(BlobHeader) in fmi2_layer.c and fmi3_layer.c
+NO_TYPE_FNS3 = ("fmi3GetBoolean", "fmi3SetBoolean", "fmi3GetString", "fmi3SetString",
+                "fmi3GetFloat32", "fmi3SetUInt64")
+UNSUPPORTED3 = ("fmi3GetDirectionalDerivative", "fmi3GetAdjointDerivative",
+                "fmi3GetOutputDerivatives", "fmi3EnterEventMode", "fmi3EnterStepMode",
+                "fmi3EnterConfigurationMode", "fmi3GetNumberOfVariableDependencies")
+NULL_COMPONENT3 = ("fmi3DoStep", "fmi3GetFloat64", "fmi3SetFloat64", "fmi3Reset",
+                   "fmi3Terminate", "fmi3GetFMUState", "fmi3ExitInitializationMode",
+                   "fmi3EnterInitializationMode")
 CATEGORY_CHOICES = fo.CATEGORIES + ("bogus",)
 
 
@@ -84,10 +100,10 @@ def plan_case(spec, case):
     add(["instantiate", kind], o.instantiate(kind))
     if kind != "ok":
         return calls, expect
-    if prefix >= 1:
+    if prefix >= 1 and spec.fmi == 2:
         add(["setup", 0, 0.0, 0.0, 0, 0.0], o.setup(0.0, False, 0.0))
     if prefix >= 2:
-        add(["enter"], o.enter())
+        plan_op(spec, o, ("enter",), add)
     if prefix >= 3:
         vrs = [v.vr for v in spec.inputs]
         vals = [dom[0] for vr, dom in spec.real_set[:len(vrs)]]
@@ -104,13 +120,19 @@ def plan_case(spec, case):
 
 def plan_op(spec, o, op, add):
     name = op[0]
+    fmi3 = spec.fmi == 3
     if name == "setup":
         start = START_TIMES[op[1] % len(START_TIMES)]
         rel = STOP_TIMES[op[2] % len(STOP_TIMES)]
         stop_defined = rel is not None
         stop = (start + rel) if stop_defined else 0.0
-        add(["setup", int(op[3] % 2), 1e-6, start, int(stop_defined), stop],
-            o.setup(start, stop_defined, stop))
+        args = [int(op[3] % 2), 1e-6, start, int(stop_defined), stop]
+        if fmi3:
+            add(["enter3", *args], o.enter3(start, stop_defined, stop))
+        else:
+            add(["setup", *args], o.setup(start, stop_defined, stop))
+    elif name == "enter" and fmi3:
+        add(["enter3", 0, 0.0, 0.0, 0, 0.0], o.enter3(0.0, False, 0.0))
     elif name in ("enter", "exit", "terminate", "reset"):
         add([name], getattr(o, name)())
     elif name in ("setReal", "setInteger"):
@@ -120,14 +142,18 @@ def plan_op(spec, o, op, add):
             vr, dom = table[ci % len(table)]
             vrs.append(vr)
             vals.append(dom[vi % len(dom)])
-        null = op[2] % 3            # 0: arrays given, 1: vr NULL, 2: value NULL
-        add([name, vrs, vals, null], o.set("r" if name == "setReal" else "i", vrs, vals, null != 0))
+        # 0: arrays given, 1: vr NULL, 2: value NULL; FMI 3.0 also 3: nValues one too many
+        null = op[2] % (4 if fmi3 else 3)
+        add([name, vrs, vals, null], o.set("r" if name == "setReal" else "i", vrs, vals,
+                                           null in (1, 2), null != 3))
     elif name in ("getReal", "getInteger"):
         vrs = [spec.get_vrs[i % len(spec.get_vrs)] for i in op[1]]
-        null = op[2] % 3
-        add([name, vrs, null], o.get("r" if name == "getReal" else "i", vrs, null != 0))
+        null = op[2] % (4 if fmi3 else 3)
+        add([name, vrs, null], o.get("r" if name == "getReal" else "i", vrs, null in (1, 2),
+                                     null != 3))
     elif name == "noType":
-        fn = NO_TYPE_FNS[op[1] % len(NO_TYPE_FNS)]
+        fns = NO_TYPE_FNS3 if fmi3 else NO_TYPE_FNS
+        fn = fns[op[1] % len(fns)]
         nvr = op[2] % 2
         add(["noType", fn, nvr], o.no_such_type(fn[4:].lower(), nvr, False))
     elif name == "doStep":
@@ -187,6 +213,8 @@ def plan_op(spec, o, op, add):
         if kind == "json" and o.bslots.get(b) is fo.CORRUPT:
             kind = "own"
         add(["deserialize", kind, b, slot, op[4] & 0xFFFF], o.deserialize(kind, b, slot))
+    elif name == "status" and fmi3:
+        pass                     # no status functions in FMI 3.0 (fmi3DoStep returns them)
     elif name == "status":
         fn = STATUS_FNS[op[1] % len(STATUS_FNS)]
         kind = STATUS_KINDS[op[2] % len(STATUS_KINDS)]
@@ -196,10 +224,12 @@ def plan_op(spec, o, op, add):
                                            for i in op[2]]
         add(["debug", int(op[1] % 2), cats], o.set_debug_logging(op[1] % 2, cats))
     elif name == "unsupported":
-        fn = UNSUPPORTED[op[1] % len(UNSUPPORTED)]
+        fns = UNSUPPORTED3 if fmi3 else UNSUPPORTED
+        fn = fns[op[1] % len(fns)]
         add(["unsupported", fn], o.unsupported(fn))
     elif name == "nullcomp":
-        fn = NULL_COMPONENT[op[1] % len(NULL_COMPONENT)]
+        fns = NULL_COMPONENT3 if fmi3 else NULL_COMPONENT
+        fn = fns[op[1] % len(fns)]
         add(["nullcomp", fn], fo.Expect(fo.ERROR, log=False))
     else:
         raise ValueError(f"unknown operation {op!r}")
@@ -447,6 +477,207 @@ def worker_main():
     fmu.freeLibrary()
 
 
+
+def worker3_main():
+    """The worker for an FMI 3.0 FMU: the same calls through its raw fmi3 functions."""
+    from fmpy import extract, read_model_description
+
+    job = json.load(sys.stdin)
+    md = read_model_description(job["fmu"])
+    unzip = extract(job["fmu"], tempfile.mkdtemp(prefix="hostile3_"))
+    ident = md.coSimulation.modelIdentifier
+    dll = ctypes.CDLL(str(Path(unzip, "binaries", "x86_64-linux", ident + ".so")))
+    c_void_p, c_int, c_uint, c_size_t, c_double, c_char_p, c_bool = (
+        ctypes.c_void_p, ctypes.c_int, ctypes.c_uint, ctypes.c_size_t, ctypes.c_double,
+        ctypes.c_char_p, ctypes.c_bool)
+    P = ctypes.POINTER
+    LOGGER = ctypes.CFUNCTYPE(None, c_void_p, c_int, c_char_p, c_char_p)
+    getset = lambda t: ([c_void_p, P(c_uint), c_size_t, P(t), c_size_t], c_int)  # noqa: E731
+    sigs = {
+        "fmi3InstantiateCoSimulation": ([c_char_p, c_char_p, c_char_p, c_bool, c_bool, c_bool,
+                                         c_bool, c_void_p, c_size_t, c_void_p, LOGGER, c_void_p],
+                                        c_void_p),
+        "fmi3InstantiateModelExchange": ([c_char_p, c_char_p, c_char_p, c_bool, c_bool, c_void_p,
+                                          LOGGER], c_void_p),
+        "fmi3FreeInstance": ([c_void_p], None),
+        "fmi3SetDebugLogging": ([c_void_p, c_bool, c_size_t, P(c_char_p)], c_int),
+        "fmi3EnterInitializationMode": ([c_void_p, c_bool, c_double, c_double, c_bool, c_double],
+                                        c_int),
+        "fmi3ExitInitializationMode": ([c_void_p], c_int),
+        "fmi3Terminate": ([c_void_p], c_int),
+        "fmi3Reset": ([c_void_p], c_int),
+        "fmi3GetFloat64": getset(c_double), "fmi3SetFloat64": getset(c_double),
+        "fmi3GetInt32": getset(ctypes.c_int32), "fmi3SetInt32": getset(ctypes.c_int32),
+        "fmi3GetBoolean": getset(c_bool), "fmi3SetBoolean": getset(c_bool),
+        "fmi3GetString": getset(c_char_p), "fmi3SetString": getset(c_char_p),
+        "fmi3GetFloat32": getset(ctypes.c_float), "fmi3SetUInt64": getset(ctypes.c_uint64),
+        "fmi3GetFMUState": ([c_void_p, P(c_void_p)], c_int),
+        "fmi3SetFMUState": ([c_void_p, c_void_p], c_int),
+        "fmi3FreeFMUState": ([c_void_p, P(c_void_p)], c_int),
+        "fmi3SerializedFMUStateSize": ([c_void_p, c_void_p, P(c_size_t)], c_int),
+        "fmi3SerializeFMUState": ([c_void_p, c_void_p, c_void_p, c_size_t], c_int),
+        "fmi3DeserializeFMUState": ([c_void_p, c_void_p, c_size_t, P(c_void_p)], c_int),
+        "fmi3GetDirectionalDerivative": ([c_void_p, P(c_uint), c_size_t, P(c_uint), c_size_t,
+                                          P(c_double), c_size_t, P(c_double), c_size_t], c_int),
+        "fmi3GetAdjointDerivative": ([c_void_p, P(c_uint), c_size_t, P(c_uint), c_size_t,
+                                      P(c_double), c_size_t, P(c_double), c_size_t], c_int),
+        "fmi3GetOutputDerivatives": ([c_void_p, P(c_uint), c_size_t, P(ctypes.c_int32),
+                                      P(c_double), c_size_t], c_int),
+        "fmi3EnterEventMode": ([c_void_p], c_int),
+        "fmi3EnterStepMode": ([c_void_p], c_int),
+        "fmi3EnterConfigurationMode": ([c_void_p], c_int),
+        "fmi3GetNumberOfVariableDependencies": ([c_void_p, c_uint, P(c_size_t)], c_int),
+        "fmi3DoStep": ([c_void_p, c_double, c_double, c_bool, P(c_bool), P(c_bool), P(c_bool),
+                        P(c_double)], c_int),
+    }
+    F = {}
+    for name, (argtypes, restype) in sigs.items():
+        f = getattr(dll, name)
+        f.argtypes, f.restype = argtypes, restype
+        F[name] = f
+
+    log = []
+
+    @LOGGER
+    def logger(env, status, category, message):
+        log.append(status)
+
+    res = (str(Path(unzip, "resources")) + os.sep).encode()
+    token = md.instantiationToken.encode()
+    foreign = [bytes.fromhex(h) for h in job.get("foreign", [])]
+    bogus = ctypes.create_string_buffer(64)
+    flags = [c_bool() for _ in range(3)]
+    last = c_double()
+
+    def emit(case, fn, status, values=None):
+        print(json.dumps([case, fn, status, len(log), values]), flush=True)
+        log.clear()
+
+    def arr(ctype, xs):
+        return (ctype * max(1, len(xs)))(*xs)
+
+    for ci, calls in enumerate(job["cases"]):
+        comp = None
+        slots = [ctypes.c_void_p() for _ in range(N_SLOTS)]
+        bslots = {}
+        last_size = 0
+        for call in calls:
+            op = call[0]
+            log.clear()
+            if op == "instantiate":
+                kind = call[1]
+                name = b"" if kind == "noname" else b"hostile"
+                if kind == "modelexchange":
+                    comp = F["fmi3InstantiateModelExchange"](name, token, res, False, True, None,
+                                                             logger)
+                else:
+                    comp = F["fmi3InstantiateCoSimulation"](
+                        name, b"{00000000-0000-0000-0000-000000000000}" if kind == "badguid"
+                        else token, b"resources" if kind == "relative_uri" else res, False, True,
+                        False, False, None, 0, None, logger, None)
+                emit(ci, op, "ok" if comp else "null")
+                if not comp:
+                    break
+            elif op == "free":
+                F["fmi3FreeInstance"](comp)
+                emit(ci, op, None)
+            elif op == "enter3":
+                emit(ci, op, F["fmi3EnterInitializationMode"](comp, *call[1:]))
+            elif op in ("exit", "terminate", "reset"):
+                fn = {"exit": "fmi3ExitInitializationMode", "terminate": "fmi3Terminate",
+                      "reset": "fmi3Reset"}[op]
+                emit(ci, op, F[fn](comp))
+            elif op in ("setReal", "setInteger"):
+                _, vrs, vals, null = call
+                ct = c_double if op == "setReal" else ctypes.c_int32
+                v = None if null == 1 else arr(c_uint, vrs)
+                x = None if null == 2 else arr(ct, vals)
+                fn = "fmi3SetFloat64" if op == "setReal" else "fmi3SetInt32"
+                emit(ci, op, F[fn](comp, v, len(vrs), x, len(vrs) + (null == 3)))
+            elif op in ("getReal", "getInteger"):
+                _, vrs, null = call
+                ct = c_double if op == "getReal" else ctypes.c_int32
+                v = None if null == 1 else arr(c_uint, vrs)
+                x = None if null == 2 else arr(ct, [0] * (len(vrs) + 1))
+                fn = "fmi3GetFloat64" if op == "getReal" else "fmi3GetInt32"
+                st = F[fn](comp, v, len(vrs), x, len(vrs) + (null == 3))
+                emit(ci, op, st, list(x)[:len(vrs)] if st == 0 and x is not None else None)
+            elif op == "noType":
+                _, fn, nvr = call
+                ct = F[fn].argtypes[3]._type_
+                emit(ci, op, F[fn](comp, arr(c_uint, [0]), nvr,
+                                   arr(ct, [None] if ct is c_char_p else [0]), nvr))
+            elif op == "doStep":
+                for b in flags:
+                    b.value = True
+                last.value = -1.0
+                st = F["fmi3DoStep"](comp, call[1], call[2], bool(call[3]),
+                                     *(ctypes.byref(b) for b in flags), ctypes.byref(last))
+                emit(ci, op, st, [int(b.value) for b in flags] + [last.value]
+                     if st in (0, 1, 2) else None)
+            elif op == "getState":
+                emit(ci, op, F["fmi3GetFMUState"](comp, ctypes.byref(slots[call[1]])))
+            elif op == "setState":
+                s = call[1]
+                ptr = ctypes.addressof(bogus) if s == N_SLOTS else slots[s]
+                emit(ci, op, F["fmi3SetFMUState"](comp, ptr))
+            elif op == "freeState":
+                emit(ci, op, F["fmi3FreeFMUState"](comp, ctypes.byref(slots[call[1]])))
+            elif op == "stateSize":
+                size = ctypes.c_size_t()
+                st = F["fmi3SerializedFMUStateSize"](comp, slots[call[1]], ctypes.byref(size))
+                emit(ci, op, st)
+                last_size = size.value
+            elif op == "serialize":
+                _, s, b, size_ok = call
+                n = last_size if size_ok else last_size + 1
+                buf = ctypes.create_string_buffer(max(1, n))
+                st = F["fmi3SerializeFMUState"](comp, slots[s], buf, n)
+                if st == 0:
+                    bslots[b] = buf.raw[:n]
+                emit(ci, op, st)
+            elif op == "deserialize":
+                _, kind, b, s, seed = call
+                data = damaged(kind, bslots.get(b), foreign, seed)
+                if data is None:
+                    st = F["fmi3DeserializeFMUState"](comp, None, 0, ctypes.byref(slots[s]))
+                else:
+                    buf = ctypes.create_string_buffer(data, max(1, len(data)))
+                    st = F["fmi3DeserializeFMUState"](comp, buf, len(data), ctypes.byref(slots[s]))
+                emit(ci, op, st)
+            elif op == "debug":
+                _, on, cats = call
+                if cats is None:
+                    st = F["fmi3SetDebugLogging"](comp, bool(on), 1, None)
+                else:
+                    st = F["fmi3SetDebugLogging"](comp, bool(on), len(cats),
+                                                  arr(c_char_p, [c.encode() for c in cats]))
+                emit(ci, op, st)
+            elif op == "unsupported":
+                fn = call[1]
+                v, d, o = arr(c_uint, [0]), arr(c_double, [1.0]), arr(ctypes.c_int32, [1])
+                if fn in ("fmi3GetDirectionalDerivative", "fmi3GetAdjointDerivative"):
+                    st = F[fn](comp, v, 1, v, 1, d, 1, arr(c_double, [0.0]), 1)
+                elif fn == "fmi3GetOutputDerivatives":
+                    st = F[fn](comp, v, 1, o, d, 1)
+                elif fn == "fmi3GetNumberOfVariableDependencies":
+                    st = F[fn](comp, 0, ctypes.byref(c_size_t()))
+                else:
+                    st = F[fn](comp)
+                emit(ci, op, st)
+            elif op == "nullcomp":
+                fn = call[1]
+                v, d = arr(c_uint, [0]), arr(c_double, [0.0])
+                args = {"fmi3DoStep": (0.0, 0.01, True, *(ctypes.byref(b) for b in flags),
+                                       ctypes.byref(last)),
+                        "fmi3GetFloat64": (v, 1, d, 1), "fmi3SetFloat64": (v, 1, d, 1),
+                        "fmi3GetFMUState": (ctypes.byref(c_void_p()),),
+                        "fmi3EnterInitializationMode": (False, 0.0, 0.0, False, 0.0)}.get(fn, ())
+                emit(ci, op, F[fn](None, *args))
+            else:
+                raise ValueError(call)
+    print(json.dumps(["done"]), flush=True)
+
 def damaged(kind, own, foreign, seed):
     """The bytes a deserialize call gets (None: a NULL pointer)."""
     rng = random.Random(seed)
@@ -487,6 +718,8 @@ def blob_main():
     from fmpy.fmi2 import FMU2Slave
     path = sys.argv[2]
     md = read_model_description(path)
+    if md.fmiVersion.startswith("3"):
+        return blob3_main(path, md)
     fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(path, tempfile.mkdtemp()),
                     modelIdentifier=md.coSimulation.modelIdentifier, instanceName="blob")
     fmu.instantiate()
@@ -501,6 +734,22 @@ def blob_main():
     fmu.freeInstance()
 
 
+
+def blob3_main(path, md):
+    from fmpy import extract
+    from fmpy.fmi3 import FMU3Slave
+    fmu = FMU3Slave(guid=md.instantiationToken, unzipDirectory=extract(path, tempfile.mkdtemp()),
+                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName="blob")
+    fmu.instantiate()
+    fmu.enterInitializationMode(startTime=0.0)
+    fmu.exitInitializationMode()
+    fmu.doStep(0.0, 0.01)
+    s = fmu.getFMUState()
+    print(bytes(fmu.serializeFMUState(s)).hex())
+    fmu.freeFMUState(s)
+    fmu.terminate()
+    fmu.freeInstance()
+
 # ===========================================================================
 # running and judging batches
 # ===========================================================================
@@ -508,17 +757,18 @@ _FOREIGN = {}
 
 
 def foreign_blobs(fmus, name):
-    """Serialised states of the two other FMUs (computed once per process)."""
+    """Serialised states of the two other FMUs (computed once per process and FMU file)."""
     out = []
     for other in FMU_NAMES:
         if other == name:
             continue
-        if other not in _FOREIGN:
-            r = subprocess.run([sys.executable, __file__, "--blob", str(fmus[other])],
+        key = str(fmus[other])
+        if key not in _FOREIGN:
+            r = subprocess.run([sys.executable, __file__, "--blob", key],
                                capture_output=True, text=True, timeout=BATCH_TIMEOUT)
             assert r.returncode == 0, r.stderr[-2000:]
-            _FOREIGN[other] = r.stdout.strip()
-        out.append(_FOREIGN[other])
+            _FOREIGN[key] = r.stdout.strip()
+        out.append(_FOREIGN[key])
     return out
 
 
@@ -565,7 +815,8 @@ def run_batch(fmus, name, cases, spec=None):
     env = dict(os.environ)
     env.pop("PYTHONPATH", None)
     try:
-        r = subprocess.run([sys.executable, __file__, "--worker"], input=json.dumps(job),
+        worker = "--worker3" if spec.fmi == 3 else "--worker"
+        r = subprocess.run([sys.executable, __file__, worker], input=json.dumps(job),
                            capture_output=True, text=True, timeout=BATCH_TIMEOUT, env=env)
         out, rc, err = r.stdout, r.returncode, r.stderr
     except subprocess.TimeoutExpired as e:
@@ -667,6 +918,8 @@ def main(argv=None):
 if __name__ == "__main__":
     if len(sys.argv) > 1 and sys.argv[1] == "--worker":
         worker_main()
+    elif len(sys.argv) > 1 and sys.argv[1] == "--worker3":
+        worker3_main()
     elif len(sys.argv) > 1 and sys.argv[1] == "--blob":
         blob_main()
     else:

@@ -49,9 +49,10 @@ def test_wheel_builds_and_runs_the_fmus(tmp_path):
     exe = venv / "bin" / "auv-harness"
     r = subprocess.run([str(exe), "build"], cwd=work, capture_output=True, text=True, timeout=300, env=env)
     assert r.returncode == 0, r.stdout + r.stderr
-    assert r.stdout.count("fmpy validation: no findings") == 3, r.stdout
+    assert r.stdout.count("fmpy validation: no findings") == 6, r.stdout   # FMI 2.0 and 3.0
     for name in ("AUVController", "AUVPlant", "ReferenceTrajectory"):
         assert (work / "build" / f"{name}.fmu").is_file()
+        assert (work / "build" / "fmi3" / f"{name}.fmu").is_file()
     # the installed copy was used, not this source tree
     where = subprocess.run([str(py), "-c", "import fmubuild.specs as s; print(s.ROOT)"], cwd=work,
                            capture_output=True, text=True, env=env)
@@ -60,3 +61,8 @@ def test_wheel_builds_and_runs_the_fmus(tmp_path):
                        cwd=work, capture_output=True, text=True, timeout=300, env=env)
     assert r.returncode == 0, r.stdout + r.stderr
     assert "case 1, Proposed" in r.stdout
+    r = subprocess.run([str(exe), "run", "--case", "1", "--T", "1", "--fmi", "3", "--out",
+                        str(work / "runs")], cwd=work, capture_output=True, text=True, timeout=300,
+                       env=env)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "case 1, Proposed" in r.stdout and "_fmi3.csv" in r.stdout
