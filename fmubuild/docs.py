@@ -102,6 +102,9 @@ FMI3_NAMES = (
     ("fmi2SetupExperiment", "fmi3EnterInitializationMode"),
     ("GUID", "instantiation token"),
     ("FMI 2.0", "FMI 3.0"), ("fmi2", "fmi3"), ("linux64", "x86_64-linux"),
+    # importers of FMI 2.0 only (libcosim reads FMI 1.0 and 2.0)
+    ("(fmpy, PyFMI, libcosimpy)", "(fmpy)"), ("MWORKS, libcosim, C programs", "MWORKS, C programs"),
+    ("(C programs, libcosim, OMSimulator, ...)", "(C programs, OMSimulator, ...)"),
 )
 
 FMI3_HTML = """

@@ -1,6 +1,7 @@
 """Worker of tests/test_python_versions.py: the closed loop of the three FMUs
 through fmpy alone (no numpy, no project code), runnable by any CPython with
-fmpy installed.
+fmpy installed; the FMUs may be FMI 2.0 or FMI 3.0 (``fmpy.fmi3.FMU3Slave``, the
+same calls in FMI 3.0 terms).
 
     python fmpy_loop.py < {"fmus": {...}, "params": {...}, "steps": N, "h": h}
 
@@ -22,6 +23,7 @@ import tempfile
 
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
+from fmpy.fmi3 import FMU3Slave
 
 STATE = ("x", "y", "z", "theta", "psi", "u", "v", "w", "q", "r")
 TRUE = ("tau_du", "tau_dv", "tau_dw", "tau_dq", "tau_dr")
@@ -35,21 +37,32 @@ class Instance:
         self.md = read_model_description(path)
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
         self.dir = extract(path, tempfile.mkdtemp(prefix="fmpy_loop_"))
-        self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self.dir,
-                             modelIdentifier=self.md.coSimulation.modelIdentifier,
-                             instanceName=name)
+        self.fmi3 = self.md.fmiVersion.startswith("3")
+        # older fmpy (0.3.21, the last for CPython 3.9) reads the instantiation token into guid
+        token = getattr(self.md, "instantiationToken", None) or self.md.guid
+        cls, guid = ((FMU3Slave, token) if self.fmi3 else
+                     (FMU2Slave, self.md.guid))
+        self.fmu = cls(guid=guid, unzipDirectory=self.dir,
+                       modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
         self.fmu.instantiate()
+        f = self.fmu
+        self.get_real, self.set_real, self.set_int = (
+            (f.getFloat64, f.setFloat64, f.setInt32) if self.fmi3 else
+            (f.getReal, f.setReal, f.setInteger))
 
     def refs(self, names):
         return [self.vr[n] for n in names]
 
     def setup(self, params):
-        self.fmu.setupExperiment(startTime=0.0)
-        self.fmu.enterInitializationMode()
+        if self.fmi3:
+            self.fmu.enterInitializationMode(startTime=0.0)
+        else:
+            self.fmu.setupExperiment(startTime=0.0)
+            self.fmu.enterInitializationMode()
         if params.get("real"):
-            self.fmu.setReal(self.refs(params["real"]), list(params["real"].values()))
+            self.set_real(self.refs(params["real"]), list(params["real"].values()))
         if params.get("integer"):
-            self.fmu.setInteger(self.refs(params["integer"]), list(params["integer"].values()))
+            self.set_int(self.refs(params["integer"]), list(params["integer"].values()))
 
     def close(self):
         self.fmu.terminate()
@@ -67,19 +80,19 @@ def main():
     cin_vr, cout_vr, tau_vr = ctl.refs(STATE + REF), ctl.refs(CTL), plant.refs(("X", "M", "N"))
     for inst, key in ((ctl, "controller"), (plant, "plant"), (traj, "trajectory")):
         inst.setup(job["params"][key])
-    meas, ref = plant.fmu.getReal(meas_vr), traj.fmu.getReal(ref_vr)
-    ctl.fmu.setReal(cin_vr, meas[:10] + ref)
-    plant.fmu.setReal(tau_vr, ctl.fmu.getReal(cout_vr)[:3])
+    meas, ref = plant.get_real(meas_vr), traj.get_real(ref_vr)
+    ctl.set_real(cin_vr, meas[:10] + ref)
+    plant.set_real(tau_vr, ctl.get_real(cout_vr)[:3])
     for inst in (traj, plant, ctl):
         inst.fmu.exitInitializationMode()
     rows = []
     for k in range(n):
         t = k * h
-        meas, ref = plant.fmu.getReal(meas_vr), traj.fmu.getReal(ref_vr)
-        ctl.fmu.setReal(cin_vr, meas[:10] + ref)
+        meas, ref = plant.get_real(meas_vr), traj.get_real(ref_vr)
+        ctl.set_real(cin_vr, meas[:10] + ref)
         ctl.fmu.doStep(t, h)
-        out = ctl.fmu.getReal(cout_vr)
-        plant.fmu.setReal(tau_vr, out[:3])
+        out = ctl.get_real(cout_vr)
+        plant.set_real(tau_vr, out[:3])
         plant.fmu.doStep(t, h)
         traj.fmu.doStep(t, h)
         rows.append([t] + list(meas) + list(ref) + list(out))

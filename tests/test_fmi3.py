@@ -116,6 +116,7 @@ def test_fmu_files(fmus3, model):
     for text in (doc, deps):
         assert "fmi2" not in text and "FMI 2.0" not in text.replace("FMI 2.0 FMU", "")
         assert "fmi3InstantiateCoSimulation" in text and "x86_64-linux" in text
+        assert "libcosimpy" not in text and "PyFMI" not in text      # FMI 2.0 importers only
     assert "Int32" in doc and "fmi3DoStep" in doc and "lastSuccessfulTime" in doc
     nm = shutil.which("nm")
     if nm is None:

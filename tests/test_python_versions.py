@@ -9,6 +9,8 @@ supported libpython into a host without Python:
   (pyenv's, or ``python3.X`` on PATH; a missing one is skipped with the
   reason), bit for bit equal to the same script under this interpreter and to
   the harness's own master; plus fmpy threads instantiating at once in each;
+* the same closed loop of the FMI 3.0 FMUs (``build/fmi3/``) in each, equal to the
+  FMI 2.0 loop bit for bit;
 * the threaded C host (``tests/c_host/thread_host.c``) with each libpython
   (``AUVFMU_LIBPYTHON``), equal to its run with the build's libpython;
 * an unsupported libpython (3.8, where installed) refused with a message that
@@ -143,6 +145,21 @@ def test_closed_loop_in_python(version, loops):
         print(f"CPython {res['python']}, case {key[0]} {key[1]}: {len(res['rows'])} steps, "
               f"{diff} values differ from CPython {sys.version.split()[0]}")
         assert res["rows"] == rows, f"CPython {version}, {key}: {diff} values differ"
+
+
+@pytest.mark.parametrize("version", ("{}.{}".format(*sys.version_info[:2]),) + OTHER_VERSIONS)
+def test_fmi3_closed_loop_in_python(version, loops, fmus3):
+    """The FMI 3.0 FMUs in fmpy_loop.py under each CPython: the FMI 2.0 loop's rows."""
+    py = sys.executable if sys.version.startswith(version + ".") else venv_python(version)
+    names = {"controller": "AUVController", "plant": "AUVPlant", "trajectory": "ReferenceTrajectory"}
+    for key, (job, _, rows) in loops.items():
+        job3 = dict(job, fmus={n: str(fmus3[m]) for n, m in names.items()})
+        res = run_loop(py, job3)
+        assert res["python"].startswith(version + "."), res["python"]
+        diff = sum(a != b for ra, rb in zip(res["rows"], rows) for a, b in zip(ra, rb))
+        print(f"CPython {res['python']}, FMI 3.0, case {key[0]} {key[1]}: {len(res['rows'])} "
+              f"steps, {diff} values differ from the FMI 2.0 loop")
+        assert res["rows"] == rows, f"CPython {version}, FMI 3.0, {key}: {diff} values differ"
 
 
 @pytest.mark.parametrize("version", OTHER_VERSIONS)
