@@ -104,7 +104,9 @@ class Slave:
                 self.get_real, self.set_real = self.fmu.getReal, self.fmu.setReal
                 self._get_int, self._set_int = self.fmu.getInteger, self.fmu.setInteger
             else:
-                self.fmu = FMU3Slave(guid=self.md.instantiationToken, unzipDirectory=self._dir,
+                # older fmpy (0.3.21) reads the instantiation token into guid
+                token = getattr(self.md, "instantiationToken", None) or self.md.guid
+                self.fmu = FMU3Slave(guid=token, unzipDirectory=self._dir,
                                      modelIdentifier=self.md.coSimulation.modelIdentifier,
                                      instanceName=self.name)
                 self.fmu.instantiate(loggingOn=True, logMessage=self._log3)
