@@ -359,3 +359,23 @@ def test_c_host_threads_fmi3_equal_serial_and_fmi2(fmus, fmus3, hosts, tmp_path)
     print(f"FMI 3.0 C host, 3 threads x the three FMUs behind a barrier: {len(runs)} fresh "
           f"processes, {len(bad)} differ from the serial run")
     assert not bad, bad[0]
+
+
+@pytest.mark.skipif(shutil.which("valgrind") is None,
+                    reason="valgrind is not installed (apt-get install valgrind)")
+def test_c_host_threads_fmi3_under_valgrind(fmus3, hosts, tmp_path):
+    """The three FMI 3.0 FMUs instantiated at once from three threads, 50 steps each,
+    under memcheck: no error (``PYTHONMALLOC=malloc`` lets valgrind track CPython's
+    allocations; the suppressions of tests/valgrind.supp)."""
+    cfg = _config(fmus3, 3, tmp_path)
+    cfg.write_text(cfg.read_text().replace("steps 600", "steps 50"))
+    env = clean_env()
+    env["PYTHONMALLOC"] = "malloc"
+    r = subprocess.run(["valgrind", "--error-exitcode=99",
+                        f"--suppressions={HERE / 'valgrind.supp'}", str(hosts[3]), str(cfg),
+                        "parallel"], capture_output=True, text=True, timeout=900, env=env)
+    summary = re.findall(r"ERROR SUMMARY: (\d+) errors", r.stderr)
+    print(f"valgrind, FMI 3.0, 3 threads: exit {r.returncode}, "
+          f"{summary[-1] if summary else '?'} errors")
+    assert summary and summary[-1] == "0", r.stderr[-6000:]
+    assert r.returncode == 0 and len(r.stdout.splitlines()) == 3, r.stderr[-3000:]
