@@ -8,7 +8,10 @@ a folder of its own (as ``fmpy.simulate_fmu`` does), creates an
 instantiates, then takes 1000 steps of 0.01 s with the inputs
 ``start + a sin(0.37 (k + 1) (j + 1))`` (as tests/c_host/thread_host.c),
 frees the instance and unloads the library. In serial mode the threads run
-one after another. Prints a JSON list: per thread, the SHA-256 of every
+one after another. The model descriptions are read before the threads start:
+fmpy's ``read_model_description`` validates with lxml's XML Schema, whose parsing
+is not thread-safe (parallel runs failed now and then with ``XMLSchemaParseError``
+before any FMU call); the race under test is the FMUs' instantiation. Prints a JSON list: per thread, the SHA-256 of every
 output after every step. Exits non-zero on any FMI error.
 """
 import hashlib
@@ -26,8 +29,7 @@ from fmpy.fmi2 import FMU2Slave
 STEPS = 1000
 
 
-def work(path, index, barrier, results):
-    md = read_model_description(path)
+def work(path, md, index, barrier, results):
     ins = [v for v in md.modelVariables if v.causality == "input"]
     in_vr = [v.valueReference for v in ins]
     start = [float(v.start) for v in ins]
@@ -70,8 +72,9 @@ def main():
         except BaseException as e:  # report, and make the process fail
             errors.append(f"{type(e).__name__}: {e}")
 
+    mds = {p: read_model_description(p) for p in set(paths)}   # in this thread (see above)
     barrier = threading.Barrier(len(paths), timeout=60) if mode == "parallel" else None
-    threads = [threading.Thread(target=guarded, args=(p, i, barrier, results))
+    threads = [threading.Thread(target=guarded, args=(p, mds[p], i, barrier, results))
                for i, p in enumerate(paths)]
     for t in threads:
         t.start()
