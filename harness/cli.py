@@ -144,11 +144,12 @@ def _slug(value):
     return re.sub(r"[^A-Za-z0-9.+-]", "-", text)
 
 
-def run_stem(spec, tag="", master="fmpy"):
+def run_stem(spec, tag="", master="fmpy", fmi=2):
     """The file stem of a CLI run: ``run_name`` plus every ``--set`` value, a
-    non-default ``h`` or ``T``, a non-default scheme and a master other than fmpy,
-    e.g. ``case2_NTSMC_remus100_o=2_plant.m1=230_T30`` or ``case1_Proposed_benchmark_libcosim``
-    (libcosim always steps Jacobi, so its name carries the master only)."""
+    non-default ``h`` or ``T``, a non-default scheme, a master other than fmpy and
+    FMI 3.0 FMUs (``fmi3``), e.g. ``case2_NTSMC_remus100_o=2_plant.m1=230_T30`` or
+    ``case1_Proposed_benchmark_libcosim`` (libcosim always steps Jacobi, so its name
+    carries the master only)."""
     parts = [run_name(spec.case, spec.method, spec.preset)]
     for fmu, prefix in (("controller", ""), ("plant", "plant."), ("trajectory", "trajectory.")):
         for k, v in sorted(getattr(spec, fmu).items()):
@@ -164,6 +165,8 @@ def run_stem(spec, tag="", master="fmpy"):
         parts.append(master)
     elif spec.scheme != "gauss-seidel":
         parts.append(spec.scheme)
+    if fmi != 2:
+        parts.append(f"fmi{fmi}")
     if tag:
         parts.append(_slug(tag))
     stem = "_".join(parts)
@@ -219,10 +222,13 @@ def cmd_run(args):
                    dynamic_ncols=True, file=sys.stderr)
     try:
         if args.master == "libcosim":
+            if args.fmi == 3:
+                raise CLIError("--master libcosim runs FMI 2.0 FMUs only (libcosim reads FMI 1.0 "
+                               "and 2.0); use --fmi 2, or the fmpy master for --fmi 3")
             from .cosim.osp import run_libcosim
             res = run_libcosim(spec, args.fmus)
         else:
-            with CoSimulation(args.fmus) as sim:
+            with CoSimulation(args.fmus, fmi=args.fmi) as sim:
                 res = sim.run(spec, progress=None if bar is None else (lambda k, n: bar.update(k - bar.n)))
     except FMUError as e:
         raise CLIError(_fmu_rejection(e)) from None
@@ -230,7 +236,7 @@ def cmd_run(args):
         if bar is not None:
             bar.close()
     m = run_metrics(res)
-    csv = claim_path(out, run_stem(spec, args.tag, args.master))
+    csv = claim_path(out, run_stem(spec, args.tag, args.master, args.fmi))
     res.write_csv(csv)
     m["csv"] = str(csv)
     doc = json.dumps(m, indent=1, default=str)
@@ -282,6 +288,9 @@ def add_run(sub):
                    help="default: gauss-seidel (fmpy master), jacobi (libcosim)")
     r.add_argument("--master", default="fmpy", choices=["fmpy", "libcosim"],
                    help="fmpy: the harness's own master; libcosim: OSP's (harness/cosim/osp.py)")
+    r.add_argument("--fmi", type=int, default=2, choices=[2, 3],
+                   help="FMI version of the FMUs: 2 (the FMUs' folder) or 3 (its fmi3/ sub-folder, "
+                        "which make fmus writes); the results are the same bit for bit (default 2)")
     r.add_argument("--out", default=RUN_OUT,
                    help=f"folder of the CSV (default {RUN_OUT}; an existing file is never replaced)")
     r.add_argument("--tag", default="", help="suffix of the CSV name")
