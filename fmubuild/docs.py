@@ -179,6 +179,8 @@ OSP_GROUPS = {
         ("LinearDisplacement", "reference_position", ("x_r", "y_r", "z_r")),
         ("LinearVelocity", "reference_velocity", ("xd_r", "yd_r", "zd_r")),
         ("LinearAcceleration", "reference_acceleration", ("xdd_r", "ydd_r", "zdd_r")),
+        ("Force", "applied_force", ("X_applied",)),
+        ("Torque", "applied_torque", ("M_applied", "N_applied")),
         ("Force", "force", ("X",)),
         ("Torque", "torque", ("M", "N")),
         ("Force", "disturbance_force_estimate", ("tau_du_hat",)),

@@ -17,10 +17,11 @@ from dataclasses import asdict
 
 from fmislave import Model, StepRejected, TableSlave
 from auvctl.controller import Controller, ControllerState
-from auvctl.params import (INPUTS, OUTPUTS, PARAMETERS, ControllerParams, levant_warnings,
-                           validate_params)
+from auvctl.params import (INPUTS, N_MEASUREMENT, N_REFERENCE, OUTPUTS, PARAMETERS,
+                           ControllerParams, levant_warnings, validate_params)
 
-N_MEAS = 10
+N_MEAS = N_MEASUREMENT
+N_IN = N_MEASUREMENT + N_REFERENCE   # then X_applied, M_applied, N_applied
 #: Largest communication step [s] the sampled-data law is run with (its filters
 #: have time constants of 0.1 s; a longer step is refused, not extrapolated).
 H_MAX = 1.0
@@ -34,7 +35,7 @@ H_MIN = 1e-6
 def initial_outputs(inputs, params, t0=0.0):
     """Outputs in initialization mode: ``tau_0`` from the initial inputs,
     no state advanced (SPEC section 4)."""
-    return tuple(Controller(params).evaluate(inputs[:N_MEAS], inputs[N_MEAS:]))
+    return tuple(Controller(params).evaluate(inputs[:N_MEAS], inputs[N_MEAS:N_IN], inputs[N_IN:]))
 
 
 class _Stepper:
@@ -47,7 +48,7 @@ class _Stepper:
                                f"[{H_MIN}, {H_MAX}] s")
         # Controller.step raises ValueError (and keeps its state) for a non-finite
         # input, output or advanced state: the FMI layer turns it into fmi2Discard
-        return self.ctl.step(u[:N_MEAS], u[N_MEAS:], h)
+        return self.ctl.step(u[:N_MEAS], u[N_MEAS:N_IN], h, u[N_IN:])
 
     def reconfigure(self, params):
         self.ctl.params = params
@@ -69,7 +70,7 @@ def _restore(state, t0):
     st = ControllerState.from_dict(state["controller"])
     if not (isinstance(st.k, int) and st.k >= 0 and isinstance(st.h_prev, float)):
         raise ValueError("step counter or previous step invalid")
-    for name in ("v_d_prev", "v_df", "z1", "z2", "nu_hat", "D", "pred"):
+    for name in ("v_d_prev", "v_df", "z1", "z2", "nu_hat", "D", "pred", "xi", "nu_prev", "f_prev"):
         x = getattr(st, name)
         if not (isinstance(x, list) and len(x) == 3 and all(isinstance(a, float) for a in x)):
             raise ValueError(f"controller state {name} = {x!r} is not three floats")

@@ -75,7 +75,7 @@ def _structured(names, rows):
 def record(fmu_dir):
     """``{model: {file name: bytes}}``: the reference files of the FMUs in ``fmu_dir``."""
     from fmpy import read_model_description, simulate_fmu
-    from .master import CoSimulation, RunSpec
+    from .master import COLUMNS, CoSimulation, RunSpec
     fmu_dir = Path(fmu_dir)
     with CoSimulation(fmu_dir) as sim:
         loop = sim.run(RunSpec(case=1, method="Proposed", T=STOP_TIME, h=STEP))
@@ -89,9 +89,10 @@ def record(fmu_dir):
         outputs = [v.name for v in md.modelVariables if v.causality == "output"]
         out = {}
         signals = None
-        if model == "AUVController":
-            names = ["time"] + inputs
-            rows = loop.columns(names)
+        if model == "AUVController":   # X_applied, M_applied, N_applied: the loop's
+            names = ["time"] + inputs    # applied force where recorded, else 0 (unread by default)
+            rows = np.column_stack([loop.columns([n]) if n in COLUMNS
+                                    else np.zeros((len(loop.data), 1)) for n in names])
         elif model == "AUVPlant":      # the loop's command; no external disturbance
             names = ["time"] + inputs
             rows = np.column_stack([loop.columns(["time", "X", "M", "N"]),

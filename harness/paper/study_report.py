@@ -59,13 +59,14 @@ def r_d_terms(res, k=0):
     that sample, with the run's controller parameters (``k_psi``, ``yaw_reference_term``)."""
     from auvctl.controller import PAPER_LITERAL
     from auvctl.kinematic import kinematic_law
-    from auvctl.params import INPUT_NAMES, ControllerParams
+    from auvctl.params import INPUT_NAMES, N_MEASUREMENT, N_REFERENCE, ControllerParams
     spec = res.spec
     p = ControllerParams(**{**PRESETS[spec.preset], "method": METHODS[spec.method],
                             **spec.controller})
-    inputs = [float(res.column(n)[k]) for n in INPUT_NAMES]
+    inputs = [float(res.column(n)[k]) for n in INPUT_NAMES[:N_MEASUREMENT + N_REFERENCE]]
     return kinematic_law((p.k_x, p.k_y, p.k_z, p.k_theta, p.k_psi, p.o),
-                         p.yaw_reference_term == PAPER_LITERAL, inputs[:10], inputs[10:],
+                         p.yaw_reference_term == PAPER_LITERAL, inputs[:N_MEASUREMENT],
+                         inputs[N_MEASUREMENT:],
                          yaw_terms=True)
 
 

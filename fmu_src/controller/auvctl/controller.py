@@ -25,8 +25,9 @@ import math
 
 from auvmodel.vehicle import coefficients, drift
 from .dsc import filter_advance, filter_decay, filter_rate
-from .kinematic import kinematic_law
-from .laws import bdsc_eso, bsmc, ntsmc, saturate
+from .kinematic import kinematic_law, kinematic_law_bounded
+from .laws import (anti_windup_advance, anti_windup_constants, anti_windup_inputs, bdsc_eso, bsmc,
+                   ntsmc, saturate)
 from .observers import (eso_advance, sto_advance_explicit, sto_correct_implicit,
                         sto_implicit_constants, sto_predict)
 from .params import (INPUT_NAMES, METHODS, OUTPUT_NAMES, ControllerParams, method_gains,
@@ -37,19 +38,22 @@ __all__ = ["Controller", "ControllerOutput", "ControllerState"]
 BSMC, BDSC_ESO, NTSMC, PROPOSED = (METHODS[m] for m in ("BSMC", "BDSC_ESO", "NTSMC", "Proposed"))
 IMPLICIT = 2
 PAPER_LITERAL = 2
+COMPENSATED = 2      # kinematic_law
+ANTI_WINDUP = 2      # saturation_handling
+APPLIED = 2          # observer_force
 _ZEROS = (0.0, 0.0, 0.0)
 _isfinite, _sin, _sum = math.isfinite, math.sin, sum
 _new_output = tuple.__new__
 
 
-def _check_inputs(measurement, reference):
+def _check_inputs(measurement, reference, applied=_ZEROS):
     """Refuse non-finite inputs, naming the first one: ``ValueError``."""
     try:
-        finite = _isfinite(_sum(measurement) + _sum(reference))
+        finite = _isfinite(_sum(measurement) + _sum(reference) + _sum(applied))
     except TypeError:
         finite = False
     if not finite:  # find and name the offending input (or overflow only)
-        for name, value in zip(INPUT_NAMES, (*measurement, *reference)):
+        for name, value in zip(INPUT_NAMES, (*measurement, *reference, *applied)):
             if not _isfinite(value):
                 raise ValueError(f"input {name} = {value!r} is not finite")
 
@@ -99,7 +103,13 @@ class ControllerState:
         STO states of (21): velocity estimate and ``Delta_hat``.
     pred : list of float
         Implicit STO: prediction ``nu_hat + h (f + tau/M + D)`` made at the
-        end of the previous step.
+        end of the previous step (``observer_force = 1``).
+    xi : list of float
+        Anti-windup auxiliary state of :func:`auvctl.laws.anti_windup_advance`
+        (``saturation_handling = 2``) [m/s, rad/s].
+    nu_prev, f_prev : list of float
+        ``nu_{k-1}`` and ``f0_{k-1}`` (``observer_force = 2``: the observers
+        advance over ``[t_{k-1}, t_k]`` at step k, with the applied force).
     """
 
     k: int = 0
@@ -111,6 +121,9 @@ class ControllerState:
     nu_hat: list = _triple()
     D: list = _triple()
     pred: list = _triple()
+    xi: list = _triple()
+    nu_prev: list = _triple()
+    f_prev: list = _triple()
 
     def to_dict(self):
         """Plain-``dict`` copy (JSON-serialisable, floats exact)."""
@@ -161,6 +174,11 @@ class Controller:
         self._T = (p.T_u, p.T_q, p.T_r)
         self._limits = (p.X_max, p.M_max, p.N_max)
         self._limited = any(lim > 0.0 for lim in self._limits)
+        self._bounded = p.kinematic_law == COMPENSATED
+        self._bounds = (p.u_d_max, p.q_d_max, p.r_d_max, p.Delta_los)
+        self._anti_windup = p.saturation_handling == ANTI_WINDUP and self._limited
+        self._k_xi = p.k_xi
+        self._applied = p.observer_force == APPLIED
         self._k1 = method_gains(p, "k1")
         self._k2 = method_gains(p, "k2")
         if m in (NTSMC, PROPOSED):
@@ -174,14 +192,14 @@ class Controller:
         C = Controller
         self._kernel = {BSMC: C._step_bsmc, BDSC_ESO: C._step_bdsc_eso,
                         NTSMC: C._step_ntsmc, PROPOSED: C._step_proposed}[m]
-        self._decay_h = self._sto_h = None   # constants cached per step size
+        self._decay_h = self._sto_h = self._aw_h = None   # constants cached per step size
 
     def reset(self):
         """Return to the state before the first step (k = 0)."""
         self.state = ControllerState()
 
     # ------------------------------------------------------------------
-    def step(self, measurement, reference, h):
+    def step(self, measurement, reference, h, applied=_ZEROS):
         """Compute ``tau_k`` from the inputs at ``t_k``, then advance to ``t_k + h``.
 
         Parameters
@@ -193,6 +211,10 @@ class Controller:
             [m, m/s, m/s^2].
         h : float
             Communication step [s], > 0.
+        applied : sequence of 3 float, optional
+            ``(X_applied, M_applied, N_applied)`` [N, N.m, N.m]: the force the plant
+            applied over ``[t_{k-1}, t_k]``, read by the observers with
+            ``observer_force = 2`` (ignored at k = 0 and with ``observer_force = 1``).
 
         Returns
         -------
@@ -207,18 +229,18 @@ class Controller:
         if not (h > 0.0 and _isfinite(h)):
             raise ValueError(f"communication step h = {h!r} must be finite and > 0")
         try:
-            finite = _isfinite(_sum(measurement) + _sum(reference))
+            finite = _isfinite(_sum(measurement) + _sum(reference) + _sum(applied))
         except TypeError:
             finite = False
         if not finite:
-            _check_inputs(measurement, reference)
-        return self._kernel(self, measurement, reference, h)
+            _check_inputs(measurement, reference, applied)
+        return self._kernel(self, measurement, reference, applied, h)
 
-    def evaluate(self, measurement, reference):
+    def evaluate(self, measurement, reference, applied=_ZEROS):
         """``tau_k`` and outputs for the current inputs without changing the
         state (initialization mode, SPEC section 4)."""
-        _check_inputs(measurement, reference)
-        return self._kernel(self, measurement, reference, None)
+        _check_inputs(measurement, reference, applied)
+        return self._kernel(self, measurement, reference, applied, None)
 
     # ------------------------------------------------------------------
     # One stepper per method, each the composition of SPEC section 4:
@@ -237,67 +259,106 @@ class Controller:
             self._decay_h = h
         return self._decay_exp
 
-    def _step_bsmc(self, measurement, reference, h):
+    def _xi_next(self, tau_l, tau, h):
+        """Anti-windup state at ``t_k + h`` (:func:`~auvctl.laws.anti_windup_advance`),
+        refused if not finite (before any state is written)."""
+        if h != self._aw_h:
+            self._aw_c = anti_windup_constants(self._k_xi, h)
+            self._aw_h = h
+        xi = anti_windup_advance(self.state.xi, tau_l, tau, self._M, self._aw_c)
+        if not _isfinite(_sum(xi)):
+            _refuse_state()
+        return xi
+
+    def _step_bsmc(self, measurement, reference, applied, h):
         """BSMC, eq. (A1): ``v_ref = v_d``, ``v_ref'`` the backward difference of ``v_d``."""
         st, M = self.state, self._M
         # 1. errors (4), virtual velocities (7), model drift f0 of (3)
-        v_d, errors = kinematic_law(self._kin, self._literal_yaw, measurement, reference)
+        if self._bounded:
+            v_d, errors = kinematic_law_bounded(self._kin, self._bounds, self._literal_yaw,
+                                                measurement, reference)
+        else:
+            v_d, errors = kinematic_law(self._kin, self._literal_yaw, measurement, reference)
         x, y, z, theta, psi, u, v, w, q, r = measurement
         nu = (u, q, r)
         f = drift(self._vehicle, u, v, w, q, r, _sin(theta))
         # 3.-4. reference velocity v_d, its backward difference, law and force (no step 2)
-        s, tau = bsmc(nu, v_d, None if st.k == 0 else st.v_d_prev, st.h_prev, f, self._k1,
-                      self._k2, M)
-        if self._limited:
-            tau = saturate(tau, self._limits)
+        nu_l, f_l = anti_windup_inputs(nu, f, st.xi, self._k_xi) if self._anti_windup else (nu, f)
+        s, tau_l = bsmc(nu_l, v_d, None if st.k == 0 else st.v_d_prev, st.h_prev, f_l, self._k1,
+                        self._k2, M)
+        tau = saturate(tau_l, self._limits) if self._limited else tau_l
         out = _new_output(ControllerOutput, (*tau, 0.0, 0.0, 0.0, *v_d, *v_d, *errors, *s))
         if not _isfinite(_sum(out)):   # outputs of SPEC 6; tau_d_hat = M x estimate
             out = _checked(out, measurement, reference)
         # 5. advance
         if h is not None:
+            xi = self._xi_next(tau_l, tau, h) if self._anti_windup else None
             st.v_d_prev[:] = v_d
+            if xi is not None:
+                st.xi[:] = xi
             st.h_prev = h
             st.k += 1
         return out
 
-    def _step_bdsc_eso(self, measurement, reference, h):
+    def _step_bdsc_eso(self, measurement, reference, applied, h):
         """BDSC-ESO, eqs. (A2)-(A4): DSC filters (10)-(13) and the ESO (A3)."""
         st, M = self.state, self._M
         first = st.k == 0
         # 1. errors (4), virtual velocities (7), model drift f0 of (3)
-        v_d, errors = kinematic_law(self._kin, self._literal_yaw, measurement, reference)
+        if self._bounded:
+            v_d, errors = kinematic_law_bounded(self._kin, self._bounds, self._literal_yaw,
+                                                measurement, reference)
+        else:
+            v_d, errors = kinematic_law(self._kin, self._literal_yaw, measurement, reference)
         x, y, z, theta, psi, u, v, w, q, r = measurement
         nu = (u, q, r)
         f = drift(self._vehicle, u, v, w, q, r, _sin(theta))
-        # 2. observer: the ESO corrects in step 5 (at k = 0: z1 = nu, z2 = 0)
-        z1, z2 = (nu, _ZEROS) if first else (tuple(st.z1), tuple(st.z2))
+        # 2. observer: the ESO corrects in step 5 (at k = 0: z1 = nu, z2 = 0); with the
+        #    applied force, it advances here over [t_{k-1}, t_k] instead
+        if first:
+            z1, z2 = nu, _ZEROS
+        elif self._applied:
+            z1, z2 = eso_advance(st.z1, st.z2, st.nu_prev, st.f_prev, applied, M, st.h_prev,
+                                 self._lambda1, self._lambda2)
+        else:
+            z1, z2 = tuple(st.z1), tuple(st.z2)
         # 3. reference velocity: DSC filter state (at k = 0: v_df = v_d)
         v_ref = v_d if first else tuple(st.v_df)
         v_ref_dot = filter_rate(v_d, v_ref, self._T)
         # 4. law and force
-        s, tau = bdsc_eso(nu, v_ref, v_ref_dot, f, z2, self._k1, self._k2, M)
-        if self._limited:
-            tau = saturate(tau, self._limits)
+        nu_l, f_l = anti_windup_inputs(nu, f, st.xi, self._k_xi) if self._anti_windup else (nu, f)
+        s, tau_l = bdsc_eso(nu_l, v_ref, v_ref_dot, f_l, z2, self._k1, self._k2, M)
+        tau = saturate(tau_l, self._limits) if self._limited else tau_l
         out = _new_output(ControllerOutput, (*tau, M[0] * z2[0], M[1] * z2[1], M[2] * z2[2],
                                                  *v_d, *v_ref, *errors, *s))
         if not _isfinite(_sum(out)):   # outputs of SPEC 6; tau_d_hat = M x estimate
             out = _checked(out, measurement, reference)
         # 5. advance
         if h is not None:
+            xi = self._xi_next(tau_l, tau, h) if self._anti_windup else None
             v_df = filter_advance(v_d, v_ref, self._decay(h))
-            z1, z2 = eso_advance(z1, z2, nu, f, tau, M, h, self._lambda1, self._lambda2)
+            if self._applied:   # keep z_k, nu_k, f_k: step k+1 advances with the applied force
+                st.nu_prev[:], st.f_prev[:] = nu, f
+            else:
+                z1, z2 = eso_advance(z1, z2, nu, f, tau, M, h, self._lambda1, self._lambda2)
             if not _isfinite(_sum(z2, _sum(z1, _sum(v_df)))):
                 _refuse_state()
             st.v_df[:], st.z1[:], st.z2[:] = v_df, z1, z2
+            if xi is not None:
+                st.xi[:] = xi
             st.h_prev = h
             st.k += 1
         return out
 
-    def _step_ntsmc(self, measurement, reference, h):
+    def _step_ntsmc(self, measurement, reference, applied, h):
         """NTSMC, eqs. (A5)-(A6): DSC filters (10)-(13), no observer."""
         st, M = self.state, self._M
         # 1. errors (4), virtual velocities (7), model drift f0 of (3)
-        v_d, errors = kinematic_law(self._kin, self._literal_yaw, measurement, reference)
+        if self._bounded:
+            v_d, errors = kinematic_law_bounded(self._kin, self._bounds, self._literal_yaw,
+                                                measurement, reference)
+        else:
+            v_d, errors = kinematic_law(self._kin, self._literal_yaw, measurement, reference)
         x, y, z, theta, psi, u, v, w, q, r = measurement
         nu = (u, q, r)
         f = drift(self._vehicle, u, v, w, q, r, _sin(theta))
@@ -305,30 +366,37 @@ class Controller:
         v_ref = v_d if st.k == 0 else tuple(st.v_df)
         v_ref_dot = filter_rate(v_d, v_ref, self._T)
         # 4. law and force
-        s, tau = ntsmc(nu, v_ref, v_ref_dot, f, None, self._k_v, self._p, self._k1, self._k2,
-                       self._q, M)
-        if self._limited:
-            tau = saturate(tau, self._limits)
+        nu_l, f_l = anti_windup_inputs(nu, f, st.xi, self._k_xi) if self._anti_windup else (nu, f)
+        s, tau_l = ntsmc(nu_l, v_ref, v_ref_dot, f_l, None, self._k_v, self._p, self._k1,
+                         self._k2, self._q, M)
+        tau = saturate(tau_l, self._limits) if self._limited else tau_l
         out = _new_output(ControllerOutput, (*tau, 0.0, 0.0, 0.0, *v_d, *v_ref, *errors, *s))
         if not _isfinite(_sum(out)):   # outputs of SPEC 6; tau_d_hat = M x estimate
             out = _checked(out, measurement, reference)
         # 5. advance
         if h is not None:
+            xi = self._xi_next(tau_l, tau, h) if self._anti_windup else None
             v_df = filter_advance(v_d, v_ref, self._decay(h))
             if not _isfinite(_sum(v_df)):
                 _refuse_state()
             st.v_df[:] = v_df
+            if xi is not None:
+                st.xi[:] = xi
             st.h_prev = h
             st.k += 1
         return out
 
-    def _step_proposed(self, measurement, reference, h):
+    def _step_proposed(self, measurement, reference, applied, h):
         """Proposed, eq. (33): NTSMC (31)-(32), DSC filters (10)-(13) and the
         super-twisting observer (21)."""
         st, M = self.state, self._M
         first = st.k == 0
         # 1. errors (4), virtual velocities (7), model drift f0 of (3)
-        v_d, errors = kinematic_law(self._kin, self._literal_yaw, measurement, reference)
+        if self._bounded:
+            v_d, errors = kinematic_law_bounded(self._kin, self._bounds, self._literal_yaw,
+                                                measurement, reference)
+        else:
+            v_d, errors = kinematic_law(self._kin, self._literal_yaw, measurement, reference)
         x, y, z, theta, psi, u, v, w, q, r = measurement
         nu = (u, q, r)
         f = drift(self._vehicle, u, v, w, q, r, _sin(theta))
@@ -339,25 +407,37 @@ class Controller:
             if st.h_prev != self._sto_h:
                 self._sto_c = sto_implicit_constants(st.h_prev, self._lambda1, self._lambda2)
                 self._sto_h = st.h_prev
-            nu_hat, D = sto_correct_implicit(st.pred, nu, st.D, self._sto_c)
+            # the prediction over [t_{k-1}, t_k]: made at the end of step k-1 with tau_{k-1},
+            # or here with the force the plant applied over that interval
+            pred = (sto_predict(st.nu_hat, st.f_prev, applied, M, st.D, st.h_prev)
+                    if self._applied else st.pred)
+            nu_hat, D = sto_correct_implicit(pred, nu, st.D, self._sto_c)
+        elif self._applied:   # explicit, advanced here over [t_{k-1}, t_k] with the applied force
+            nu_hat, D = sto_advance_explicit(st.nu_hat, st.nu_prev, st.f_prev, applied, M, st.D,
+                                             st.h_prev, self._lambda1, self._lambda2)
         else:   # explicit: corrected in step 5
             nu_hat, D = tuple(st.nu_hat), tuple(st.D)
         # 3. reference velocity: DSC filter state (at k = 0: v_df = v_d)
         v_ref = v_d if first else tuple(st.v_df)
         v_ref_dot = filter_rate(v_d, v_ref, self._T)
         # 4. law and force
-        s, tau = ntsmc(nu, v_ref, v_ref_dot, f, D, self._k_v, self._p, self._k1, self._k2,
-                       self._q, M)
-        if self._limited:
-            tau = saturate(tau, self._limits)
+        nu_l, f_l = anti_windup_inputs(nu, f, st.xi, self._k_xi) if self._anti_windup else (nu, f)
+        s, tau_l = ntsmc(nu_l, v_ref, v_ref_dot, f_l, D, self._k_v, self._p, self._k1, self._k2,
+                         self._q, M)
+        tau = saturate(tau_l, self._limits) if self._limited else tau_l
         out = _new_output(ControllerOutput, (*tau, M[0] * D[0], M[1] * D[1], M[2] * D[2],
                                                  *v_d, *v_ref, *errors, *s))
         if not _isfinite(_sum(out)):   # outputs of SPEC 6; tau_d_hat = M x estimate
             out = _checked(out, measurement, reference)
         # 5. advance
         if h is not None:
+            xi = self._xi_next(tau_l, tau, h) if self._anti_windup else None
             v_df = filter_advance(v_d, v_ref, self._decay(h))
-            if self._implicit:   # keep the corrected estimates and predict for step 2
+            if self._applied:   # keep nu_hat_k, D_k, nu_k, f_k: step k+1 advances them
+                if not _isfinite(_sum(v_df) + (_sum(nu_hat) + _sum(D))):
+                    _refuse_state()
+                st.nu_prev[:], st.f_prev[:] = nu, f
+            elif self._implicit:   # keep the corrected estimates and predict for step 2
                 pred = sto_predict(nu_hat, f, tau, M, D, h)
                 if not _isfinite(_sum(v_df) + (_sum(nu_hat) + _sum(D) + _sum(pred))):
                     _refuse_state()
@@ -369,6 +449,8 @@ class Controller:
                     _refuse_state()
             st.nu_hat[:], st.D[:] = nu_hat, D
             st.v_df[:] = v_df
+            if xi is not None:
+                st.xi[:] = xi
             st.h_prev = h
             st.k += 1
         return out

@@ -10,9 +10,11 @@ FMU). ``sign`` is written out as ``1.0 if x > 0.0 else (-1.0 if x < 0.0 else
 """
 import math
 
-__all__ = ["reference_angles", "kinematic_law"]
+__all__ = ["reference_angles", "kinematic_law", "kinematic_law_bounded", "soft_clip",
+           "position_feedback"]
 
 _sin, _cos, _sqrt, _atan2, _remainder = math.sin, math.cos, math.sqrt, math.atan2, math.remainder
+_tanh, _copysign = math.tanh, math.copysign
 _PI, _TWO_PI = math.pi, 2.0 * math.pi
 
 
@@ -59,6 +61,30 @@ def reference_angles(xd_r, yd_r, zd_r, xdd_r, ydd_r, zdd_r):
         psi_r_dot = 0.0
         theta_r_dot = 0.0
     return _sqrt(v2), theta_r, psi_r, theta_r_dot, psi_r_dot
+
+
+def _errors(measurement, reference):
+    """Errors (4) and what (7) needs of the reference and the attitude:
+    ``(x_e, y_e, z_e, theta_e, psi_e, v_p, theta_r, theta_r', psi_r', cos theta, sin theta)``."""
+    x, y, z, theta, psi = measurement[:5]
+    x_r, y_r, z_r, xd_r, yd_r, zd_r, xdd_r, ydd_r, zdd_r = reference
+    v_p, theta_r, psi_r, theta_r_dot, psi_r_dot = reference_angles(
+        xd_r, yd_r, zd_r, xdd_r, ydd_r, zdd_r)
+    ct, st = _cos(theta), _sin(theta)
+    cp, sp = _cos(psi), _sin(psi)
+    dx, dy, dz = x - x_r, y - y_r, z - z_r
+    x_e = cp * ct * dx + sp * ct * dy - st * dz
+    y_e = -sp * dx + cp * dy
+    z_e = cp * st * dx + sp * st * dy + ct * dz
+    theta_e = theta - theta_r
+    psi_e = _wrap(psi - psi_r)
+    return x_e, y_e, z_e, theta_e, psi_e, v_p, theta_r, theta_r_dot, psi_r_dot, ct, st
+
+
+def _wrap(angle):
+    """``angle`` wrapped to (-pi, pi] [rad]."""
+    a = _remainder(angle, _TWO_PI)
+    return _PI if a == -_PI else a
 
 
 def kinematic_law(gains, literal_yaw, measurement, reference, yaw_terms=False):
@@ -120,21 +146,8 @@ def kinematic_law(gains, literal_yaw, measurement, reference, yaw_terms=False):
     (7) cancels, so (7) is implemented exactly as printed.
     """
     k_x, k_y, k_z, k_theta, k_psi, o = gains
-    x, y, z, theta, psi, u, v, w, q, r = measurement
-    x_r, y_r, z_r, xd_r, yd_r, zd_r, xdd_r, ydd_r, zdd_r = reference
-    v_p, theta_r, psi_r, theta_r_dot, psi_r_dot = reference_angles(
-        xd_r, yd_r, zd_r, xdd_r, ydd_r, zdd_r)
-    # errors (4)
-    ct, st = _cos(theta), _sin(theta)
-    cp, sp = _cos(psi), _sin(psi)
-    dx, dy, dz = x - x_r, y - y_r, z - z_r
-    x_e = cp * ct * dx + sp * ct * dy - st * dz
-    y_e = -sp * dx + cp * dy
-    z_e = cp * st * dx + sp * st * dy + ct * dz
-    theta_e = theta - theta_r
-    psi_e = _remainder(psi - psi_r, _TWO_PI)         # wrapped to (-pi, pi]
-    if psi_e == -_PI:
-        psi_e = _PI
+    x_e, y_e, z_e, theta_e, psi_e, v_p, theta_r, theta_r_dot, psi_r_dot, ct, st = _errors(
+        measurement, reference)
     # virtual velocities (7)
     st_r, ct_r = _sin(theta_r), _cos(theta_r)
     c_pe = _cos(psi_e)
@@ -153,3 +166,154 @@ def kinematic_law(gains, literal_yaw, measurement, reference, yaw_terms=False):
         return heading, psi_r_term, lateral
     r_d = (heading + psi_r_term + lateral) * ct
     return (u_d, q_d, r_d), (x_e, y_e, z_e, theta_e, psi_e)
+
+
+#: Knee of :func:`soft_clip`, as a fraction of the bound: identity below it.
+SOFT_CLIP_KNEE = 0.75
+#: Surge speed [m/s] below which the sideslip and attack angles of
+#: :func:`kinematic_law_bounded` are those of this speed (they are undefined at u = 0).
+U_MIN = 0.1
+
+
+def soft_clip(x, bound):
+    """Smooth saturation: ``x`` for ``|x| <= a``, ``a = 0.75 bound``
+    (:data:`SOFT_CLIP_KNEE`), else ``sign(x) (a + (bound - a) tanh((|x| - a) / (bound - a)))``.
+
+    Odd, strictly increasing (up to rounding), twice continuously
+    differentiable (``tanh`` has slope 1 and curvature 0 at the knee) and
+    ``|soft_clip(x, bound)| <= bound`` for every finite ``x``. Because it is the
+    identity below the knee, a command that never reaches 0.75 of its bound
+    is not altered at all (no steady bias, unlike ``bound tanh(x / bound)``).
+
+    Parameters
+    ----------
+    x : float
+        Value to limit [any unit].
+    bound : float
+        Bound, > 0 [same unit].
+
+    Returns
+    -------
+    float
+    """
+    a = SOFT_CLIP_KNEE * bound
+    ax = abs(x)
+    if ax <= a:
+        return x
+    b = bound - a
+    return _copysign(a + b * _tanh((ax - a) / b), x)
+
+
+def position_feedback(x_e, y_e, z_e, delta):
+    """Bounded position feedback ``g = e / sqrt(1 + |e|^2 / Delta^2)``, the gradient of
+    the pseudo-Huber function ``Phi(e) = Delta^2 (sqrt(1 + |e|^2 / Delta^2) - 1)``.
+
+    ``g`` is parallel to ``e = (x_e, y_e, z_e)``, ``|g| < Delta`` and ``g = e + O(|e|^3)``
+    near 0; replacing ``|e|^2 / 2`` by ``Phi(e)`` in the Lyapunov function (5) turns
+    the cross terms of (6) into ``g``-terms (the rotation terms of (4) still cancel
+    since ``g`` is parallel to ``e``). [m]
+
+    Returns
+    -------
+    tuple of float
+        ``(g_x, g_y, g_z)`` [m].
+    """
+    c = 1.0 / _sqrt(1.0 + (x_e * x_e + y_e * y_e + z_e * z_e) / (delta * delta))
+    return x_e * c, y_e * c, z_e * c
+
+
+def kinematic_law_bounded(gains, bounds, literal_yaw, measurement, reference):
+    """Sideslip-compensated, bounded virtual velocities (``kinematic_law = 2``).
+
+    Built on (5)-(8) of the paper with three changes:
+
+    1. *Crab and attack angles.* With the sideslip ``beta = atan2(v, u)`` and the
+       angle of attack ``alpha = atan2(w, u)`` (``u`` replaced by :data:`U_MIN` below
+       it), the heading and pitch errors of the angular terms are those of the
+       velocity vector, not of the body axis:
+       ``psi_c = psi_e + beta`` (wrapped) and ``theta_c = theta_e - alpha``.
+       From (2) (z down, pitch nose-up): at ``theta = 0`` the course is
+       ``psi + atan2(v, u)``, and at ``psi = 0`` the climb angle of the velocity
+       is ``theta - atan2(w, u)`` (``z' = -u sin theta + w cos theta``). Under (7)
+       the heading error settles at ``-beta`` only through the position errors
+       (a steady ``y_e``, ``z_e``); here the angle terms aim the velocity itself.
+    2. *Bounded position feedback.* The position errors enter through
+       ``g = e / sqrt(1 + |e|^2/Delta^2)`` (:func:`position_feedback`), the
+       gradient of the Lyapunov term ``Phi(e)`` that replaces ``|e|^2/2`` in (5);
+       ``Delta`` = ``Delta_los`` [m]. The cross-track terms of (7) become
+       ``-v_p g_y cos(theta_r)`` and ``v_p g_z cos(psi_e)``: bounded by
+       ``v_p Delta`` (LOS-like: with ``v_p Delta < k_psi`` the heading has an
+       equilibrium approach angle ``asin(v_p g_y / k_psi)`` for any ``y_e``).
+    3. *Bounded commands.* Each command is limited by :func:`soft_clip` with the
+       bounds ``u_d_max, q_d_max, r_d_max``, so ``|u_d| <= u_d_max``,
+       ``|q_d| <= q_d_max``, ``|r_d| <= r_d_max`` for every finite input.
+
+    The laws, with ``sigma = soft_clip``:
+
+    ``u_d = sigma(-k_x g_x + v_p sin(theta_r) sin(theta) + v_p cos(theta_r) cos(theta) cos(psi_e)
+    - k_y |g_y| sign(g_x) / (o + |g_x|), u_d_max)``
+
+    ``q_d = sigma(-k_theta sin(theta_c) + theta_r' + v_p g_z cos(psi_e)
+    - k_z |g_z| sign(sin theta_c) / (o + |sin theta_c|), q_d_max)``
+
+    ``r_d = sigma((-k_psi sin(psi_c) + psi_r_term - v_p g_y cos(theta_r)) cos(theta), r_d_max)``
+
+    (the feed-forward of ``u_d`` keeps the true ``psi_e``, ``theta``: it is the exact
+    cancellation of ``x_e'`` in (4)). With ``e = 0``, ``v = w = 0`` and commands
+    below the knees this is (7) exactly.
+
+    Stability sketch: with ``V = Phi(e) + (1 - cos psi_c) + (1 - cos theta_c)``
+    and the unclipped commands tracked, ``V'`` is (8) with ``e -> g`` in the
+    position terms and with the sway perturbation ``v y_e`` of (8) replaced by
+    ``g_y (v - v_p cos(theta_r) cos(psi_c) sin(beta)) + O(g_y sin(psi_c) (1 - cos beta))``,
+    which vanishes as the surge tracks (``sqrt(u^2 + v^2) -> v_p cos(theta_r)``)
+    and ``psi_c -> 0`` (likewise for heave with ``alpha``); the drift of the
+    angles (``beta'``, ``alpha'``) is neglected, a perturbation bounded by the
+    velocity dynamics. Hence the residual that (7) leaves with ``v, w != 0``
+    is removed to first order. The clip acts only in transients (the commands
+    are then bounded and of the sign of the unclipped ones, which keeps
+    ``V`` decreasing in the angle terms). See Breivik & Fossen (2005),
+    "Principles of guidance-based path following in 2D and 3D", IEEE CDC,
+    for the bounded (LOS) approach and the sideslip compensation, and
+    Fossen (2011), *Handbook of Marine Craft Hydrodynamics*, ch. 10.
+
+    Parameters
+    ----------
+    gains : tuple of float
+        ``(k_x, k_y, k_z, k_theta, k_psi, o)`` of (7) (see :func:`kinematic_law`).
+    bounds : tuple of float
+        ``(u_d_max, q_d_max, r_d_max, Delta_los)`` [m/s, rad/s, rad/s, m], > 0.
+    literal_yaw : bool
+        The reading of ``psi_r' / cos(theta_r)`` (:func:`kinematic_law`).
+    measurement, reference : sequence of float
+        As :func:`kinematic_law`.
+
+    Returns
+    -------
+    v_d : tuple of float
+        ``(u_d, q_d, r_d)`` [m/s, rad/s, rad/s].
+    errors : tuple of float
+        ``(x_e, y_e, z_e, theta_e, psi_e)`` of (4) [m, m, m, rad, rad] (uncompensated).
+    """
+    k_x, k_y, k_z, k_theta, k_psi, o = gains
+    u_d_max, q_d_max, r_d_max, delta = bounds
+    x_e, y_e, z_e, theta_e, psi_e, v_p, theta_r, theta_r_dot, psi_r_dot, ct, st = _errors(
+        measurement, reference)
+    u, v, w = measurement[5], measurement[6], measurement[7]
+    u_pos = u if u > U_MIN else U_MIN
+    psi_c = _wrap(psi_e + _atan2(v, u_pos))          # heading error of the velocity
+    theta_c = theta_e - _atan2(w, u_pos)             # pitch error of the velocity
+    g_x, g_y, g_z = position_feedback(x_e, y_e, z_e, delta)
+    st_r, ct_r = _sin(theta_r), _cos(theta_r)
+    c_pe = _cos(psi_e)
+    s_tc = _sin(theta_c)
+    sign_g_x = 1.0 if g_x > 0.0 else (-1.0 if g_x < 0.0 else 0.0)
+    sign_s_tc = 1.0 if s_tc > 0.0 else (-1.0 if s_tc < 0.0 else 0.0)
+    u_d = (-k_x * g_x + v_p * st_r * st + v_p * ct_r * ct * c_pe
+           - k_y * abs(g_y) * sign_g_x / (o + abs(g_x)))
+    q_d = (-k_theta * s_tc + theta_r_dot + v_p * g_z * c_pe
+           - k_z * abs(g_z) * sign_s_tc / (o + abs(s_tc)))
+    psi_r_term = psi_r_dot / ct_r if literal_yaw else psi_r_dot
+    r_d = (-k_psi * _sin(psi_c) + psi_r_term - v_p * g_y * ct_r) * ct
+    return ((soft_clip(u_d, u_d_max), soft_clip(q_d, q_d_max), soft_clip(r_d, r_d_max)),
+            (x_e, y_e, z_e, theta_e, psi_e))

@@ -15,7 +15,12 @@ These are the functions the controller executes (SPEC section 4, step 4).
 ``sign`` is written out as ``1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)``,
 i.e. ``sign(0) = 0`` (SPEC 3.3).
 """
-__all__ = ["bsmc", "bdsc_eso", "ntsmc", "saturate"]
+import math
+
+__all__ = ["bsmc", "bdsc_eso", "ntsmc", "saturate", "anti_windup_constants",
+           "anti_windup_inputs", "anti_windup_advance"]
+
+_exp = math.exp
 
 
 def bsmc(nu, v_d, v_d_prev, h_prev, f, k1, k2, M):
@@ -138,3 +143,82 @@ def saturate(tau, limits):
             t = -lim if t < -lim else (lim if t > lim else t)
         out[i] = t
     return out
+
+
+def anti_windup_inputs(nu, f, xi, k_xi):
+    """What a dynamic-level law sees under anti-windup (``saturation_handling = 2``):
+    the compensated velocity ``nu - xi`` and the drift ``f0 + k_xi xi``.
+
+    With the auxiliary state ``xi`` of :func:`anti_windup_advance`, passing these
+    to :func:`bsmc`, :func:`bdsc_eso` or :func:`ntsmc` in place of ``nu`` and
+    ``f0`` makes each law act on the compensated velocity error
+    ``v_e - xi = nu - v_ref - xi`` and adds ``-M k_xi xi`` to its force; the
+    observers keep the true ``nu`` and ``f0``.
+
+    Why (per channel, acceleration units, ``delta = sat(tau) - tau``):
+    ``v_e' = f0 + sat(tau)/M + Delta - v_ref'`` and ``xi' = -k_xi xi + delta/M``
+    give ``(v_e - xi)' = f0 + tau/M + Delta - v_ref' + k_xi xi``: the compensated
+    error sees the *unsaturated* force, so the law's own Lyapunov argument
+    (``V = s^2/2`` of (31)-(33), (A1), (A4)) holds for ``v_e - xi`` whether the
+    actuator saturates or not, and the saturation's effect is confined to
+    ``xi``, which decays at rate ``k_xi`` once ``delta = 0``. This is the
+    auxiliary-system anti-windup of Chen, Ge & Ren (2011), "Robust attitude
+    control of helicopters with actuator dynamics using neural networks"
+    (IET Control Theory Appl.; the auxiliary system ``xi' = -k xi + delta``) and the
+    compensated tracking errors of command-filtered backstepping (Farrell,
+    Polycarpou, Sharma & Dong, IEEE TAC 54(6), 2009).
+
+    Parameters
+    ----------
+    nu, f, xi : triple of float
+        Measured velocity [m/s, rad/s], drift ``f0`` [m/s^2, rad/s^2],
+        auxiliary state [m/s, rad/s].
+    k_xi : float
+        Decay rate of ``xi`` [1/s].
+
+    Returns
+    -------
+    nu_c, f_c : tuple of float
+    """
+    return ((nu[0] - xi[0], nu[1] - xi[1], nu[2] - xi[2]),
+            (f[0] + k_xi * xi[0], f[1] + k_xi * xi[1], f[2] + k_xi * xi[2]))
+
+
+def anti_windup_constants(k_xi, h):
+    """``(exp(-k_xi h), (1 - exp(-k_xi h)) / k_xi)``: the constants of
+    :func:`anti_windup_advance` for a step ``h`` [s] (``k_xi`` [1/s] > 0)."""
+    e = _exp(-k_xi * h)
+    return e, (1.0 - e) / k_xi
+
+
+def anti_windup_advance(xi, tau, tau_sat, M, constants):
+    """Advance the auxiliary system ``xi' = -k_xi xi + (sat(tau) - tau) / M`` over one
+    step with ``tau`` held: exact zero-order-hold solution
+    ``xi+ = exp(-k_xi h) xi + (1 - exp(-k_xi h)) / k_xi (tau_sat - tau) / M``.
+
+    ``|xi|`` is bounded by ``max |tau_sat - tau| / (M k_xi)`` over the past
+    steps (a stable first-order filter of the saturation excess); while the
+    actuator saturates with the law of :func:`anti_windup_inputs`, ``tau``
+    itself moves with ``xi`` so that ``xi`` converges (its rate is the law's
+    linear gain), it does not wind up.
+
+    Parameters
+    ----------
+    xi : triple of float
+        Auxiliary state at ``t_k`` [m/s, rad/s].
+    tau, tau_sat : triple of float
+        Force the law computed and the force after :func:`saturate` [N, N.m].
+    M : triple of float
+        ``(m1, m4, m5)`` [kg, kg.m^2].
+    constants : tuple
+        :func:`anti_windup_constants` of the step.
+
+    Returns
+    -------
+    tuple of float
+        ``xi`` at ``t_k + h``.
+    """
+    e, g = constants
+    return (e * xi[0] + g * (tau_sat[0] - tau[0]) / M[0],
+            e * xi[1] + g * (tau_sat[1] - tau[1]) / M[1],
+            e * xi[2] + g * (tau_sat[2] - tau[2]) / M[2])

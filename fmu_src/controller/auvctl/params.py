@@ -15,7 +15,7 @@ from auvmodel.vehicle import (VEHICLE_DOC, VEHICLE_PARAMETER_NAMES, VehicleParam
 from .observers import levant_condition
 
 __all__ = ["Variable", "SELECTORS", "METHODS", "PARAMETERS", "INPUTS",
-           "OUTPUTS", "INPUT_NAMES", "OUTPUT_NAMES", "ControllerParams",
+           "OUTPUTS", "INPUT_NAMES", "N_MEASUREMENT", "N_REFERENCE", "OUTPUT_NAMES", "ControllerParams",
            "validate_params", "parameter_problem", "levant_warnings", "method_gains", "CHANNELS"]
 
 #: The selectors (FMI Integer parameters, SPEC section 6): name -> ((value, item, meaning), ...).
@@ -28,6 +28,12 @@ SELECTORS = {
                            (2, "implicit", "backward Euler of (21); chattering-free")),
     "yaw_reference_term": ((1, "derivative", "psi_r'/cos(theta_r) of (7) read as d psi_r/dt"),
                            (2, "paper_literal", "(d psi_r/dt) / cos(theta_r) as printed")),
+    "kinematic_law": ((1, "paper", "virtual velocities (7) as printed"),
+                      (2, "compensated", "sideslip/attack-angle compensated, bounded (SPEC 6.1)")),
+    "saturation_handling": ((1, "clip", "clip the command to X_max, M_max, N_max"),
+                            (2, "anti_windup", "clip and compensate the velocity error (SPEC 6.1)")),
+    "observer_force": ((1, "command", "observers use the command the controller computed"),
+                       (2, "applied", "observers use the inputs X_applied, M_applied, N_applied")),
 }
 
 METHODS = {item: value for value, item, _ in SELECTORS["method"]}
@@ -88,6 +94,17 @@ PARAMETERS = (
     _gain("X_max", 0.0, "N", "surge force limit |X| <= X_max; 0 = no limit"),
     _gain("M_max", 0.0, "N.m", "pitch moment limit; 0 = no limit"),
     _gain("N_max", 0.0, "N.m", "yaw moment limit; 0 = no limit"),
+    selector("kinematic_law", 1, "kinematic level (SPEC 6.1)", SELECTORS["kinematic_law"]),
+    _gain("u_d_max", 4.0, "m/s", "bound of |u_d| with kinematic_law = 2"),
+    _gain("q_d_max", 0.5, "rad/s", "bound of |q_d| with kinematic_law = 2"),
+    _gain("r_d_max", 0.5, "rad/s", "bound of |r_d| with kinematic_law = 2"),
+    _gain("Delta_los", 1.0, "m",
+          "position-error scale of the bounded feedback with kinematic_law = 2"),
+    selector("saturation_handling", 1, "actuator saturation at the dynamic level (SPEC 6.1)",
+             SELECTORS["saturation_handling"]),
+    _gain("k_xi", 2.0, "1/s", "decay rate of the anti-windup state (saturation_handling = 2)"),
+    selector("observer_force", 1, "force the observers integrate (SPEC 6.1)",
+             SELECTORS["observer_force"]),
 )
 
 INPUTS = (
@@ -110,7 +127,14 @@ INPUTS = (
     Variable("xdd_r", 0.0, "m/s2", "reference acceleration x_r''"),
     Variable("ydd_r", 0.0, "m/s2", "reference acceleration y_r''"),
     Variable("zdd_r", 0.0, "m/s2", "reference acceleration z_r''"),
+    Variable("X_applied", 0.0, "N", "surge force the plant applied over its last step "
+             "(read with observer_force = 2)"),
+    Variable("M_applied", 0.0, "N.m", "pitch moment the plant applied over its last step"),
+    Variable("N_applied", 0.0, "N.m", "yaw moment the plant applied over its last step"),
 )
+
+#: Inputs: 10 measured, 9 reference, then the 3 applied forces.
+N_MEASUREMENT, N_REFERENCE = 10, 9
 
 OUTPUTS = (
     Variable("X", None, "N", "surge force command"),
