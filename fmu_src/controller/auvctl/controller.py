@@ -25,7 +25,7 @@ import math
 
 from auvmodel.vehicle import coefficients, drift
 from .dsc import filter_advance, filter_decay, filter_rate
-from .kinematic import kinematic_law, kinematic_law_bounded
+from .kinematic import flow_angles, kinematic_law, kinematic_law_bounded
 from .laws import (anti_windup_advance, anti_windup_constants, anti_windup_inputs, bdsc_eso, bsmc,
                    ntsmc, saturate)
 from .observers import (eso_advance, sto_advance_explicit, sto_correct_implicit,
@@ -42,7 +42,7 @@ COMPENSATED = 2      # kinematic_law
 ANTI_WINDUP = 2      # saturation_handling
 APPLIED = 2          # observer_force
 _ZEROS = (0.0, 0.0, 0.0)
-_isfinite, _sin, _sum = math.isfinite, math.sin, sum
+_isfinite, _sin, _sum, _exp = math.isfinite, math.sin, sum, math.exp
 _new_output = tuple.__new__
 
 
@@ -104,6 +104,8 @@ class ControllerState:
     pred : list of float
         Implicit STO: prediction ``nu_hat + h (f + tau/M + D)`` made at the
         end of the previous step (``observer_force = 1``).
+    flow : list of float
+        Filtered sideslip and attack angles ``(beta, alpha)`` (``kinematic_law = 2``) [rad].
     xi : list of float
         Anti-windup auxiliary state of :func:`auvctl.laws.anti_windup_advance`
         (``saturation_handling = 2``) [m/s, rad/s].
@@ -122,6 +124,7 @@ class ControllerState:
     D: list = _triple()
     pred: list = _triple()
     xi: list = _triple()
+    flow: list = field(default_factory=lambda: [0.0, 0.0])
     nu_prev: list = _triple()
     f_prev: list = _triple()
 
@@ -178,6 +181,7 @@ class Controller:
         self._bounds = (p.u_d_max, p.q_d_max, p.r_d_max, p.Delta_los)
         self._anti_windup = p.saturation_handling == ANTI_WINDUP and self._limited
         self._k_xi = p.k_xi
+        self._T_flow = p.T_flow
         self._applied = p.observer_force == APPLIED
         self._k1 = method_gains(p, "k1")
         self._k2 = method_gains(p, "k2")
@@ -259,6 +263,22 @@ class Controller:
             self._decay_h = h
         return self._decay_exp
 
+    def _kinematic_bounded(self, measurement, reference, h):
+        """:func:`~auvctl.kinematic.kinematic_law_bounded` with the flow angles low-pass
+        filtered (time constant ``T_flow``; at k = 0 the filter starts at the measured
+        angles). The filter advances by exact ZOH here, before any other state:
+        it is committed with the step (``self._flow_next``)."""
+        st = self.state
+        measured = flow_angles(measurement)
+        angles = measured if st.k == 0 else tuple(st.flow)
+        out = kinematic_law_bounded(self._kin, self._bounds, self._literal_yaw, measurement,
+                                    reference, angles)
+        if h is not None:
+            e = _exp(-h / self._T_flow)
+            self._flow_next = (measured[0] + (angles[0] - measured[0]) * e,
+                               measured[1] + (angles[1] - measured[1]) * e)
+        return out
+
     def _xi_next(self, tau_l, tau, h):
         """Anti-windup state at ``t_k + h`` (:func:`~auvctl.laws.anti_windup_advance`),
         refused if not finite (before any state is written)."""
@@ -275,8 +295,7 @@ class Controller:
         st, M = self.state, self._M
         # 1. errors (4), virtual velocities (7), model drift f0 of (3)
         if self._bounded:
-            v_d, errors = kinematic_law_bounded(self._kin, self._bounds, self._literal_yaw,
-                                                measurement, reference)
+            v_d, errors = self._kinematic_bounded(measurement, reference, h)
         else:
             v_d, errors = kinematic_law(self._kin, self._literal_yaw, measurement, reference)
         x, y, z, theta, psi, u, v, w, q, r = measurement
@@ -296,6 +315,8 @@ class Controller:
             st.v_d_prev[:] = v_d
             if xi is not None:
                 st.xi[:] = xi
+            if self._bounded:
+                st.flow[:] = self._flow_next
             st.h_prev = h
             st.k += 1
         return out
@@ -306,8 +327,7 @@ class Controller:
         first = st.k == 0
         # 1. errors (4), virtual velocities (7), model drift f0 of (3)
         if self._bounded:
-            v_d, errors = kinematic_law_bounded(self._kin, self._bounds, self._literal_yaw,
-                                                measurement, reference)
+            v_d, errors = self._kinematic_bounded(measurement, reference, h)
         else:
             v_d, errors = kinematic_law(self._kin, self._literal_yaw, measurement, reference)
         x, y, z, theta, psi, u, v, w, q, r = measurement
@@ -346,6 +366,8 @@ class Controller:
             st.v_df[:], st.z1[:], st.z2[:] = v_df, z1, z2
             if xi is not None:
                 st.xi[:] = xi
+            if self._bounded:
+                st.flow[:] = self._flow_next
             st.h_prev = h
             st.k += 1
         return out
@@ -355,8 +377,7 @@ class Controller:
         st, M = self.state, self._M
         # 1. errors (4), virtual velocities (7), model drift f0 of (3)
         if self._bounded:
-            v_d, errors = kinematic_law_bounded(self._kin, self._bounds, self._literal_yaw,
-                                                measurement, reference)
+            v_d, errors = self._kinematic_bounded(measurement, reference, h)
         else:
             v_d, errors = kinematic_law(self._kin, self._literal_yaw, measurement, reference)
         x, y, z, theta, psi, u, v, w, q, r = measurement
@@ -382,6 +403,8 @@ class Controller:
             st.v_df[:] = v_df
             if xi is not None:
                 st.xi[:] = xi
+            if self._bounded:
+                st.flow[:] = self._flow_next
             st.h_prev = h
             st.k += 1
         return out
@@ -393,8 +416,7 @@ class Controller:
         first = st.k == 0
         # 1. errors (4), virtual velocities (7), model drift f0 of (3)
         if self._bounded:
-            v_d, errors = kinematic_law_bounded(self._kin, self._bounds, self._literal_yaw,
-                                                measurement, reference)
+            v_d, errors = self._kinematic_bounded(measurement, reference, h)
         else:
             v_d, errors = kinematic_law(self._kin, self._literal_yaw, measurement, reference)
         x, y, z, theta, psi, u, v, w, q, r = measurement
@@ -451,6 +473,8 @@ class Controller:
             st.v_df[:] = v_df
             if xi is not None:
                 st.xi[:] = xi
+            if self._bounded:
+                st.flow[:] = self._flow_next
             st.h_prev = h
             st.k += 1
         return out

@@ -10,7 +10,7 @@ FMU). ``sign`` is written out as ``1.0 if x > 0.0 else (-1.0 if x < 0.0 else
 """
 import math
 
-__all__ = ["reference_angles", "kinematic_law", "kinematic_law_bounded", "soft_clip",
+__all__ = ["reference_angles", "kinematic_law", "kinematic_law_bounded", "soft_clip", "flow_angles",
            "position_feedback"]
 
 _sin, _cos, _sqrt, _atan2, _remainder = math.sin, math.cos, math.sqrt, math.atan2, math.remainder
@@ -222,14 +222,23 @@ def position_feedback(x_e, y_e, z_e, delta):
     return x_e * c, y_e * c, z_e * c
 
 
-def kinematic_law_bounded(gains, bounds, literal_yaw, measurement, reference):
+def flow_angles(measurement):
+    """Sideslip ``beta = atan2(v, u)`` and angle of attack ``alpha = atan2(w, u)`` [rad]
+    of the measured body velocity, with ``u`` replaced by :data:`U_MIN` [m/s] below it
+    (the angles are undefined at ``u = 0``)."""
+    u, v, w = measurement[5], measurement[6], measurement[7]
+    u_pos = u if u > U_MIN else U_MIN
+    return _atan2(v, u_pos), _atan2(w, u_pos)
+
+
+def kinematic_law_bounded(gains, bounds, literal_yaw, measurement, reference, angles):
     """Sideslip-compensated, bounded virtual velocities (``kinematic_law = 2``).
 
     Built on (5)-(8) of the paper with three changes:
 
-    1. *Crab and attack angles.* With the sideslip ``beta = atan2(v, u)`` and the
-       angle of attack ``alpha = atan2(w, u)`` (``u`` replaced by :data:`U_MIN` below
-       it), the heading and pitch errors of the angular terms are those of the
+    1. *Crab and attack angles.* With the sideslip ``beta`` and the angle of
+       attack ``alpha`` (:func:`flow_angles`, passed low-pass filtered, see below),
+       the heading and pitch errors of the angular terms are those of the
        velocity vector, not of the body axis:
        ``psi_c = psi_e + beta`` (wrapped) and ``theta_c = theta_e - alpha``.
        From (2) (z down, pitch nose-up): at ``theta = 0`` the course is
@@ -269,7 +278,16 @@ def kinematic_law_bounded(gains, bounds, literal_yaw, measurement, reference):
     which vanishes as the surge tracks (``sqrt(u^2 + v^2) -> v_p cos(theta_r)``)
     and ``psi_c -> 0`` (likewise for heave with ``alpha``); the drift of the
     angles (``beta'``, ``alpha'``) is neglected, a perturbation bounded by the
-    velocity dynamics. Hence the residual that (7) leaves with ``v, w != 0``
+    velocity dynamics. That is why the angles are low-pass filtered (time
+    constant ``T_flow``) before they enter: the measured sideslip responds to the
+    yaw rate itself (sway ``m2 v' = -m1 u r - d2 v`` gives ``beta -> -(m1/d2) r``),
+    a loop ``r -> v -> beta -> r_d`` of gain ``k_psi m1/d2`` (6.5 for the benchmark
+    vehicle) that, fed back unfiltered through the DSC filter and the velocity
+    loop, turns the heading loop into a growing oscillation (measured: case 2);
+    a slow filter keeps the steady crab angle (unit DC gain) and removes that
+    loop at the heading loop's frequencies, in the spirit of the slowly
+    adapted sideslip of integral LOS (Børhaug, Pavlov & Pettersen, IEEE CDC 2008;
+    Fossen, Pettersen & Galeazzi, IEEE TCST 23(2), 2015). Hence the residual that (7) leaves with ``v, w != 0``
     is removed to first order. The clip acts only in transients (the commands
     are then bounded and of the sign of the unclipped ones, which keeps
     ``V`` decreasing in the angle terms). See Breivik & Fossen (2005),
@@ -283,6 +301,8 @@ def kinematic_law_bounded(gains, bounds, literal_yaw, measurement, reference):
         ``(k_x, k_y, k_z, k_theta, k_psi, o)`` of (7) (see :func:`kinematic_law`).
     bounds : tuple of float
         ``(u_d_max, q_d_max, r_d_max, Delta_los)`` [m/s, rad/s, rad/s, m], > 0.
+    angles : tuple of float
+        ``(beta, alpha)`` [rad]: the (filtered) flow angles compensated.
     literal_yaw : bool
         The reading of ``psi_r' / cos(theta_r)`` (:func:`kinematic_law`).
     measurement, reference : sequence of float
@@ -299,10 +319,9 @@ def kinematic_law_bounded(gains, bounds, literal_yaw, measurement, reference):
     u_d_max, q_d_max, r_d_max, delta = bounds
     x_e, y_e, z_e, theta_e, psi_e, v_p, theta_r, theta_r_dot, psi_r_dot, ct, st = _errors(
         measurement, reference)
-    u, v, w = measurement[5], measurement[6], measurement[7]
-    u_pos = u if u > U_MIN else U_MIN
-    psi_c = _wrap(psi_e + _atan2(v, u_pos))          # heading error of the velocity
-    theta_c = theta_e - _atan2(w, u_pos)             # pitch error of the velocity
+    beta, alpha = angles
+    psi_c = _wrap(psi_e + beta)          # heading error of the velocity
+    theta_c = theta_e - alpha            # pitch error of the velocity
     g_x, g_y, g_z = position_feedback(x_e, y_e, z_e, delta)
     st_r, ct_r = _sin(theta_r), _cos(theta_r)
     c_pe = _cos(psi_e)

@@ -100,6 +100,8 @@ PARAMETERS = (
     _gain("r_d_max", 0.5, "rad/s", "bound of |r_d| with kinematic_law = 2"),
     _gain("Delta_los", 1.0, "m",
           "position-error scale of the bounded feedback with kinematic_law = 2"),
+    _gain("T_flow", 5.0, "s",
+          "low-pass time constant of the sideslip and attack angles with kinematic_law = 2"),
     selector("saturation_handling", 1, "actuator saturation at the dynamic level (SPEC 6.1)",
              SELECTORS["saturation_handling"]),
     _gain("k_xi", 2.0, "1/s", "decay rate of the anti-windup state (saturation_handling = 2)"),
