@@ -68,8 +68,9 @@ def _restore(state, t0):
     if problems:
         raise ValueError("; ".join(problems))
     st = ControllerState.from_dict(state["controller"])
-    if not (isinstance(st.k, int) and st.k >= 0 and isinstance(st.h_prev, float)):
-        raise ValueError("step counter or previous step invalid")
+    if not (isinstance(st.k, int) and st.k >= 0 and isinstance(st.h_prev, float)
+            and isinstance(st.beta_f, float)):
+        raise ValueError("step counter, previous step or filtered sideslip invalid")
     for name in ("v_d_prev", "v_df", "z1", "z2", "nu_hat", "D", "pred", "xi", "nu_prev", "f_prev"):
         x = getattr(st, name)
         if not (isinstance(x, list) and len(x) == 3 and all(isinstance(a, float) for a in x)):

@@ -104,8 +104,8 @@ class ControllerState:
     pred : list of float
         Implicit STO: prediction ``nu_hat + h (f + tau/M + D)`` made at the
         end of the previous step (``observer_force = 1``).
-    flow : list of float
-        Filtered sideslip and attack angles ``(beta, alpha)`` (``kinematic_law = 2``) [rad].
+    beta_f : float
+        Low-pass filtered sideslip (``kinematic_law = 2``) [rad].
     xi : list of float
         Anti-windup auxiliary state of :func:`auvctl.laws.anti_windup_advance`
         (``saturation_handling = 2``) [m/s, rad/s].
@@ -124,7 +124,7 @@ class ControllerState:
     D: list = _triple()
     pred: list = _triple()
     xi: list = _triple()
-    flow: list = field(default_factory=lambda: [0.0, 0.0])
+    beta_f: float = 0.0
     nu_prev: list = _triple()
     f_prev: list = _triple()
 
@@ -181,7 +181,7 @@ class Controller:
         self._bounds = (p.u_d_max, p.q_d_max, p.r_d_max, p.Delta_los)
         self._anti_windup = p.saturation_handling == ANTI_WINDUP and self._limited
         self._k_xi = p.k_xi
-        self._T_flow = p.T_flow
+        self._T_beta = p.T_beta
         self._applied = p.observer_force == APPLIED
         self._k1 = method_gains(p, "k1")
         self._k2 = method_gains(p, "k2")
@@ -196,7 +196,7 @@ class Controller:
         C = Controller
         self._kernel = {BSMC: C._step_bsmc, BDSC_ESO: C._step_bdsc_eso,
                         NTSMC: C._step_ntsmc, PROPOSED: C._step_proposed}[m]
-        self._decay_h = self._sto_h = self._aw_h = None   # constants cached per step size
+        self._decay_h = self._sto_h = self._aw_h = self._beta_h = None   # constants cached per step size
 
     def reset(self):
         """Return to the state before the first step (k = 0)."""
@@ -264,19 +264,21 @@ class Controller:
         return self._decay_exp
 
     def _kinematic_bounded(self, measurement, reference, h):
-        """:func:`~auvctl.kinematic.kinematic_law_bounded` with the flow angles low-pass
-        filtered (time constant ``T_flow``; at k = 0 the filter starts at the measured
-        angles). The filter advances by exact ZOH here, before any other state:
-        it is committed with the step (``self._flow_next``)."""
+        """:func:`~auvctl.kinematic.kinematic_law_bounded` with the sideslip low-pass
+        filtered (time constant ``T_beta``; at k = 0 the filter starts at the measured
+        sideslip) and the angle of attack as measured. The filter advances by exact
+        ZOH with the measured sideslip held; the new value is committed with the
+        step (``self._beta_next``)."""
         st = self.state
-        measured = flow_angles(measurement)
-        angles = measured if st.k == 0 else tuple(st.flow)
+        beta, alpha = flow_angles(measurement)
+        beta_f = beta if st.k == 0 else st.beta_f
         out = kinematic_law_bounded(self._kin, self._bounds, self._literal_yaw, measurement,
-                                    reference, angles)
+                                    reference, (beta_f, alpha))
         if h is not None:
-            e = _exp(-h / self._T_flow)
-            self._flow_next = (measured[0] + (angles[0] - measured[0]) * e,
-                               measured[1] + (angles[1] - measured[1]) * e)
+            if h != self._beta_h:
+                self._beta_decay = _exp(-h / self._T_beta)
+                self._beta_h = h
+            self._beta_next = beta + (beta_f - beta) * self._beta_decay
         return out
 
     def _xi_next(self, tau_l, tau, h):
@@ -316,7 +318,7 @@ class Controller:
             if xi is not None:
                 st.xi[:] = xi
             if self._bounded:
-                st.flow[:] = self._flow_next
+                st.beta_f = self._beta_next
             st.h_prev = h
             st.k += 1
         return out
@@ -367,7 +369,7 @@ class Controller:
             if xi is not None:
                 st.xi[:] = xi
             if self._bounded:
-                st.flow[:] = self._flow_next
+                st.beta_f = self._beta_next
             st.h_prev = h
             st.k += 1
         return out
@@ -404,7 +406,7 @@ class Controller:
             if xi is not None:
                 st.xi[:] = xi
             if self._bounded:
-                st.flow[:] = self._flow_next
+                st.beta_f = self._beta_next
             st.h_prev = h
             st.k += 1
         return out
@@ -474,7 +476,7 @@ class Controller:
             if xi is not None:
                 st.xi[:] = xi
             if self._bounded:
-                st.flow[:] = self._flow_next
+                st.beta_f = self._beta_next
             st.h_prev = h
             st.k += 1
         return out

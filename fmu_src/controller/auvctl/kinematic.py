@@ -236,8 +236,8 @@ def kinematic_law_bounded(gains, bounds, literal_yaw, measurement, reference, an
 
     Built on (5)-(8) of the paper with three changes:
 
-    1. *Crab and attack angles.* With the sideslip ``beta`` and the angle of
-       attack ``alpha`` (:func:`flow_angles`, passed low-pass filtered, see below),
+    1. *Crab and attack angles.* With the sideslip ``beta`` (low-pass filtered,
+       see below) and the angle of attack ``alpha`` (:func:`flow_angles`),
        the heading and pitch errors of the angular terms are those of the
        velocity vector, not of the body axis:
        ``psi_c = psi_e + beta`` (wrapped) and ``theta_c = theta_e - alpha``.
@@ -278,8 +278,8 @@ def kinematic_law_bounded(gains, bounds, literal_yaw, measurement, reference, an
     which vanishes as the surge tracks (``sqrt(u^2 + v^2) -> v_p cos(theta_r)``)
     and ``psi_c -> 0`` (likewise for heave with ``alpha``); the drift of the
     angles (``beta'``, ``alpha'``) is neglected, a perturbation bounded by the
-    velocity dynamics. That is why the angles are low-pass filtered (time
-    constant ``T_flow``) before they enter: the measured sideslip responds to the
+    velocity dynamics. That is why the sideslip is low-pass filtered (time
+    constant ``T_beta``, by the caller) before it enters: the measured sideslip responds to the
     yaw rate itself (sway ``m2 v' = -m1 u r - d2 v`` gives ``beta -> -(m1/d2) r``),
     a loop ``r -> v -> beta -> r_d`` of gain ``k_psi m1/d2`` (6.5 for the benchmark
     vehicle) that, fed back unfiltered through the DSC filter and the velocity
@@ -287,7 +287,10 @@ def kinematic_law_bounded(gains, bounds, literal_yaw, measurement, reference, an
     a slow filter keeps the steady crab angle (unit DC gain) and removes that
     loop at the heading loop's frequencies, in the spirit of the slowly
     adapted sideslip of integral LOS (Børhaug, Pavlov & Pettersen, IEEE CDC 2008;
-    Fossen, Pettersen & Galeazzi, IEEE TCST 23(2), 2015). Hence the residual that (7) leaves with ``v, w != 0``
+    Fossen, Pettersen & Galeazzi, IEEE TCST 23(2), 2015). The angle of attack
+    enters unfiltered: the same loop through the heave dynamics was measured
+    stable in both cases (filtering it lags the varying attack angle of the
+    spiral of case 1: 0.006 m -> 0.04 m over the last 20 s with a 2 s filter). Hence the residual that (7) leaves with ``v, w != 0``
     is removed to first order. The clip acts only in transients (the commands
     are then bounded and of the sign of the unclipped ones, which keeps
     ``V`` decreasing in the angle terms). See Breivik & Fossen (2005),
@@ -302,7 +305,7 @@ def kinematic_law_bounded(gains, bounds, literal_yaw, measurement, reference, an
     bounds : tuple of float
         ``(u_d_max, q_d_max, r_d_max, Delta_los)`` [m/s, rad/s, rad/s, m], > 0.
     angles : tuple of float
-        ``(beta, alpha)`` [rad]: the (filtered) flow angles compensated.
+        ``(beta, alpha)`` [rad]: the flow angles compensated (``beta`` filtered).
     literal_yaw : bool
         The reading of ``psi_r' / cos(theta_r)`` (:func:`kinematic_law`).
     measurement, reference : sequence of float
