@@ -130,17 +130,25 @@ def test_spec_keeps_the_section_numbering():
         assert n in s and s[n].startswith(word), (n, s.get(n))
 
 
-def test_planned_extensions_are_marked_and_absent():
-    """Section 6.1 is planned: it says so, and none of its variables exists yet (when
-    one is implemented, this fails until the section is rewritten)."""
+def test_extensions_section_says_what_exists():
+    """Section 6.1 marks each FMU's part implemented or planned: the variables of an
+    implemented part exist in that FMU's tables, those of a planned part do not (so the
+    section fails this test until it is rewritten when a part is implemented)."""
     part = TEXT.split("### 6.1 ", 1)[1].split("\n## ", 1)[0]
-    assert "planned" in part.splitlines()[0] and "**Status: planned.**" in part
-    planned = {"kinematic_law", "u_d_max", "q_d_max", "r_d_max", "saturation_handling",
-               "observer_force", "X_applied", "M_applied", "N_applied", "T_thruster"}
-    assert all(f"`{n}`" in part or n in part for n in planned)
-    existing = {v.name for t in (ctl.PARAMETERS, ctl.INPUTS, ctl.OUTPUTS, pi.PLANT_PARAMETERS,
-                                 pi.PLANT_INPUTS, pi.PLANT_OUTPUTS) for v in t}
-    assert not planned & existing
+    ctl_part = part[part.index("**`AUVController.fmu`: implemented.**"):
+                    part.index("**`AUVPlant.fmu` and the harness: planned.**")]
+    plant_part = part[part.index("**`AUVPlant.fmu` and the harness: planned.**"):]
+    controller = {"kinematic_law", "u_d_max", "q_d_max", "r_d_max", "Delta_los", "T_beta",
+                  "saturation_handling", "k_xi", "observer_force", "X_applied", "M_applied",
+                  "N_applied"}
+    ctl_names = {v.name for t in (ctl.PARAMETERS, ctl.INPUTS, ctl.OUTPUTS) for v in t}
+    assert all(re.search(rf"\b{n}\b", ctl_part) for n in controller)
+    assert controller <= ctl_names
+    plant_planned = {"X_applied", "M_applied", "N_applied", "T_thruster"}
+    plant_names = {v.name for t in (pi.PLANT_PARAMETERS, pi.PLANT_INPUTS, pi.PLANT_OUTPUTS)
+                   for v in t}
+    assert all(f"`{n}`" in plant_part or n in plant_part for n in plant_planned)
+    assert not plant_planned & plant_names
 
 
 # -- citations ----------------------------------------------------------------------
