@@ -69,7 +69,7 @@ def test_units_selectors_and_structure_in_xml(fmus):
     # counts: the interface of SPEC section 6
     causality = [v.get("causality") for v in sv.values()]
     assert (causality.count("input"), causality.count("output"), causality.count("parameter")) == \
-        (19, 20, len(PARAMETERS))
+        (22, 20, len(PARAMETERS))
     # outputs change only in doStep: no direct feedthrough at communication points
     outs = root.find("ModelStructure/Outputs")
     assert all(u.get("dependencies") == "" for u in outs)
