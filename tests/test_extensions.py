@@ -311,7 +311,7 @@ def test_new_variables_in_the_model_description(fmus):
             "Integer", "parameter", "1", min(values), max(values)), name
     for name, start, unit in (("u_d_max", "4.0", "m/s"), ("q_d_max", "0.5", "rad/s"),
                               ("r_d_max", "0.5", "rad/s"), ("Delta_los", "1.0", "m"),
-                              ("T_beta", "2.0", "s"), ("k_xi", "2.0", "1/s")):
+                              ("T_beta", "2.0", "s"), ("k_xi", "20.0", "1/s")):
         v = var[name]
         assert (v.type, v.causality, v.variability, v.start, v.declaredType.unit
                 if v.declaredType else v.unit) == ("Real", "parameter", "tunable", start, unit)

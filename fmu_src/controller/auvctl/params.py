@@ -103,7 +103,7 @@ PARAMETERS = (
     _gain("T_beta", 2.0, "s", "low-pass time constant of the sideslip with kinematic_law = 2"),
     selector("saturation_handling", 1, "actuator saturation at the dynamic level (SPEC 6.1)",
              SELECTORS["saturation_handling"]),
-    _gain("k_xi", 2.0, "1/s", "decay rate of the anti-windup state (saturation_handling = 2)"),
+    _gain("k_xi", 20.0, "1/s", "decay rate of the anti-windup state (saturation_handling = 2)"),
     selector("observer_force", 1, "force the observers integrate (SPEC 6.1)",
              SELECTORS["observer_force"]),
 )
