@@ -15,8 +15,8 @@ from auvmodel.vehicle import (VEHICLE_DOC, VEHICLE_PARAMETER_NAMES, VehicleParam
 from .observers import levant_condition
 
 __all__ = ["Variable", "SELECTORS", "METHODS", "PARAMETERS", "INPUTS",
-           "OUTPUTS", "INPUT_NAMES", "N_MEASUREMENT", "N_REFERENCE", "OUTPUT_NAMES", "ControllerParams",
-           "validate_params", "parameter_problem", "levant_warnings", "method_gains", "CHANNELS"]
+           "OUTPUTS", "INPUT_NAMES", "N_MEASUREMENT", "N_REFERENCE", "OUTPUT_NAMES",
+           "ControllerParams", "validate_params", "parameter_problem", "levant_warnings", "method_gains", "CHANNELS"]
 
 #: The selectors (FMI Integer parameters, SPEC section 6): name -> ((value, item, meaning), ...).
 SELECTORS = {
