@@ -70,7 +70,8 @@ def _levant_ok(l1, l2, d):
 # close to the case-1 start of SPEC section 5)
 _CTL_NOMINAL = {"x": -5.0, "y": 45.0, "z": 3.0, "theta": 0.0, "psi": 0.0, "u": 0.15, "v": 0.0,
                 "w": 0.0, "q": 0.0, "r": 0.0, "x_r": 0.0, "y_r": 40.0, "z_r": 0.0, "xd_r": 2.0,
-                "yd_r": 0.0, "zd_r": 1.0, "xdd_r": 0.0, "ydd_r": -0.1, "zdd_r": 0.0}
+                "yd_r": 0.0, "zd_r": 1.0, "xdd_r": 0.0, "ydd_r": -0.1, "zdd_r": 0.0,
+                "X_applied": 0.0, "M_applied": 0.0, "N_applied": 0.0}
 
 
 def _ctl_input_domain(name):
@@ -81,6 +82,8 @@ def _ctl_input_domain(name):
 def _ctl_valid(p):
     return (p["method"] in (1, 2, 3, 4) and p["sto_discretization"] in (1, 2)
             and p["yaw_reference_term"] in (1, 2) and _finite_pos(p["k_x"])
+            and p["kinematic_law"] in (1, 2) and p["observer_force"] in (1, 2)
+            and _finite_pos(p["u_d_max"])
             and math.isfinite(p["NTSMC_p"]) and 0.0 < p["NTSMC_p"] < 1.0
             and math.isfinite(p["X_max"]) and p["X_max"] >= 0.0
             and math.isfinite(p["delta_bar"]) and p["delta_bar"] >= 0.0 and _finite_pos(p["m1"]))
@@ -121,7 +124,8 @@ MODELS = {
         domains={"method": (4, 1, 2, 3, 0, 5, -1, 2 ** 31 - 1), "sto_discretization": (2, 1, 3),
                  "k_x": (0.6, 1.2, 0.0, -1.0, NAN, INF), "NTSMC_p": (0.5, 0.9, 1.0, 1.5),
                  "X_max": (0.0, 100.0, -1.0), "delta_bar": (0.1, 0.0, 1.0, -0.5, NAN),
-                 "m1": (215.0, 250.0, 0.0, NAN)},
+                 "m1": (215.0, 250.0, 0.0, NAN), "kinematic_law": (1, 2, 3, 0),
+                 "observer_force": (1, 2, 3), "u_d_max": (4.0, 1.0, 0.0, NAN)},
         input_domain=_ctl_input_domain),
     "AUVPlant": ModelFacts(
         valid=_plant_valid, warns=lambda p: False, rejects=_plant_rejects,

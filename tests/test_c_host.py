@@ -82,7 +82,8 @@ def measured(k, t):
 
 
 def input_vector(input_names, k, t):
-    values = {**measured(k, t), **reference(t)}
+    values = {**measured(k, t), **reference(t),   # the applied force: the previous command's scale
+              "X_applied": 100.0, "M_applied": -5.0, "N_applied": 3.0}
     missing = set(input_names) - set(values)
     assert not missing, f"FMU has inputs this test does not drive: {sorted(missing)}"
     return [values[n] for n in input_names]
@@ -116,7 +117,7 @@ def interface(fmus):
         by_causality.setdefault(v.causality, []).append(v)
     inputs = sorted(by_causality.get("input", []), key=lambda v: v.valueReference)
     outputs = sorted(by_causality.get("output", []), key=lambda v: v.valueReference)
-    assert len(inputs) == 19, [v.name for v in inputs]
+    assert len(inputs) == 22, [v.name for v in inputs]
     assert len(outputs) == 20, [v.name for v in outputs]
     assert all(v.type == "Real" for v in inputs + outputs)
     params = {v.name: v for v in by_causality.get("parameter", [])}
