@@ -196,7 +196,8 @@ class Controller:
         C = Controller
         self._kernel = {BSMC: C._step_bsmc, BDSC_ESO: C._step_bdsc_eso,
                         NTSMC: C._step_ntsmc, PROPOSED: C._step_proposed}[m]
-        self._decay_h = self._sto_h = self._aw_h = self._beta_h = None   # constants cached per step size
+        # constants cached per step size
+        self._decay_h = self._sto_h = self._aw_h = self._beta_h = None
 
     def reset(self):
         """Return to the state before the first step (k = 0)."""

@@ -276,27 +276,30 @@ def kinematic_law_bounded(gains, bounds, literal_yaw, measurement, reference, an
     position terms and with the sway perturbation ``v y_e`` of (8) replaced by
     ``g_y (v - v_p cos(theta_r) cos(psi_c) sin(beta)) + O(g_y sin(psi_c) (1 - cos beta))``,
     which vanishes as the surge tracks (``sqrt(u^2 + v^2) -> v_p cos(theta_r)``)
-    and ``psi_c -> 0`` (likewise for heave with ``alpha``); the drift of the
-    angles (``beta'``, ``alpha'``) is neglected, a perturbation bounded by the
-    velocity dynamics. That is why the sideslip is low-pass filtered (time
-    constant ``T_beta``, by the caller) before it enters: the measured sideslip responds to the
-    yaw rate itself (sway ``m2 v' = -m1 u r - d2 v`` gives ``beta -> -(m1/d2) r``),
-    a loop ``r -> v -> beta -> r_d`` of gain ``k_psi m1/d2`` (6.5 for the benchmark
+    and ``psi_c -> 0`` (likewise for heave with ``alpha``). Hence the residual
+    that (7) leaves with ``v, w != 0`` is removed to first order. The drift of
+    the angles (``beta'``, ``alpha'``) is neglected, a perturbation bounded by
+    the velocity dynamics. The argument holds below the knees of the clip; above
+    them the commands are bounded and keep the sign of the unclipped ones (a
+    transient, not covered by the sketch).
+
+    The sideslip is low-pass filtered (time constant ``T_beta``, by the caller)
+    before it enters: the measured sideslip responds to the yaw rate itself
+    (sway ``m2 v' = -m1 u r - d2 v`` gives ``beta -> -(m1/d2) r``), a loop
+    ``r -> v -> beta -> r_d`` of gain ``k_psi m1/d2`` (6.5 for the benchmark
     vehicle) that, fed back unfiltered through the DSC filter and the velocity
-    loop, turns the heading loop into a growing oscillation (measured: case 2);
+    loop, turned case 2's heading loop into a growing oscillation (measured);
     a slow filter keeps the steady crab angle (unit DC gain) and removes that
     loop at the heading loop's frequencies, in the spirit of the slowly
     adapted sideslip of integral LOS (Børhaug, Pavlov & Pettersen, IEEE CDC 2008;
     Fossen, Pettersen & Galeazzi, IEEE TCST 23(2), 2015). The angle of attack
     enters unfiltered: the same loop through the heave dynamics was measured
-    stable in both cases (filtering it lags the varying attack angle of the
-    spiral of case 1: 0.006 m -> 0.04 m over the last 20 s with a 2 s filter). Hence the residual that (7) leaves with ``v, w != 0``
-    is removed to first order. The clip acts only in transients (the commands
-    are then bounded and of the sign of the unclipped ones, which keeps
-    ``V`` decreasing in the angle terms). See Breivik & Fossen (2005),
-    "Principles of guidance-based path following in 2D and 3D", IEEE CDC,
-    for the bounded (LOS) approach and the sideslip compensation, and
-    Fossen (2011), *Handbook of Marine Craft Hydrodynamics*, ch. 10.
+    stable in both cases, and filtering it lags the varying attack angle of
+    case 1's spiral (last-20-s error 0.006 m -> 0.04 m with a 2 s filter).
+    See Breivik & Fossen (2005), "Principles of guidance-based path following
+    in 2D and 3D", IEEE CDC, for the bounded (LOS) approach and the sideslip
+    compensation, and Fossen (2011), *Handbook of Marine Craft Hydrodynamics*,
+    ch. 10.
 
     Parameters
     ----------

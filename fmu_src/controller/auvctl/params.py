@@ -16,7 +16,8 @@ from .observers import levant_condition
 
 __all__ = ["Variable", "SELECTORS", "METHODS", "PARAMETERS", "INPUTS",
            "OUTPUTS", "INPUT_NAMES", "N_MEASUREMENT", "N_REFERENCE", "OUTPUT_NAMES",
-           "ControllerParams", "validate_params", "parameter_problem", "levant_warnings", "method_gains", "CHANNELS"]
+           "ControllerParams", "validate_params", "parameter_problem", "levant_warnings",
+           "method_gains", "CHANNELS"]
 
 #: The selectors (FMI Integer parameters, SPEC section 6): name -> ((value, item, meaning), ...).
 SELECTORS = {
@@ -31,7 +32,8 @@ SELECTORS = {
     "kinematic_law": ((1, "paper", "virtual velocities (7) as printed"),
                       (2, "compensated", "sideslip/attack-angle compensated, bounded (SPEC 6.1)")),
     "saturation_handling": ((1, "clip", "clip the command to X_max, M_max, N_max"),
-                            (2, "anti_windup", "clip and compensate the velocity error (SPEC 6.1)")),
+                            (2, "anti_windup",
+                             "clip and compensate the velocity error (SPEC 6.1)")),
     "observer_force": ((1, "command", "observers use the command the controller computed"),
                        (2, "applied", "observers use the inputs X_applied, M_applied, N_applied")),
 }
