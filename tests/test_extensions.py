@@ -467,3 +467,18 @@ def test_closed_loop_applied_force_fixes_the_estimate_under_jacobi(sim):
         window = slice(500, None)
         rms[mode] = np.sqrt(np.mean((est[window] - true[window]) ** 2, axis=0))
     assert np.all(rms[2] < 0.5 * rms[1]), rms
+
+
+@pytest.mark.parametrize("params", [
+    {"method": 4, "kinematic_law": 2, "observer_force": 2, "saturation_handling": 2,
+     "X_max": 200.0, "M_max": 30.0, "N_max": 30.0},
+    {"method": 2, "kinematic_law": 2, "observer_force": 2, "sto_discretization": 1}])
+def test_state_of_the_extensions_is_saved_and_restored(fmus, params):
+    """The filtered sideslip, the anti-windup state and the kept nu_{k-1}, f_{k-1} are part
+    of the FMU state: get/set and serialised state continue bit for bit."""
+    steps = _job_steps(120, applied=(50.0, -3.0, 2.0))
+    res = run_job(op="state", fmu=str(fmus["AUVController"]), params=params,
+                  inputs=list(INPUT_NAMES), steps=steps, h=0.01, k=50)
+    assert res["rerun"] == res["full"]
+    assert res["restored"] == res["full"][50:]
+    assert res["deserialized"] == res["full"][50:]
