@@ -202,6 +202,8 @@ OSP_GROUPS = {
         ("AngularVelocity", "angular_velocity", ("q", "r")),
         ("Force", "disturbance_force", ("tau_du", "tau_dv", "tau_dw")),
         ("Torque", "disturbance_torque", ("tau_dq", "tau_dr")),
+        ("Force", "applied_force", ("X_applied",)),
+        ("Torque", "applied_torque", ("M_applied", "N_applied")),
     ),
     "ReferenceTrajectory": (
         ("LinearDisplacement", "reference_position", ("x_r", "y_r", "z_r")),

@@ -3,7 +3,13 @@
 
 Each ``doStep(t, h)`` integrates [t, t + h] with the inputs held and the
 scenario disturbance evaluated inside the step (classic RK4, ``n_substeps``
-per step, split at switching instants). A non-finite input, a Runge-Kutta
+per step, split at switching instants). The command passes the actuator model
+(:class:`auvplant.plant.Actuator`: saturation at ``X_max M_max N_max`` and the
+first-order lag ``T_thruster``, evaluated exactly at every Runge-Kutta stage);
+``X_applied M_applied N_applied`` are the mean force it applied over the step
+(the impulse / h). In initialization mode they are the force applied at ``t0``:
+the saturated command input without lag; with a lag, its state at ``t0``, 0
+(thrusters at rest). The lag's state ``a(t_k)`` is part of the FMU state. A non-finite input, a Runge-Kutta
 step above :data:`H_MAX_SUBSTEP` or a non-finite state after the step makes
 ``doStep`` return ``fmi2Discard`` with an error log line naming it (state
 kept); invalid parameters fail ``fmi2ExitInitializationMode`` (``fmi2Error``)
@@ -14,7 +20,7 @@ import math
 
 from fmislave import Model, StepRejected, TableSlave
 from auvplant.interface import (PLANT_INPUTS, PLANT_OUTPUTS, PLANT_PARAMETERS, STATE_NAMES,
-                                PlantParams, validate_plant_params, vehicle_of)
+                                PlantParams, actuator_of, validate_plant_params, vehicle_of)
 from auvplant.plant import Plant
 
 #: Largest Runge-Kutta step h / n_substeps [s] (well inside RK4's stability
@@ -22,15 +28,21 @@ from auvplant.plant import Plant
 H_MAX_SUBSTEP = 1.0
 
 
-def _plant(p, state, t):
-    return Plant(vehicle_of(p), state, p.scenario, p.n_substeps, t)
+def _plant(p, state, t, applied=(0.0, 0.0, 0.0)):
+    return Plant(vehicle_of(p), state, p.scenario, p.n_substeps, t, actuator_of(p, applied))
 
 
 def initial_outputs(inputs, params, t0=0.0):
-    """Outputs in initialization mode: the initial state and ``tau_d(t0)``."""
+    """Outputs in initialization mode: the initial state, ``tau_d(t0)`` and the force
+    applied at ``t0`` (the saturated command input; with a lag, its initial state 0)."""
     plant = _plant(params, [getattr(params, n + "0") for n in STATE_NAMES], t0)
     d = plant.disturbance()
-    return tuple(plant.state) + tuple(a + b for a, b in zip(d, inputs[3:]))
+    act = plant.actuator
+    applied = act.applied if act.T > 0.0 else act.command(*inputs[:3])
+    if not math.isfinite(sum(applied)):
+        raise ValueError("the command inputs are not finite")
+    return (tuple(plant.state) + tuple(a + b for a, b in zip(d, inputs[3:]))
+            + tuple(applied))
 
 
 class _Stepper:
@@ -49,7 +61,8 @@ class _Stepper:
         if not h <= H_MAX_SUBSTEP * plant.n_substeps:
             raise StepRejected(f"h = {h!r} s gives Runge-Kutta steps above {H_MAX_SUBSTEP} s: "
                                f"use a smaller step or more n_substeps (now {plant.n_substeps})")
-        old = plant.t, plant.state
+        act = plant.actuator
+        old = plant.t, plant.state, act.applied, act.mean
         try:
             plant.t = t
             state = plant.step(X, M, N, h, (e1, e2, e3, e4, e5))
@@ -57,17 +70,19 @@ class _Stepper:
         except (ArithmeticError, ValueError):
             finite = False
         if not finite:
-            plant.t, plant.state = old
+            plant.t, plant.state, act.applied, act.mean = old
             raise StepRejected(f"the vehicle state became non-finite (inputs X = {X!r}, "
                                f"M = {M!r}, N = {N!r})")
         d = plant.disturbance()
-        return (*state, d[0] + e1, d[1] + e2, d[2] + e3, d[3] + e4, d[4] + e5)
+        return (*state, d[0] + e1, d[1] + e2, d[2] + e3, d[3] + e4, d[4] + e5,
+                *plant.actuator.mean)
 
     def reconfigure(self, params):
         self.params = params     # every plant parameter is fixed: nothing else changes
 
     def state(self):
-        return {"params": asdict(self.params), "t": self.plant.t, "state": list(self.plant.state)}
+        return {"params": asdict(self.params), "t": self.plant.t, "state": list(self.plant.state),
+                "applied": list(self.plant.actuator.applied)}
 
 
 def _make(params, t0):
@@ -79,12 +94,15 @@ def _restore(state, t0):
     problems = validate_plant_params(params)
     if problems:
         raise ValueError("; ".join(problems))
-    x, t = state["state"], state["t"]
+    x, t, applied = state["state"], state["t"], state["applied"]
     if not (isinstance(x, list) and len(x) == 10 and all(isinstance(a, float) and math.isfinite(a)
                                                          for a in x)
             and isinstance(t, float) and math.isfinite(t)):
         raise ValueError("the plant state is not 10 finite floats at a finite time")
-    return _Stepper(params, _plant(params, x, t))
+    if not (isinstance(applied, list) and len(applied) == 3
+            and all(isinstance(a, float) and math.isfinite(a) for a in applied)):
+        raise ValueError("the actuator state (applied force) is not 3 finite floats")
+    return _Stepper(params, _plant(params, x, t, applied))
 
 
 MODEL = Model("AUVPlant", PLANT_INPUTS, PLANT_OUTPUTS, PLANT_PARAMETERS, PlantParams,

@@ -8,7 +8,13 @@ Typical use::
 
 Scheme ``gauss-seidel`` (default) steps trajectory -> controller -> plant: the
 plant integrates ``[t_k, t_k + h]`` with the ``tau_k`` the controller computed
-from the state at ``t_k`` (SPEC section 4). ``jacobi`` steps all three from
+from the state at ``t_k`` (SPEC section 4). When the controller has the inputs
+``X_applied M_applied N_applied`` (SPEC 6.1), the plant's outputs of those names
+at ``t_k`` (the mean force it applied over ``[t_{k-1}, t_k]``) are connected to them
+under every scheme, with the state, before the controller's ``doStep(t_k)``: under
+Gauss-Seidel that is the controller's own command of ``t_{k-1}`` after the actuator,
+under Jacobi the command of ``t_{k-2}``. With the controller's defaults the
+connection is inert. ``jacobi`` steps all three from
 the outputs at ``t_k``, so the plant applies ``tau_{k-1}`` (``tau_0`` from
 initialization mode on the first step): one communication step of delay.
 ``jacobi-zero-start`` is ``jacobi`` with every connected input 0 in the first
@@ -32,7 +38,8 @@ import numpy as np
 from ..cases import CASES, METHODS, PRESETS, SELECTORS, STATE_NAMES, method_name, selector_value
 from .fmu import FMUError, Slave
 
-__all__ = ["RunSpec", "RunResult", "CoSimulation", "COLUMNS", "FMU_NAMES", "MAX_H",
+__all__ = ["RunSpec", "RunResult", "CoSimulation", "COLUMNS", "APPLIED_NAMES", "PLANT_NAMES",
+           "applied_connected", "FMU_NAMES", "MAX_H",
            "MAX_STEPS", "MEMORY_LIMIT_BYTES", "read_csv", "find_fmus", "FMUS_ENV"]
 
 FMU_NAMES = ("AUVController", "AUVPlant", "ReferenceTrajectory")
@@ -40,9 +47,13 @@ FMU_NAMES = ("AUVController", "AUVPlant", "ReferenceTrajectory")
 FMUS_ENV = "AUV_FMUS"
 REF_NAMES = ("x_r", "y_r", "z_r", "xd_r", "yd_r", "zd_r", "xdd_r", "ydd_r", "zdd_r")
 TRUE_NAMES = ("tau_du", "tau_dv", "tau_dw", "tau_dq", "tau_dr")
+#: The plant's applied force (mean over its last step, after its actuator model; SPEC 6).
+APPLIED_NAMES = ("X_applied", "M_applied", "N_applied")
+#: The plant outputs of a row, in order.
+PLANT_NAMES = STATE_NAMES + TRUE_NAMES + APPLIED_NAMES
 CTL_NAMES = ("X", "M", "N", "tau_du_hat", "tau_dq_hat", "tau_dr_hat", "u_d", "q_d", "r_d",
              "u_df", "q_df", "r_df", "x_e", "y_e", "z_e", "theta_e", "psi_e", "s_u", "s_q", "s_r")
-COLUMNS = ("time",) + STATE_NAMES + TRUE_NAMES + REF_NAMES + CTL_NAMES
+COLUMNS = ("time",) + PLANT_NAMES + REF_NAMES + CTL_NAMES
 
 #: Stepping schemes of :class:`RunSpec` (see the module docstring).
 SCHEMES = ("gauss-seidel", "jacobi", "jacobi-zero-start")
@@ -284,17 +295,24 @@ class CoSimulation:
         self.plant = Slave(fmu_dir / "AUVPlant.fmu", "plant")
         self.traj = Slave(fmu_dir / "ReferenceTrajectory.fmu", "trajectory")
         self._used = False
-        self._meas_vr = self.plant.refs(STATE_NAMES + TRUE_NAMES)
+        self._meas_vr = self.plant.refs(PLANT_NAMES)
         self._ref_vr = self.traj.refs(REF_NAMES)
         self._ctl_in_vr = self.ctl.refs(STATE_NAMES + REF_NAMES)
         self._ctl_out_vr = self.ctl.refs(CTL_NAMES)
         self._plant_in_vr = self.plant.refs(("X", "M", "N"))
+        #: whether the plant's applied force is connected to the controller
+        self.applied_connected = applied_connected(self.ctl.vars, self.plant.vars)
+        self._ctl_app_vr = self.ctl.refs(APPLIED_NAMES) if self.applied_connected else []
         # the fast path of :meth:`_loop`: raw FMI functions, value-reference arrays
         self._raw = tuple(_Raw(s) for s in (self.ctl, self.plant, self.traj))
-        self._vr_c = [(ctypes.c_uint * len(v))(*v) for v in (
+        self._vr_c = [(ctypes.c_uint * max(1, len(v)))(*v) for v in (
             self._meas_vr, self._ref_vr, self._ctl_in_vr[:len(STATE_NAMES)],
-            self._ctl_in_vr[len(STATE_NAMES):], self._ctl_out_vr, self._plant_in_vr)]
-        self._vr_arrays = [(ctypes.addressof(a), len(a)) for a in self._vr_c]
+            self._ctl_in_vr[len(STATE_NAMES):], self._ctl_out_vr, self._plant_in_vr,
+            self._ctl_app_vr)]
+        self._vr_arrays = [(ctypes.addressof(a), len(v)) for a, v in zip(self._vr_c, (
+            self._meas_vr, self._ref_vr, self._ctl_in_vr[:len(STATE_NAMES)],
+            self._ctl_in_vr[len(STATE_NAMES):], self._ctl_out_vr, self._plant_in_vr,
+            self._ctl_app_vr))]
         self._tau0 = (ctypes.c_double * len(CTL_NAMES))()
 
     def close(self):
@@ -349,6 +367,8 @@ class CoSimulation:
         meas, ref = pf.getReal(self._meas_vr), tf.getReal(self._ref_vr)
         cf.setReal(self._ctl_in_vr, meas[:10] + ref)
         pf.setReal(self._plant_in_vr, cf.getReal(self._ctl_out_vr)[:3])
+        if self.applied_connected:
+            cf.setReal(self._ctl_app_vr, pf.getReal(self._meas_vr)[-len(APPLIED_NAMES):])
         for s in (traj, plant, ctl):
             s.initialize()
         return data, spec.steps, spec.h
@@ -386,15 +406,16 @@ class CoSimulation:
         so a step allocates nothing but the floats of the divergence checks.
         Returns ``(status, message, rows done)``."""
         ncol = len(COLUMNS)
-        i_ref = 1 + len(STATE_NAMES + TRUE_NAMES)
+        i_ref = 1 + len(PLANT_NAMES)
+        i_app = 1 + len(STATE_NAMES + TRUE_NAMES)
         f8 = data.itemsize
         base, row_bytes = data.ctypes.data, ncol * f8
         flat = memoryview(data.reshape(-1))
         c, p, r = self._raw
         (vr_meas, n_meas), (vr_ref, n_ref), (vr_cx, n_cx), (vr_cr, n_cr), (vr_out, n_out), \
-            (vr_tau, n_tau) = self._vr_arrays
+            (vr_tau, n_tau), (vr_ca, n_ca) = self._vr_arrays
         prev = ctypes.addressof(self._tau0)         # Jacobi: tau_0 of initialization mode
-        zero_buf = (ctypes.c_double * max(n_cx, n_cr, n_tau))()
+        zero_buf = (ctypes.c_double * max(n_cx, n_cr, n_tau, n_ca))()
         zeros = ctypes.addressof(zero_buf)          # jacobi-zero-start: inputs of the first step
         if jacobi:
             st = c.get(c.comp, vr_out, n_out, prev)
@@ -404,6 +425,7 @@ class CoSimulation:
         p_get, p_set, p_step, pc = p.get, p.set, p.step, p.comp
         r_get, r_step, rc = r.get, r.step, r.comp
         o_meas, o_ref, o_out = f8, i_ref * f8, (ncol - len(CTL_NAMES)) * f8
+        o_app = i_app * f8
         dist, pitch, emax = math.dist, MAX_PITCH, MAX_POSITION_ERROR
         k, t = 0, 0.0
         try:
@@ -433,6 +455,8 @@ class CoSimulation:
                     st = c_set(cc, vr_cx, n_cx, zeros) or c_set(cc, vr_cr, n_cr, zeros)
                 else:
                     st = c_set(cc, vr_cx, n_cx, a + o_meas) or c_set(cc, vr_cr, n_cr, a + o_ref)
+                if n_ca and not st:    # the applied force, plant -> controller (SPEC 6.1)
+                    st = c_set(cc, vr_ca, n_ca, zeros if zero_start and k == 0 else a + o_app)
                 if st > 1:
                     c.fail("fmi2SetReal", st)
                 st = c_step(cc, t, h, 1)
@@ -458,6 +482,15 @@ class CoSimulation:
         except FMUError as e:
             return "diverged", f"at t = {t:.2f} s: {e}", k
         return "ok", "", n
+
+
+def applied_connected(ctl_vars, plant_vars):
+    """Whether the harness connects ``X_applied M_applied N_applied`` plant -> controller:
+    when both FMUs have them (plant outputs, controller inputs)."""
+    return all(n in plant_vars and n in ctl_vars
+               and getattr(plant_vars[n], "causality", "output") == "output"
+               and getattr(ctl_vars[n], "causality", "input") == "input"
+               for n in APPLIED_NAMES)
 
 
 # PYFUNCTYPE: the call keeps the GIL (cheaper than releasing it for a call of tens of

@@ -33,8 +33,9 @@ import numpy as np
 
 from ..cases import CASES, METHODS, STATE_NAMES
 
-__all__ = ["LOOP", "CONNECTIONS", "GROUP_CONNECTIONS", "system_structure", "write_system_structures",
-           "run_libcosim"]
+__all__ = ["LOOP", "CONNECTIONS", "GROUP_CONNECTIONS", "APPLIED_CONNECTIONS",
+           "APPLIED_GROUP_CONNECTIONS", "applied_connections", "system_structure",
+           "write_system_structures", "run_libcosim"]
 
 #: Instance name -> model name, in the Gauss-Seidel order of :mod:`harness.cosim.master`.
 LOOP = {"trajectory": "ReferenceTrajectory", "controller": "AUVController", "plant": "AUVPlant"}
@@ -46,6 +47,14 @@ _TRUE = ("tau_du", "tau_dv", "tau_dw", "tau_dq", "tau_dr")
 CONNECTIONS = tuple([("plant", n, "controller", n) for n in STATE_NAMES]
                     + [("trajectory", n, "controller", n) for n in _REF]
                     + [("controller", n, "plant", n) for n in ("X", "M", "N")])
+
+_APPLIED = ("X_applied", "M_applied", "N_applied")
+#: The plant's applied force -> the controller's inputs of the same names (SPEC 6.1),
+#: added when both FMUs have them (:func:`applied_connections`).
+APPLIED_CONNECTIONS = tuple(("plant", n, "controller", n) for n in _APPLIED)
+#: The same as OSP variable-group connections (plant groups of ``fmubuild.docs.OSP_GROUPS``).
+APPLIED_GROUP_CONNECTIONS = (("plant", "applied_force", "controller"),
+                             ("plant", "applied_torque", "controller"))
 
 #: The same loop as OSP variable-group connections (groups of the
 #: ``OspModelDescription.xml`` files, same name on both sides).
@@ -65,6 +74,13 @@ def _types(fmu_dir):
     from fmpy import read_model_description
     return {inst: {v.name: v.type for v in read_model_description(
         str(Path(fmu_dir) / f"{model}.fmu")).modelVariables} for inst, model in LOOP.items()}
+
+
+def applied_connections(types):
+    """Whether the loop connects the applied force (``types`` as for
+    :func:`system_structure`): when the plant and the controller both have
+    ``X_applied M_applied N_applied``."""
+    return all(n in types.get("plant", {}) and n in types.get("controller", {}) for n in _APPLIED)
 
 
 def _ns_step(h):
@@ -117,6 +133,12 @@ def system_structure(params, sources, types, h=0.01, start_time=0.0, end_time=No
         c = ET.SubElement(conns, q("VariableGroupConnection"))
         ET.SubElement(c, q("VariableGroup"), simulator=a, name=group)
         ET.SubElement(c, q("VariableGroup"), simulator=b, name=group)
+    if applied_connections(types):
+        # variable connections: they need no variable group in the controller's OSP file
+        for a, out, b, inp in APPLIED_CONNECTIONS:
+            c = ET.SubElement(conns, q("VariableConnection"))
+            ET.SubElement(c, q("Variable"), simulator=a, name=out)
+            ET.SubElement(c, q("Variable"), simulator=b, name=inp)
     ET.indent(root)
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
 
@@ -170,10 +192,10 @@ def record(execution, n, h):
     controller outputs of its step from ``t_k``)."""
     from libcosimpy.CosimEnums import CosimVariableType
     from libcosimpy.CosimObserver import CosimObserver
-    from .master import CTL_NAMES, REF_NAMES, TRUE_NAMES
+    from .master import CTL_NAMES, PLANT_NAMES, REF_NAMES
     index = {execution.slave_infos()[i].name.decode(): execution.slave_infos()[i].index
              for i in range(execution.num_slaves())}
-    wanted = (("plant", STATE_NAMES + TRUE_NAMES), ("trajectory", REF_NAMES),
+    wanted = (("plant", PLANT_NAMES), ("trajectory", REF_NAMES),
               ("controller", CTL_NAMES))
     observer = CosimObserver.create_time_series(buffer_size=n + 2)
     execution.add_observer(observer)
@@ -222,7 +244,7 @@ def run_libcosim(spec, fmu_dir="build"):
     the harness's master initialises the system first, because libcosim ends
     the process when an FMU fails its initialization."""
     from libcosimpy.CosimExecution import CosimExecution
-    from .master import COLUMNS, MAX_PITCH, MAX_POSITION_ERROR, CoSimulation, RunResult
+    from .master import COLUMNS, MAX_PITCH, MAX_POSITION_ERROR, PLANT_NAMES, CoSimulation, RunResult
     if spec.scheme != "jacobi":
         raise ValueError(f"libcosim steps Jacobi-style: scheme = {spec.scheme!r} is not available "
                          "there; use --scheme jacobi")
@@ -252,7 +274,7 @@ def run_libcosim(spec, fmu_dir="build"):
         del execution
     status, message = "ok", ""
     for k, row in enumerate(data):      # the harness master's stopping rules
-        err = math.dist(row[1:4], row[1 + len(STATE_NAMES) + len(_TRUE):][:3])
+        err = math.dist(row[1:4], row[1 + len(PLANT_NAMES):][:3])
         if not abs(row[4]) < MAX_PITCH:
             message = (f"pitch reached the singularity abs(theta) = pi/2 of (2) at "
                        f"t = {row[0]:.2f} s (position error {err:.3g} m)")

@@ -16,7 +16,8 @@ Every case and method is one named parameter set ``case<N>_<method>``
 * ``resources/<set>.ssv``: the parameter set, names relative to the system
   (``controller.method``, ``plant.x0``, ...);
 * ``SystemStructure.ssd`` (the default variant, name ``AUVClosedLoop``):
-  three components, the connections of :data:`harness.cosim.osp.CONNECTIONS`, every
+  three components, the connections of :data:`harness.cosim.osp.CONNECTIONS` (and
+  :data:`harness.cosim.osp.APPLIED_CONNECTIONS` when both FMUs have them), every
   output and every connected input as a connector; the system binds
   ``resources/case1_Proposed.ssv``, and each component carries every set
   inline, one ``ParameterBinding`` per set, ``case1_Proposed`` first;
@@ -82,7 +83,8 @@ from xml.etree import ElementTree as ET
 import numpy as np
 
 from ..cases import CASES, METHODS, STATE_NAMES
-from .osp import CONNECTIONS, LOOP, _ns_step, _quiet, _types, case_parameters, record
+from .osp import (APPLIED_CONNECTIONS, CONNECTIONS, LOOP, _ns_step, _quiet, _types,
+                  case_parameters, record)
 
 __all__ = ["SSP_NAME", "ssd", "ssv", "write_ssp", "parameter_set_names", "fmpy_parameter_set",
            "run_ssp_fmpy", "run_ssp_libcosim", "run_ssp_ecos", "ecos_parameter_sets", "ecos_command",
@@ -150,6 +152,7 @@ def ssd(mds, sets=None, types=None, system_set=DEFAULT_SET, name=SSD_NAME, stop_
     the name it is asked for. ``name`` is the SSD's name (unique per variant)."""
     for p, uri in NS.items():
         ET.register_namespace(p, uri)
+    loop = _connections(mds)
     root = ET.Element(_q("ssd", "SystemStructureDescription"), version="1.0", name=name,
                       description="Trajectory, controller and plant FMUs of the AUV STO-NTSMC project "
                                   f"in a closed loop; parameter set {system_set}")
@@ -162,7 +165,7 @@ def ssd(mds, sets=None, types=None, system_set=DEFAULT_SET, name=SSD_NAME, stop_
                              type="application/x-fmu-sharedlibrary",
                              source=f"resources/{model}.fmu")
         conns = ET.SubElement(comp, _q("ssd", "Connectors"))
-        connected = {inp for _, _, b, inp in CONNECTIONS if b == inst}
+        connected = {inp for _, _, b, inp in loop if b == inst}
         for v in mds[inst].modelVariables:
             # only connected inputs: fmpy 0.3.32's simulate_ssp feeds an unconnected
             # input connector a value of some other connection, not its start value
@@ -176,7 +179,7 @@ def ssd(mds, sets=None, types=None, system_set=DEFAULT_SET, name=SSD_NAME, stop_
                                              _q("ssd", "ParameterValues")),
                                set_name, params[inst], types[inst])
     connections = ET.SubElement(system, _q("ssd", "Connections"))
-    for a, out, b, inp in CONNECTIONS:
+    for a, out, b, inp in loop:
         ET.SubElement(connections, _q("ssd", "Connection"), startElement=a, startConnector=out,
                       endElement=b, endConnector=inp)
     exp = ET.SubElement(root, _q("ssd", "DefaultExperiment"), startTime="0.0",
@@ -189,6 +192,15 @@ def ssd(mds, sets=None, types=None, system_set=DEFAULT_SET, name=SSD_NAME, stop_
                   baseStepSize=repr(step))
     ET.indent(root)
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
+
+
+def _connections(mds):
+    """:data:`harness.cosim.osp.CONNECTIONS`, plus the applied force plant -> controller
+    (:data:`harness.cosim.osp.APPLIED_CONNECTIONS`) when both FMUs have it."""
+    names = {inst: {v.name: v.causality for v in md.modelVariables} for inst, md in mds.items()}
+    applied = all(names["plant"].get(out) == "output" and names["controller"].get(inp) == "input"
+                  for _, out, _, inp in APPLIED_CONNECTIONS)
+    return CONNECTIONS + (APPLIED_CONNECTIONS if applied else ())
 
 
 def _case_method(name):
@@ -353,7 +365,7 @@ def run_ssp_ecos(ssp_path, name, stop_time, h):
     (``init(parameter_set=name)``); returns rows of
     :data:`harness.cosim.master.COLUMNS` (plant and trajectory outputs at ``t_k``,
     controller outputs of its step from ``t_k``)."""
-    from .master import CTL_NAMES, REF_NAMES, TRUE_NAMES
+    from .master import CTL_NAMES, PLANT_NAMES, REF_NAMES
     names = ecos_parameter_sets(ssp_path)
     if name not in names:       # ecos would apply it to no instance and run on
         raise ValueError(f"parameter set = {name!r} is not in {ssp_path}; choose one of "
@@ -367,7 +379,7 @@ def run_ssp_ecos(ssp_path, name, stop_time, h):
                 raise RuntimeError(f"ecos could not initialise {ssp_path}: "
                                    f"{ecospy.EcosLib.get_last_error()}")
             get = sim.get_real
-            at_t = [f"plant::{v}" for v in STATE_NAMES + TRUE_NAMES] + \
+            at_t = [f"plant::{v}" for v in PLANT_NAMES] + \
                 [f"trajectory::{v}" for v in REF_NAMES]
             after = [f"controller::{v}" for v in CTL_NAMES]
             rows = np.empty((n, 1 + len(at_t) + len(after)))

@@ -10,19 +10,22 @@ import math
 
 from fmislave.variables import Variable, params_class, selector
 
-from auvmodel.vehicle import (STATE_NAMES, STATE_DOC, STATE_UNITS, VEHICLE_DOC,  # noqa: F401
+from auvmodel.vehicle import (LIMIT_SOURCES, REALISTIC_LIMITS,  # noqa: F401
+                             STATE_NAMES, STATE_DOC, STATE_UNITS, VEHICLE_DOC,
                              VEHICLE_PARAMETER_NAMES, VehicleParams, validate_vehicle,
                              vehicle_problem)
 
 from .disturbances import SCENARIOS
+from .plant import Actuator
 from .trajectories import SHAPES
 
-__all__ = ["Variable", "SCENARIO_CHOICES", "MAX_SUBSTEPS", "PLANT_PARAMETERS", "PLANT_INPUTS",
+__all__ = ["Variable", "SCENARIO_CHOICES", "MAX_SUBSTEPS", "ACTUATOR_PARAMETERS", "ACTUATOR_NAMES",
+           "APPLIED_NAMES", "REALISTIC_LIMITS", "LIMIT_SOURCES", "PLANT_PARAMETERS", "PLANT_INPUTS",
            "PLANT_OUTPUTS", "SHAPE_CHOICES", "TRAJECTORY_PARAMETERS",
            "TRAJECTORY_OUTPUTS", "STATE_NAMES", "VEHICLE_DOC", "CASE_INITIAL_STATES",
            "params_class", "PlantParams", "TrajectoryParams", "plant_parameter_problem",
            "trajectory_parameter_problem", "validate_plant_params", "validate_trajectory_params",
-           "vehicle_of"]
+           "vehicle_of", "actuator_of"]
 
 #: Initial states of SPEC section 5 (case -> state in STATE_NAMES order).
 CASE_INITIAL_STATES = {
@@ -37,6 +40,21 @@ SCENARIO_CHOICES = ((0, "none", "no disturbance"),
 #: Upper bound of ``n_substeps`` (a step costs n_substeps RK4 steps).
 MAX_SUBSTEPS = 1000
 
+#: The actuator model's parameters (:class:`auvplant.plant.Actuator`); every default
+#: leaves the command as it is.
+ACTUATOR_PARAMETERS = (
+    Variable("X_max", 0.0, "N", "actuator limit |X_applied| <= X_max; 0 = no limit", "fixed"),
+    Variable("M_max", 0.0, "N.m", "actuator limit |M_applied| <= M_max; 0 = no limit",
+             "fixed"),
+    Variable("N_max", 0.0, "N.m", "actuator limit |N_applied| <= N_max; 0 = no limit",
+             "fixed"),
+    Variable("T_thruster", 0.0, "s", "first-order actuator lag a' = (sat(cmd) - a) / T; "
+             "0 = no lag", "fixed"),
+)
+ACTUATOR_NAMES = tuple(v.name for v in ACTUATOR_PARAMETERS)
+#: The plant's applied-force outputs (the mean over the last step, after the actuator).
+APPLIED_NAMES = ("X_applied", "M_applied", "N_applied")
+
 PLANT_PARAMETERS = (
     *(Variable(n, float(getattr(VehicleParams(), n)), unit, what, "fixed")
       for n, (unit, what) in VEHICLE_DOC.items()),
@@ -46,6 +64,7 @@ PLANT_PARAMETERS = (
              SCENARIO_CHOICES),
     Variable("n_substeps", 1, "", "Runge-Kutta-4 steps per communication step", "fixed",
              "integer", 1, MAX_SUBSTEPS),
+    *ACTUATOR_PARAMETERS,
 )
 
 PLANT_INPUTS = (
@@ -66,6 +85,10 @@ PLANT_OUTPUTS = (
     Variable("tau_dw", None, "N", "true lumped heave disturbance"),
     Variable("tau_dq", None, "N.m", "true lumped pitch disturbance"),
     Variable("tau_dr", None, "N.m", "true lumped yaw disturbance"),
+    Variable("X_applied", None, "N", "surge force applied over the last step, after the "
+             "actuator model (its mean: impulse / h)"),
+    Variable("M_applied", None, "N.m", "pitch moment applied over the last step (mean)"),
+    Variable("N_applied", None, "N.m", "yaw moment applied over the last step (mean)"),
 )
 
 #: Values of the trajectory's ``shape`` selector (an FMI Integer).
@@ -103,7 +126,9 @@ def plant_parameter_problem(name, value):
 
     Rules: the vehicle follows :func:`auvmodel.vehicle.vehicle_problem`; the
     initial state is finite, with ``|theta0| < pi/2`` (eq. (2)); ``scenario`` is
-    one of :data:`SCENARIO_CHOICES`; ``1 <= n_substeps <=`` :data:`MAX_SUBSTEPS`.
+    one of :data:`SCENARIO_CHOICES`; ``1 <= n_substeps <=`` :data:`MAX_SUBSTEPS`;
+    the actuator's ``X_max M_max N_max T_thruster`` are finite and ``>= 0`` (0 = no limit,
+    no lag).
     """
     if name in VEHICLE_PARAMETER_NAMES:
         return vehicle_problem(name, value)
@@ -119,12 +144,24 @@ def plant_parameter_problem(name, value):
     elif name == "n_substeps":
         if not 1 <= value <= MAX_SUBSTEPS:
             return f"n_substeps = {value!r} must lie in 1..{MAX_SUBSTEPS}"
+    elif name in ACTUATOR_NAMES:
+        if not math.isfinite(value):
+            return f"{name} = {value!r} is not a finite number"
+        if value < 0.0:
+            what = "no lag" if name == "T_thruster" else "no limit"
+            return f"{name} = {value!r} must be >= 0 (0 = {what})"
     return None
 
 
 def vehicle_of(p):
     """The plant's vehicle as :class:`auvmodel.vehicle.VehicleParams`."""
     return VehicleParams(**{n: getattr(p, n) for n in VEHICLE_PARAMETER_NAMES})
+
+
+def actuator_of(p, applied=(0.0, 0.0, 0.0)):
+    """The plant's actuator model (:class:`auvplant.plant.Actuator`) from parameters ``p``,
+    with the applied force ``applied`` now (the lag's state; thrusters at rest by default)."""
+    return Actuator((p.X_max, p.M_max, p.N_max), p.T_thruster, applied)
 
 
 def validate_plant_params(p):

@@ -22,8 +22,8 @@ import math
 _cos, _sin = math.cos, math.sin
 
 __all__ = ["VehicleParams", "PRESETS", "VEHICLE_PARAMETER_NAMES", "VEHICLE_DOC", "STATE_NAMES",
-           "STATE_UNITS", "STATE_DOC", "coefficients", "drift", "derivatives", "rk4_step",
-           "validate_vehicle", "vehicle_problem"]
+           "STATE_UNITS", "STATE_DOC", "REALISTIC_LIMITS", "LIMIT_SOURCES", "coefficients",
+           "drift", "derivatives", "rk4_step", "validate_vehicle", "vehicle_problem"]
 
 
 @dataclass(frozen=True)
@@ -85,6 +85,31 @@ PRESETS = {
     "remus100": VehicleParams(m1=31.41, m2=65.98, m3=65.98, m4=8.33, m5=8.33,
                               d1=2.43, d2=42.9, d3=42.9, d4=3.0, d5=3.0,
                               W_GML=5.86),
+}
+
+
+#: Actuator limits near each preset's real authority [N, N.m, N.m], the values of the
+#: plant's (and controller's) ``X_max M_max N_max``; their derivation is
+#: :data:`LIMIT_SOURCES` (also in ``plant/AUVPlant.html`` and ``plant/REMUS100.md``).
+REALISTIC_LIMITS = {
+    "benchmark": {"X_max": 500.0, "M_max": 100.0, "N_max": 100.0},
+    "remus100": {"X_max": 20.0, "M_max": 6.0, "N_max": 6.0},
+}
+#: Where each preset's :data:`REALISTIC_LIMITS` come from.
+LIMIT_SOURCES = {
+    "benchmark": ("no actuator data is published for this literature model, so the limits are "
+                  "assumed: X_max = 500 N, about 3.5 times the linear surge drag d1 u = 140 N "
+                  "at 2 m/s (0.23 g on m1 = 215 kg), and M_max = N_max = 100 N.m, about 6 times "
+                  "the largest disturbance moment of (47) (16 N.m) and 2.8 times the largest "
+                  "restoring moment W_GML = 36.26 N.m"),
+    "remus100": ("Prestero (2001), plant/REMUS100.md: the fin moment is 6.15 kg/rad x u^2 "
+                 "x delta (Table 4.2, M_uu_delta_s = N_uu_delta_r) and the fins stall near "
+                 "13.6 deg (0.237 rad), so at 2 m/s M_max = N_max = 6.15 x 4 x 0.237 = 5.8 N.m, "
+                 "rounded to 6 N.m. The thesis gives no thrust limit, only the cruise thrust "
+                 "X_prop = 3.86 N at 1.51 m/s (Table 4.3); X_max = 20 N is assumed, 1.3 times "
+                 "the drag 0.5 rho A_f c_d u^2 = 15.5 N at 2 m/s with the tow-tank c_d = 0.267 "
+                 "(A_f = 0.029 m^2, Section 5.4) and 3 times the preset's quadratic drag "
+                 "1.62 u^2 = 6.5 N"),
 }
 
 
@@ -213,21 +238,22 @@ def derivatives(c, theta, psi, u, v, w, q, r, X, Y, Z, M, N):
             f_r + N / m5)
 
 
-def rk4_step(c, X, M, N, tau_ext, disturbance, segment, t, state, h):
+def rk4_step(c, F0, F_mid, F1, tau_ext, disturbance, segment, t, state, h):
     """One classic fourth-order Runge-Kutta step of :func:`derivatives`.
 
     ``k1 = F(t, y)``, ``k2 = F(t + h/2, y + h/2 k1)``, ``k3 = F(t + h/2, y + h/2 k2)``,
     ``k4 = F(t + h, y + h k3)``, ``y(t + h) = y + h/6 (k1 + 2 (k2 + k3) + k4)``, with
-    the controls and ``tau_ext`` held and the disturbance evaluated at each stage's time.
+    the applied control forces given at the stage times ``t``, ``t + h/2`` and ``t + h``
+    (``F0``, ``F_mid``, ``F1``; the same triple three times for a control held over the
+    step), ``tau_ext`` held and the disturbance evaluated at each stage's time.
 
     Parameters
     ----------
     c : tuple of float
         :func:`coefficients` of the vehicle.
-    X : float
-        Surge force [N], held.
-    M, N : float
-        Pitch and yaw moments [N.m], held.
+    F0, F_mid, F1 : tuple of 3 float
+        Applied ``(X, M, N)`` [N, N.m, N.m] at ``t``, ``t + h/2`` and ``t + h``
+        (the plant's actuator model, :mod:`auvplant.plant`, gives them).
     tau_ext : tuple of 5 float
         Additive disturbance ``(tau_du, ..., tau_dr)`` [N, N, N, N.m, N.m], held.
     disturbance : callable
@@ -253,6 +279,7 @@ def rk4_step(c, X, M, N, tau_ext, disturbance, segment, t, state, h):
         ``disturbance(t + h, segment)``, evaluated by the last stage.
     """
     e0, e1, e2, e3, e4 = tau_ext
+    X, M, N = F0
     h2 = 0.5 * h
     x0, y0, z0, th0, ps0, u0, v0, w0, q0, r0 = state
     d0, d1, d2, d3, d4 = disturbance(t, segment)
@@ -260,6 +287,7 @@ def rk4_step(c, X, M, N, tau_ext, disturbance, segment, t, state, h):
         c, th0, ps0, u0, v0, w0, q0, r0,
         X + (d0 + e0), d1 + e1, d2 + e2, M + (d3 + e3), N + (d4 + e4))
     d0, d1, d2, d3, d4 = disturbance(t + h2, segment)
+    X, M, N = F_mid
     X_u = X + (d0 + e0)
     Y_v = d1 + e1
     Z_w = d2 + e2
@@ -276,6 +304,7 @@ def rk4_step(c, X, M, N, tau_ext, disturbance, segment, t, state, h):
     t_end = t + h
     tau_d_end = disturbance(t_end, segment)
     d0, d1, d2, d3, d4 = tau_d_end
+    X, M, N = F1
     th, ps = th0 + h * c3, ps0 + h * c4
     k0, k1, k2, k3, k4, k5, k6, k7, k8, k9 = derivatives(
         c, th, ps, u0 + h * c5, v0 + h * c6, w0 + h * c7,
