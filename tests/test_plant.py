@@ -173,12 +173,14 @@ def test_plant_fmu_matches_library(fmus):
     want = []
     for u in steps:
         plant.step(u[0], u[1], u[2], 0.01, u[3:])
-        want.append(list(plant.state) + [a + b for a, b in zip(plant.disturbance(), u[3:])])
+        want.append(list(plant.state) + [a + b for a, b in zip(plant.disturbance(), u[3:])]
+                    + list(u[:3]))      # no actuator limit or lag: the command is applied
     np.testing.assert_allclose(res["outputs"], want, rtol=1e-12, atol=1e-12)
     assert res["init_outputs"][:10] == list(x0)
     # in initialization mode: tau_d(t0) plus the external inputs already set
-    assert res["init_outputs"][10:] == pytest.approx(
+    assert res["init_outputs"][10:15] == pytest.approx(
         [a + b for a, b in zip(disturbance(2, 45.0), steps[0][3:])])
+    assert res["init_outputs"][15:] == steps[0][:3]     # the applied force at t0
 
 
 def test_plant_fmu_error_paths(fmus):

@@ -28,31 +28,23 @@ from pathlib import Path
 
 import numpy as np
 
+from auvmodel import vehicle as _vehicle
+
 from ..cases import CHANNELS, METHODS, PRESETS
 from ..cosim.master import RunSpec
 from .store import Store, fmu_guids, read_store, store_state
 from .study import canonical_spec, run_id
 
-__all__ = ["objective", "DEFAULT_GAINS", "LIMITS", "REALISTIC_LIMITS", "W_TV", "tune", "expand_gain",
+__all__ = ["objective", "DEFAULT_GAINS", "LIMITS", "REALISTIC_LIMITS", "LIMIT_SOURCES",
+           "limit_source", "W_TV", "tune", "expand_gain",
            "save_tuned", "register"]
 
 W_TV = 1e-3
 
-#: Actuator limits close to real authority [N, N.m, N.m]; sources in LIMIT_SOURCES.
-REALISTIC_LIMITS = {
-    "benchmark": {"X_max": 500.0, "M_max": 100.0, "N_max": 100.0},
-    "remus100": {"X_max": 20.0, "M_max": 6.0, "N_max": 6.0},
-}
-LIMIT_SOURCES = {
-    "benchmark": ("no actuator data is published for this literature model; assumed: "
-                  "X_max = 500 N, about 3.5 times the surge drag d1 u = 140 N at the cases' "
-                  "2 m/s, and M_max = N_max = 100 N.m, about 6 times the largest disturbance "
-                  "moment of (47) (16 N.m) and 3 times the restoring moment W_GML"),
-    "remus100": ("Prestero (2001), plant/REMUS100.md: fin moment 6.15 kg/rad x u^2, stall near "
-                 "13.6 deg (0.237 rad), so at the cases' 2 m/s M_max = N_max = 6.15 * 4 * 0.237 "
-                 "= 5.8 N.m, rounded to 6 N.m; X_max = 20 N is assumed, 3 times the quadratic "
-                 "surge drag 1.62 u^2 = 6.5 N at 2 m/s"),
-}
+#: Actuator limits close to real authority [N, N.m, N.m] and their sources: the plant
+#: model's table (:data:`auvmodel.vehicle.REALISTIC_LIMITS`, ``LIMIT_SOURCES``), the
+#: single source the FMUs' documentation and the studies use.
+REALISTIC_LIMITS, LIMIT_SOURCES = _vehicle.REALISTIC_LIMITS, _vehicle.LIMIT_SOURCES
 #: The limits of the tuned comparison (the tuning objective's L_c): twice (X) and five
 #: times (M, N) REALISTIC_LIMITS for the benchmark vehicle, the smallest such round set
 #: under which the paper's gains track both cases with every method; for remus100 the
@@ -61,6 +53,19 @@ LIMITS = {
     "benchmark": {"X_max": 1000.0, "M_max": 500.0, "N_max": 500.0},
     "remus100": {"X_max": 150.0, "M_max": 50.0, "N_max": 50.0},
 }
+
+
+
+def limit_source(preset, limits):
+    """Where the actuator limits ``limits`` of ``preset`` come from: the tuning set
+    :data:`LIMITS`, the :data:`REALISTIC_LIMITS` (with :data:`LIMIT_SOURCES`), or the user."""
+    if limits == LIMITS.get(preset):
+        return (f"the tuning limits LIMITS[{preset!r}] = {LIMITS[preset]}, not the realistic "
+                f"limits {REALISTIC_LIMITS[preset]} (" + LIMIT_SOURCES[preset] + ")")
+    if limits == REALISTIC_LIMITS.get(preset):
+        return LIMIT_SOURCES[preset]
+    return "given by the user"
+
 
 #: Tunable gain groups per method with search bounds. A group name like "k1" sets
 #: ``<method>_k1_u``, ``_q`` and ``_r`` alike; a full FMI name sets one parameter.
@@ -219,7 +224,7 @@ def tune(method, preset="benchmark", gains=None, cases=(1, 2), limits=None, T=No
         "best": {str(c): {k: r.get(k) for k in keep} for c, r in best_rows.items()},
         "paper": {str(c): {k: r.get(k) for k in keep} for c, r in paper_rows.items()},
         "evaluations": ev.evaluations, "generations": int(res.nit), "wall_time_s": time.perf_counter() - t0,
-        "limits": limits, "limit_source": LIMIT_SOURCES.get(preset, "given by the user"),
+        "limits": limits, "limit_source": limit_source(preset, limits),
         "objective": "J = mean over cases of [RMSE|e| + 1e-3 m.s * (1/T) sum_c TV_c / L_c]; lost 10 + "
                      "final MAE, diverged 100 + 100 (1 - t_reached/T), failed 1000",
         "optimizer": f"scipy.optimize.differential_evolution(maxiter={maxiter}, popsize={popsize}, "
