@@ -128,9 +128,28 @@ def presets_table(spec):
     rows = "".join(f"<tr><td><code>{preset}</code></td>"
                    + "".join(f"<td>{getattr(p, n)!r}</td>" for n in names) + "</tr>"
                    for preset, p in PRESETS.items())
-    return (f"<h3>Vehicle presets</h3><p>The start values are <code>benchmark</code>; the harness "
-            f"sets a preset by these parameters.</p><table border='1' cellspacing='0' cellpadding='3'>"
-            f"<tr><th>preset</th>{head}</tr>{rows}</table>")
+    table = (f"<h3>Vehicle presets</h3><p>The start values are <code>benchmark</code>; the harness "
+             f"sets a preset by these parameters.</p><table border='1' cellspacing='0' cellpadding='3'>"
+             f"<tr><th>preset</th>{head}</tr>{rows}</table>")
+    return table + limits_table(spec)
+
+
+def limits_table(spec):
+    """The presets' realistic actuator limits (:data:`auvmodel.vehicle.REALISTIC_LIMITS`,
+    with :data:`auvmodel.vehicle.LIMIT_SOURCES`) as HTML, for an FMU with the
+    parameters ``X_max M_max N_max`` ('' otherwise)."""
+    from auvmodel.vehicle import LIMIT_SOURCES, REALISTIC_LIMITS
+    names = ("X_max", "M_max", "N_max")
+    if not set(names) <= {v.name for v in spec.parameters}:
+        return ""
+    rows = "".join(f"<tr><td><code>{preset}</code></td>"
+                   + "".join(f"<td>{lim[n]!r}</td>" for n in names)
+                   + f"<td>{html.escape(LIMIT_SOURCES[preset])}</td></tr>"
+                   for preset, lim in REALISTIC_LIMITS.items())
+    return ("<h3>Realistic actuator limits</h3><p>Limits near each preset's real authority "
+            "(the defaults are 0: no limit).</p><table border='1' cellspacing='0' cellpadding='3'>"
+            "<tr><th>preset</th><th>X_max [N]</th><th>M_max [N.m]</th><th>N_max [N.m]</th>"
+            f"<th>source</th></tr>{rows}</table>")
 
 
 def documentation(spec):

@@ -129,10 +129,13 @@ def test_shipped_osp_system_structure_runs_in_libcosim(fmus):
     _quiet()
     ex = CosimExecution.from_osp_config_file(str(BUILD / "osp" / "case2_BDSC_ESO"))
     data = record(ex, 20, 0.01)
-    assert data.shape == (20, 45)
+    assert data.shape == (20, len(COLUMNS))
     x0 = CASES[2].x0
     assert data[0, 1:11].tolist() == list(x0)           # plant started at case 2's x0
-    assert np.all(np.isfinite(data)) and np.any(data[:, 31] != 0.0)    # X was computed
+    X = data[:, COLUMNS.index("X")]
+    assert np.all(np.isfinite(data)) and np.any(X != 0.0)    # X was computed
+    # Jacobi: the plant applied (no limit, no lag) the command of the previous point
+    assert data[2:, COLUMNS.index("X_applied")].tolist() == X[:-2].tolist()
 
 
 @pytest.mark.parametrize("case", sorted(CASES))

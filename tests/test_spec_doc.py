@@ -130,17 +130,31 @@ def test_spec_keeps_the_section_numbering():
         assert n in s and s[n].startswith(word), (n, s.get(n))
 
 
-def test_planned_extensions_are_marked_and_absent():
-    """Section 6.1 is planned: it says so, and none of its variables exists yet (when
-    one is implemented, this fails until the section is rewritten)."""
+def test_extensions_status_matches_the_interface():
+    """Section 6.1 lists every extension variable; each FMU's bullet says whether it is
+    **implemented**: then every variable it names is in that FMU's tables, otherwise none
+    is (when one is implemented, this fails until the bullet is rewritten)."""
     part = TEXT.split("### 6.1 ", 1)[1].split("\n## ", 1)[0]
-    assert "planned" in part.splitlines()[0] and "**Status: planned.**" in part
-    planned = {"kinematic_law", "u_d_max", "q_d_max", "r_d_max", "saturation_handling",
-               "observer_force", "X_applied", "M_applied", "N_applied", "T_thruster"}
-    assert all(f"`{n}`" in part or n in part for n in planned)
-    existing = {v.name for t in (ctl.PARAMETERS, ctl.INPUTS, ctl.OUTPUTS, pi.PLANT_PARAMETERS,
-                                 pi.PLANT_INPUTS, pi.PLANT_OUTPUTS) for v in t}
-    assert not planned & existing
+    names = {"kinematic_law", "u_d_max", "q_d_max", "r_d_max", "saturation_handling",
+             "observer_force", "X_applied", "M_applied", "N_applied", "X_max", "M_max", "N_max",
+             "T_thruster"}
+    assert all(n in part for n in names)
+    tables = {"AUVController.fmu": (ctl.PARAMETERS, ctl.INPUTS, ctl.OUTPUTS),
+              "AUVPlant.fmu": (pi.PLANT_PARAMETERS, pi.PLANT_INPUTS, pi.PLANT_OUTPUTS)}
+    bullets = ["- " + b for b in part.split("\n- ")[1:]]
+    seen = set()
+    for fmu, tabs in tables.items():
+        bullet = next(b for b in bullets if b.startswith(f"- `{fmu}`"))
+        seen.add(fmu)
+        existing = {v.name for t in tabs for v in t}
+        mentioned = {n for n in names if re.search(rf"\b{n}\b", bullet)}
+        # the limits X_max M_max N_max predate the extensions in the controller
+        new = mentioned - ({"X_max", "M_max", "N_max"} if fmu == "AUVController.fmu" else set())
+        if "**implemented**" in bullet.split(":", 1)[0]:
+            assert new <= existing, (fmu, new - existing)
+        else:
+            assert not new & existing, (fmu, new & existing)
+    assert seen == set(tables)
 
 
 # -- citations ----------------------------------------------------------------------
