@@ -19,9 +19,9 @@ import numpy as np
 import pytest
 from fmpy import read_model_description
 
-from harness.cosim.master import CTL_NAMES, REF_NAMES, TRUE_NAMES, CoSimulation, RunSpec
+from harness.cosim.master import CTL_NAMES, PLANT_NAMES, REF_NAMES, CoSimulation, RunSpec
 from harness.cases import STATE_NAMES
-from harness.cosim.osp import CONNECTIONS, LOOP
+from harness.cosim.osp import APPLIED_CONNECTIONS, CONNECTIONS, LOOP
 
 HERE = Path(__file__).resolve().parent
 C_SOURCE = HERE / "c_host" / "loop_host.c"
@@ -30,7 +30,7 @@ TOL = 1e-12
 T = 10.0
 #: Stepping order of the C host: the controller reads the plant and the trajectory at t_k.
 ORDER = ("controller", "plant", "trajectory")
-RECORD = {"controller": CTL_NAMES, "plant": STATE_NAMES + TRUE_NAMES, "trajectory": REF_NAMES}
+RECORD = {"controller": CTL_NAMES, "plant": PLANT_NAMES, "trajectory": REF_NAMES}
 
 
 @pytest.fixture(scope="module")
@@ -72,7 +72,9 @@ def config(unzipped, spec, params):
             lines.append(f"{kind} {number[inst]} {v.valueReference} "
                          f"{float(value)!r}" if kind == "real" else
                          f"{kind} {number[inst]} {v.valueReference} {int(value)}")
-    for a, out, b, inp in CONNECTIONS:
+    applied = all(inp in vr[b] and vr[b][inp].causality == "input"
+                  for _, _, b, inp in APPLIED_CONNECTIONS)    # as the harness connects them
+    for a, out, b, inp in CONNECTIONS + (APPLIED_CONNECTIONS if applied else ()):
         lines.append(f"connect {number[a]} {vr[a][out].valueReference} "
                      f"{number[b]} {vr[b][inp].valueReference}")
     for inst in ORDER:
@@ -85,9 +87,11 @@ def clean_env():
     return {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "LD_PRELOAD")}
 
 
-@pytest.mark.parametrize("case,method", [(1, "Proposed"), (2, "NTSMC")])
-def test_c_loop_equals_gauss_seidel_master(loop_exe, unzipped, fmus, tmp_path, case, method):
-    spec = RunSpec(case=case, method=method, T=T)
+@pytest.mark.parametrize("case,method,plant", [
+    (1, "Proposed", {}), (2, "NTSMC", {}),
+    (1, "Proposed", {"X_max": 500.0, "M_max": 100.0, "N_max": 100.0, "T_thruster": 0.2})])
+def test_c_loop_equals_gauss_seidel_master(loop_exe, unzipped, fmus, tmp_path, case, method, plant):
+    spec = RunSpec(case=case, method=method, T=T, plant=plant)
     with CoSimulation(Path(fmus["AUVPlant"]).parent) as sim:
         p_ctl, p_plant, p_traj = sim.parameters(spec)
         ref = sim.run(spec)
@@ -107,13 +111,13 @@ def test_c_loop_equals_gauss_seidel_master(loop_exe, unzipped, fmus, tmp_path, c
     init = np.array(lines[0].split()[1:], dtype=float)
     body = np.array([s[2:] for s in steps], dtype=float)
     t, body = body[:, 0], body[:, 1:]
-    n_ctl, n_plant = len(CTL_NAMES), len(STATE_NAMES + TRUE_NAMES)
+    n_ctl, n_plant = len(CTL_NAMES), len(PLANT_NAMES)
     ctl = body[:, :n_ctl]
     plant = np.vstack([init[n_ctl:n_ctl + n_plant], body[:-1, n_ctl:n_ctl + n_plant]])
     traj = np.vstack([init[n_ctl + n_plant:], body[:-1, n_ctl + n_plant:]])
     assert np.max(np.abs(t - ref.time)) == 0.0
     for name, got, want in (("controller", ctl, ref.columns(CTL_NAMES)),
-                            ("plant", plant, ref.columns(STATE_NAMES + TRUE_NAMES)),
+                            ("plant", plant, ref.columns(PLANT_NAMES)),
                             ("trajectory", traj, ref.columns(REF_NAMES))):
         diff = np.max(np.abs(got - want))
         print(f"case {case} {method} {name}: max |C loop - master| = {diff:.3g}")
