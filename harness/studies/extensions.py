@@ -1,0 +1,191 @@
+"""The benchmark of the controller extensions (SPEC 6.1) against the paper's law.
+
+    python -m harness.studies.extensions [--out studies/results/extensions_grid.json]
+                                         [--masters gauss-seidel,jacobi,libcosim] [--T 150]
+
+Every method x {paper law, all extensions on} x both cases x both presets x
+{Gauss-Seidel, Jacobi (the harness's master), libcosim} x {no limits, realistic
+limits}: outcome (:func:`harness.metrics.classify`: ``ok``, ``lost``, ``diverged``
+with its reason), RMSE and final-window mean of ``|e|`` [m], peak ``|X|, |M|, |N|``
+of the command and of the force the plant applied, and the RMS estimation error of
+the observer methods per channel over 60-99 s (case 1's disturbance is on over
+50-100 s; case 2's always).
+
+"All extensions on" is ``kinematic_law = 2``, ``saturation_handling = 2``,
+``observer_force = 2`` (the controller's defaults for their own parameters).
+"Realistic limits" are :data:`auvmodel.vehicle.REALISTIC_LIMITS` of the preset, set
+on both the plant (its actuator saturates) and the controller (what it clips to and,
+with anti-windup, accounts for). :func:`feasibility` gives, per preset and case, the
+steady force and moments the reference path and the case's disturbance need, against
+those limits.
+"""
+import argparse
+import json
+import math
+import platform
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from auvmodel.vehicle import LIMIT_SOURCES, REALISTIC_LIMITS
+
+from ..cases import CASES, METHODS, PRESETS
+from ..metrics import classify, run_metrics
+
+__all__ = ["EXTENSIONS", "LAWS", "MASTERS", "grid", "run_grid", "row_of", "feasibility", "main"]
+
+#: "all extensions on" (SPEC 6.1 controller selectors).
+EXTENSIONS = {"kinematic_law": 2, "saturation_handling": 2, "observer_force": 2}
+LAWS = {"paper": {}, "extensions": EXTENSIONS}
+MASTERS = ("gauss-seidel", "jacobi", "libcosim")
+LIMIT_SETS = ("none", "realistic")
+#: Window of the RMS estimation error [s].
+EST_WINDOW = (60.0, 99.0)
+ROOT = Path(__file__).resolve().parents[2]
+DEFAULT_OUT = ROOT / "studies" / "results" / "extensions_grid.json"
+
+
+def spec_of(case, method, preset, law, master, limits, T=None):
+    """The :class:`harness.cosim.master.RunSpec` of one grid point."""
+    from ..cosim.master import RunSpec
+    lim = dict(REALISTIC_LIMITS[preset]) if limits == "realistic" else {}
+    return RunSpec(case=case, method=method, preset=preset, T=T,
+                   scheme="gauss-seidel" if master == "gauss-seidel" else "jacobi",
+                   controller={**LAWS[law], **lim}, plant=dict(lim))
+
+
+def grid(methods=tuple(METHODS), cases=tuple(CASES), presets=tuple(PRESETS), laws=tuple(LAWS),
+         masters=MASTERS, limits=LIMIT_SETS):
+    """The grid points as dicts (case, method, preset, law, master, limits)."""
+    return [dict(case=c, method=m, preset=p, law=law, master=ma, limits=li)
+            for p in presets for c in cases for law in laws for li in limits for ma in masters
+            for m in methods]
+
+
+def row_of(point, res):
+    """One result row of grid ``point`` from its :class:`RunResult`."""
+    m = run_metrics(res)
+    status, reason = classify(m)
+    row = {**point, "status": status, "reason": reason, "t_reached": m.get("t_reached")}
+    if len(res.data):
+        tr = m["tracking"]
+        row.update(rmse=tr["rmse"], final_mae=tr["final_mae_20s"], max_error=tr["max_error"])
+        for n in ("X", "M", "N"):
+            row[f"peak_{n}"] = float(np.max(np.abs(res.column(n))))
+            row[f"peak_{n}_applied"] = float(np.max(np.abs(res.column(n + "_applied"))))
+        if point["method"] in ("BDSC_ESO", "Proposed"):
+            t = res.time
+            w = (t >= EST_WINDOW[0]) & (t <= EST_WINDOW[1])
+            if w.any():
+                for ch, hat, true in (("u", "tau_du_hat", "tau_du"), ("q", "tau_dq_hat", "tau_dq"),
+                                      ("r", "tau_dr_hat", "tau_dr")):
+                    e = res.column(hat)[w] - res.column(true)[w]
+                    row[f"est_rms_{ch}"] = float(np.sqrt(np.mean(e ** 2)))
+    return row
+
+
+def run_grid(points, fmu_dir=None, T=None, progress=True):
+    """Run every point (libcosim points through :func:`harness.cosim.osp.run_libcosim`);
+    returns the rows. A run an FMU rejects is a row with status ``failed``."""
+    from ..cosim.fmu import FMUError
+    from ..cosim.master import CoSimulation, find_fmus
+    from ..cosim.osp import run_libcosim
+    fmu_dir = find_fmus(fmu_dir)
+    rows = []
+    t0 = time.perf_counter()
+    with CoSimulation(fmu_dir) as sim:
+        for i, pt in enumerate(points):
+            spec = spec_of(T=T, **pt)
+            try:
+                res = run_libcosim(spec, fmu_dir) if pt["master"] == "libcosim" else sim.run(spec)
+                rows.append(row_of(pt, res))
+            except (FMUError, RuntimeError) as e:
+                rows.append({**pt, "status": "failed", "reason": str(e).splitlines()[0]})
+            if progress and (i + 1) % 20 == 0:
+                print(f"{i + 1}/{len(points)} runs, {time.perf_counter() - t0:.0f} s",
+                      file=sys.stderr)
+    return rows
+
+
+def feasibility(preset, case, n=3001):
+    """The steady actuator effort the reference path and the case's disturbance need,
+    against the preset's :data:`REALISTIC_LIMITS`.
+
+    Along the reference (speed ``U``, course rate ``r_r``, flight-path angle
+    ``theta_r`` and its rate ``q_r``, the vehicle on the path with no sway or heave),
+    (3) needs ``X = m1 U' + d1 U - tau_du``, ``M = m4 q_r' + d4 q_r + W_GML sin(theta_r)
+    - tau_dq`` and ``N = m5 r_r' + d5 r_r - tau_dr``. Returns the peaks over the case's
+    run of ``|X|, |M|, |N|`` (with and without the disturbance) and the limits.
+    """
+    from auvplant.disturbances import SCENARIOS
+    from auvplant.trajectories import SHAPES
+    p = PRESETS[preset]
+    c = CASES[case]
+    t = np.linspace(0.0, c.T, n)
+    ref = np.array([SHAPES[c.shape](ti) for ti in t])       # (x, y, z, xd, yd, zd, xdd, ...)
+    xd, yd, zd = ref[:, 3], ref[:, 4], ref[:, 5]
+    U = np.sqrt(xd ** 2 + yd ** 2 + zd ** 2)
+    course = np.unwrap(np.arctan2(yd, xd))
+    theta = np.arctan2(-zd, np.hypot(xd, yd))
+    dt = t[1] - t[0]
+    r_r = np.gradient(course, dt) * np.cos(theta)       # psi' = r / cos(theta)
+    q_r = np.gradient(theta, dt)
+    sc = SCENARIOS[c.scenario]
+    d = np.array([sc.value(ti, sc.segment(ti)) for ti in t])
+    X0 = p["m1"] * np.gradient(U, dt) + p["d1"] * U
+    M0 = p["m4"] * np.gradient(q_r, dt) + p["d4"] * q_r + p["W_GML"] * np.sin(theta)
+    N0 = p["m5"] * np.gradient(r_r, dt) + p["d5"] * r_r
+    need = {"X": X0 - d[:, 0], "M": M0 - d[:, 3], "N": N0 - d[:, 4]}
+    path = {"X": X0, "M": M0, "N": N0}
+    lim = REALISTIC_LIMITS[preset]
+    return {"preset": preset, "case": case, "U_max": float(U.max()),
+            **{f"path_{k}": float(np.max(np.abs(v))) for k, v in path.items()},
+            **{f"need_{k}": float(np.max(np.abs(v))) for k, v in need.items()},
+            **{f"{k}_max": lim[f"{k}_max"] for k in ("X", "M", "N")},
+            "feasible": all(np.max(np.abs(need[k])) < lim[f"{k}_max"] for k in need)}
+
+
+def _commit():
+    try:
+        return subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"],
+                              capture_output=True, text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(prog="python -m harness.studies.extensions",
+                                 description=__doc__.split("\n\n")[0])
+    ap.add_argument("--out", type=Path, default=DEFAULT_OUT)
+    ap.add_argument("--fmus", default=None, help="folder of the built FMUs (default: build)")
+    ap.add_argument("--masters", default=",".join(MASTERS))
+    ap.add_argument("--methods", default=",".join(METHODS))
+    ap.add_argument("--T", type=float, default=None, help="run length [s] (default: the case's)")
+    args = ap.parse_args(argv)
+    masters = tuple(args.masters.split(","))
+    methods = tuple(args.methods.split(","))
+    bad = [m for m in masters if m not in MASTERS] + [m for m in methods if m not in METHODS]
+    if bad:
+        print(f"error: unknown master or method {', '.join(bad)}", file=sys.stderr)
+        return 2
+    t0 = time.perf_counter()
+    rows = run_grid(grid(methods=methods, masters=masters), args.fmus, args.T)
+    doc = {"command": "python -m harness.studies.extensions " + " ".join(argv or sys.argv[1:]),
+           "commit": _commit(), "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+           "python": platform.python_version(), "wall_time_s": time.perf_counter() - t0,
+           "extensions": EXTENSIONS, "limits": REALISTIC_LIMITS, "limit_sources": LIMIT_SOURCES,
+           "estimation_window_s": EST_WINDOW,
+           "feasibility": [feasibility(p, c) for p in PRESETS for c in CASES],
+           "rows": rows}
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(doc, indent=1, allow_nan=True) + "\n", encoding="utf-8")
+    n_ok = sum(r["status"] == "ok" for r in rows)
+    print(f"{len(rows)} runs ({n_ok} ok) in {doc['wall_time_s']:.0f} s -> {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
