@@ -90,7 +90,35 @@ def test_summary_is_short_and_its_counts_are_the_tables(paper_run):
     assert set(verdicts) <= set(rep.VERDICTS)
     assert "Beyond the paper" in " ".join(summary) and len(head.splitlines()) < 6
     beyond = _section(text, "Beyond the paper")
-    assert "not yet implemented" in beyond
+    from harness.paper import extensions_report as ext
+    doc = ext.load()
+    if doc is None:
+        assert "No benchmark result file" in beyond
+    else:     # the counts of the section are those of the committed result file
+        ok, n = ext._count(ext._pick(doc["rows"], preset="benchmark", limits="none",
+                                     law="extensions", master="gauss-seidel"))
+        assert f"| benchmark | none | extensions | {ok}/{n} |" in beyond
+
+
+def test_extensions_section_counts_and_lists_every_run():
+    from harness.paper import extensions_report as ext
+    rows = [dict(preset=p, case=c, limits=li, law=law, method=m, master=ma,
+                 status="ok" if (m == "Proposed" or law == "paper") else "diverged",
+                 reason="" if m == "Proposed" else "pitch reached the singularity", rmse=0.1,
+                 final_mae=0.01, peak_X=1.0, peak_M=2.0, peak_N=3.0)
+            for p in ("benchmark", "remus100") for c in (1, 2) for li in ("none", "realistic")
+            for law in ("paper", "extensions") for m in ext.ORDER for ma in ext.MASTERS]
+    doc = {"rows": rows, "command": "python -m harness.studies.extensions", "commit": "abc",
+           "date": "today", "wall_time_s": 1.0, "extensions": {"kinematic_law": 2},
+           "limits": {"benchmark": {"X_max": 500.0, "M_max": 100.0, "N_max": 100.0}},
+           "limit_sources": {"benchmark": "assumed"}, "feasibility": []}
+    sec = "\n".join(ext.section(doc))
+    assert "| benchmark | none | paper | 8/8 | 8/8 | 8/8 |" in sec
+    assert "| remus100 | realistic | extensions | 2/8 | 2/8 | 2/8 |" in sec
+    app = ext.appendix(doc)
+    assert sum(ln.count("| diverged |") for ln in app) == 72     # 2 x 2 x 2 x 3 methods x 3 masters
+    assert "24/24 runs track with the paper's law, 6/24 with all extensions on" in \
+        ext.summary_line(doc)
 
 
 def test_claims_table_cells_are_short_and_notes_numbered(paper_run):

@@ -366,7 +366,8 @@ def summary(bench, rows, study=None, remus=None):
     if remus is not None:
         ok = sum(_ok(m) for m in remus.values())
         out.append(f"- **remus100 vehicle**, the paper's gains, no limits: {ok} of {len(remus)} runs track.")
-    out.append("- **Beyond the paper** (controller extensions): not yet implemented.")
+    from . import extensions_report
+    out.append(extensions_report.summary_line(extensions_report.load()))
     return out
 
 
@@ -464,10 +465,9 @@ def report(main, studies, meta, study=None):
                        ("mc", "## Monte Carlo over the plant model")):
         if sec.get(key):
             out += [title, ""] + sec[key] + [""]
-    out += ["## Beyond the paper", "",
-            "Controller extensions beyond the paper (for instance a bounded or sideslip-compensated "
-            "kinematic law, which the sections above point to) are **not yet implemented**; their "
-            "results will be added here.", ""]
+    from . import extensions_report
+    ext_doc = extensions_report.load()
+    out += ["## Beyond the paper", ""] + extensions_report.section(ext_doc) + [""]
     out += ["## Figures", "", "In `figures/` (and `figures/studies/`). In every time-series figure a "
             "diverged run ends in an X at its last sample, inside the axes, and a lost run in a hollow "
             "circle; the legend entry says which. Other figures:", ""]
@@ -481,6 +481,7 @@ def report(main, studies, meta, study=None):
     for key in ("case2_maps", "observers_tables", "limits_tables", "tuned_tables"):
         if sec.get(key):
             out += sec[key] + [""]
+    out += extensions_report.appendix(ext_doc) + [""]
     return "\n".join(out)
 
 

@@ -376,8 +376,8 @@ def _case1_section(rows, series):
                "change it. It scales with k_psi and k_theta and falls like 1/d with the plant's "
                "sway and heave damping (smaller v, w). Through parameters it can only be traded "
                "(smaller k_psi, k_theta); what removes it is a kinematic law that aims the velocity "
-               "vector instead of the body axis (sideslip-compensated guidance), a change to the "
-               "controller that this reproduction does not make (see 'Beyond the paper').", ""]
+               "vector instead of the body axis (sideslip-compensated guidance): the extension "
+               "kinematic_law = 2, outside the paper (see 'Beyond the paper').", ""]
     return md, facts
 
 

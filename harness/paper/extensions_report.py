@@ -1,0 +1,147 @@
+"""The report's "Beyond the paper" section: the benchmark of the controller extensions
+(:mod:`harness.studies.extensions`), read from its result file
+(``studies/results/extensions_grid.json``, written by
+``python -m harness.studies.extensions``) and, when present, the Monte Carlo summaries
+(``studies/results/extensions_mc_*.json``).
+"""
+import json
+from pathlib import Path
+
+__all__ = ["GRID_FILE", "MC_FILES", "load", "summary_line", "section", "appendix"]
+
+ROOT = Path(__file__).resolve().parents[2]
+GRID_FILE = ROOT / "studies" / "results" / "extensions_grid.json"
+MC_FILES = {"gauss-seidel": ROOT / "studies" / "results" / "extensions_mc_gs.json",
+            "jacobi": ROOT / "studies" / "results" / "extensions_mc_jacobi.json"}
+ORDER = ("BSMC", "BDSC_ESO", "NTSMC", "Proposed")
+MASTERS = ("gauss-seidel", "jacobi", "libcosim")
+
+
+def load(path=GRID_FILE):
+    """The grid document, or None when the file is absent."""
+    path = Path(path)
+    return json.loads(path.read_text(encoding="utf-8")) if path.is_file() else None
+
+
+def _f(x, nd=3):
+    if x is None:
+        return "-"
+    x = float(x)
+    if x != x:
+        return "nan"
+    return f"{x:.{nd}g}" if abs(x) < 1e4 else f"{x:.3g}"
+
+
+def _pick(rows, **kw):
+    return [r for r in rows if all(r.get(k) == v for k, v in kw.items())]
+
+
+def _count(rows):
+    return sum(r["status"] == "ok" for r in rows), len(rows)
+
+
+def summary_line(doc):
+    """One bullet for the report's opening summary."""
+    if doc is None:
+        return ("- **Beyond the paper** (controller extensions): no benchmark result file "
+                "(run `python -m harness.studies.extensions`).")
+    rows = doc["rows"]
+    parts = []
+    for preset in ("benchmark", "remus100"):
+        for limits in ("none", "realistic"):
+            ok_p, n_p = _count(_pick(rows, preset=preset, law="paper", limits=limits))
+            ok_e, n_e = _count(_pick(rows, preset=preset, law="extensions", limits=limits))
+            parts.append(f"{preset}, {'no limits' if limits == 'none' else 'realistic limits'}: "
+                         f"{ok_p}/{n_p} runs track with the paper's law, {ok_e}/{n_e} with all "
+                         f"extensions on")
+    return ("- **Beyond the paper** (controller extensions, every method, both cases, "
+            "Gauss-Seidel, Jacobi and libcosim): " + "; ".join(parts) + ". Details and every "
+            "run that diverges or is lost: section 'Beyond the paper'.")
+
+
+def _mc_lines():
+    out = []
+    for scheme, path in MC_FILES.items():
+        doc = load(path)
+        if doc is None:
+            out.append(f"- Monte Carlo, {scheme}: not run (no `{path.relative_to(ROOT)}`).")
+            continue
+        parts = [f"{m}: case 1 {c[m]['1']['ok']}/{c[m]['1']['n']}, case 2 {c[m]['2']['ok']}/"
+                 f"{c[m]['2']['n']}" for c in (doc["counts"],) for m in ORDER if m in c]
+        out.append(f"- Monte Carlo, {scheme} ({doc['samples']} draws of +-20 % on m1..m5, "
+                   f"d1..d5, extensions on, realistic limits, benchmark vehicle): runs that "
+                   f"track, " + "; ".join(parts) + (f". {doc['note']}" if doc.get("note") else "."))
+    return out
+
+
+def section(doc):
+    """Markdown lines of the section."""
+    if doc is None:
+        return ["No benchmark result file; run `python -m harness.studies.extensions` "
+                "(writes `studies/results/extensions_grid.json`)."]
+    rows = doc["rows"]
+    ext = ", ".join(f"`{k} = {v}`" for k, v in doc["extensions"].items())
+    md = [f"Measured by `{doc['command'].strip()}` at commit {doc['commit']} ({doc['date']}, "
+          f"{len(rows)} runs, {doc['wall_time_s']:.0f} s). \"Extensions\" = {ext}; \"realistic "
+          f"limits\" are set on the plant's actuator and on the controller: "
+          + "; ".join(f"{p} X_max = {v['X_max']:g} N, M_max = N_max = {v['M_max']:g} N.m ("
+                      f"{doc['limit_sources'][p]})" for p, v in doc["limits"].items()) + ".", "",
+          "Runs that track (`ok`) per configuration, out of 4 methods x 2 cases:", ""]
+    md += ["| preset | limits | law | " + " | ".join(MASTERS) + " |", "|---" * (3 + len(MASTERS)) + "|"]
+    for preset in ("benchmark", "remus100"):
+        for limits in ("none", "realistic"):
+            for law in ("paper", "extensions"):
+                cells = []
+                for ma in MASTERS:
+                    ok, n = _count(_pick(rows, preset=preset, limits=limits, law=law, master=ma))
+                    cells.append(f"{ok}/{n}" if n else "-")
+                md.append(f"| {preset} | {limits} | {law} | " + " | ".join(cells) + " |")
+    md += ["", "Feasibility of the realistic limits (`harness.studies.extensions.feasibility`): "
+           "the peak steady surge force and moments the reference path needs (vehicle on the "
+           "path, no sway or heave) and with the case's disturbance, against the limits:", "",
+           "| preset | case | path abs(X) [N] | abs(M) [N.m] | abs(N) [N.m] | with disturbance "
+           "abs(X) | abs(M) | abs(N) | limits X, M, N | feasible |", "|---" * 10 + "|"]
+    for f in doc["feasibility"]:
+        md.append(f"| {f['preset']} | {f['case']} | {_f(f['path_X'])} | {_f(f['path_M'])} | "
+                  f"{_f(f['path_N'])} | {_f(f['need_X'])} | {_f(f['need_M'])} | {_f(f['need_N'])} | "
+                  f"{f['X_max']:g}, {f['M_max']:g}, {f['N_max']:g} | {'yes' if f['feasible'] else 'no'} |")
+    md += ["", "Where a case needs more than the limits (the paper's disturbances (45), (47) are "
+           "sized for the benchmark vehicle: their pitch and yaw moments alone exceed remus100's "
+           "6 N.m of fin authority), no controller can hold the path; those runs are reported "
+           "as they come out, not tuned."]
+    # Jacobi observers: the RMS estimation error against Gauss-Seidel's
+    md += ["", "RMS estimation error over 60-99 s [N, N.m, N.m] (u, q, r), observer methods, "
+           "no limits, benchmark vehicle:", "",
+           "| case | method | law | gauss-seidel | jacobi | libcosim |", "|---" * 6 + "|"]
+    for case in (1, 2):
+        for m in ("BDSC_ESO", "Proposed"):
+            for law in ("paper", "extensions"):
+                cells = []
+                for ma in MASTERS:
+                    r = _pick(rows, preset="benchmark", limits="none", law=law, master=ma,
+                              case=case, method=m)
+                    r = r[0] if r else {}
+                    cells.append(" / ".join(_f(r.get(f"est_rms_{c}")) for c in "uqr")
+                                 + ("" if r.get("status") == "ok" else f" ({r.get('status', '-')})"))
+                md.append(f"| {case} | {m} | {law} | " + " | ".join(cells) + " |")
+    md += [""] + _mc_lines()
+    md += ["", "Every run (outcome, reason) is in Appendix E."]
+    return md
+
+
+def appendix(doc):
+    """The full table: one row per run."""
+    if doc is None:
+        return []
+    md = ["## Appendix E: the extensions benchmark, every run", "",
+          "Peaks are of the controller's command (the plant applies at most the limits); "
+          "est. RMS is over 60-99 s (u / q / r).", "",
+          "| preset | case | limits | law | method | master | outcome | RMSE [m] | last 20 s [m] | "
+          "peak abs(X) [N] | abs(M) [N.m] | abs(N) [N.m] | est. RMS | reason |", "|---" * 14 + "|"]
+    for r in doc["rows"]:
+        est = " / ".join(_f(r.get(f"est_rms_{c}")) for c in "uqr") if "est_rms_u" in r else "-"
+        md.append(f"| {r['preset']} | {r['case']} | {r['limits']} | {r['law']} | {r['method']} | "
+                  f"{r['master']} | {r['status']} | {_f(r.get('rmse'))} | {_f(r.get('final_mae'))} | "
+                  f"{_f(r.get('peak_X'))} | {_f(r.get('peak_M'))} | {_f(r.get('peak_N'))} | {est} | "
+                  f"{(r.get('reason') or '').replace('|', '/')} |")
+    return md
