@@ -35,7 +35,8 @@ from auvmodel.vehicle import LIMIT_SOURCES, REALISTIC_LIMITS
 from ..cases import CASES, METHODS, PRESETS
 from ..metrics import classify, run_metrics
 
-__all__ = ["EXTENSIONS", "LAWS", "MASTERS", "grid", "run_grid", "row_of", "feasibility", "main"]
+__all__ = ["EXTENSIONS", "LAWS", "MASTERS", "grid", "run_grid", "row_of", "feasibility",
+           "mc_summary", "main"]
 
 #: "all extensions on" (SPEC 6.1 controller selectors).
 EXTENSIONS = {"kinematic_law": 2, "saturation_handling": 2, "observer_force": 2}
@@ -148,6 +149,24 @@ def feasibility(preset, case, n=3001):
             "feasible": all(np.max(np.abs(need[k])) < lim[f"{k}_max"] for k in need)}
 
 
+def mc_summary(store, scheme, samples, note=""):
+    """Counts of a Monte Carlo study's outcomes per method and case from its Parquet
+    ``store`` (:func:`harness.studies.store.read_store`), with every run that is not
+    ``ok`` listed (method, case, status, reason, values)."""
+    from .store import read_store
+    t = read_store(store, ["case", "method", "status", "reason", "values", "final_mae_20s"]).to_pylist()
+    counts = {}
+    for r in t:
+        c = counts.setdefault(r["method"], {}).setdefault(str(r["case"]), {"ok": 0, "n": 0})
+        c["n"] += 1
+        c["ok"] += r["status"] == "ok"
+    bad = [{k: r[k] for k in ("method", "case", "status", "reason", "values")}
+           for r in t if r["status"] != "ok"]
+    return {"scheme": scheme, "samples": samples, "runs": len(t), "counts": counts,
+            "not_ok": bad, "note": note, "commit": _commit(),
+            "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}
+
+
 def _commit():
     try:
         return subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"],
@@ -164,7 +183,17 @@ def main(argv=None):
     ap.add_argument("--masters", default=",".join(MASTERS))
     ap.add_argument("--methods", default=",".join(METHODS))
     ap.add_argument("--T", type=float, default=None, help="run length [s] (default: the case's)")
+    ap.add_argument("--mc-summary", nargs=3, metavar=("STORE", "SCHEME", "SAMPLES"),
+                    help="instead of the grid: summarise a Monte Carlo study's store into --out")
+    ap.add_argument("--note", default="", help="a note for --mc-summary")
     args = ap.parse_args(argv)
+    if args.mc_summary:
+        store, scheme, samples = args.mc_summary
+        doc = mc_summary(store, scheme, int(samples), args.note)
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
+        print(f"{doc['runs']} runs summarised -> {args.out}")
+        return 0
     masters = tuple(args.masters.split(","))
     methods = tuple(args.methods.split(","))
     bad = [m for m in masters if m not in MASTERS] + [m for m in methods if m not in METHODS]
