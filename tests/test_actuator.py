@@ -300,3 +300,24 @@ def test_libcosim_with_plant_limits(fmus):
     cmd = res.columns(("X", "M", "N"))
     assert res.status == "ok" and np.all(np.abs(app) <= lim)
     np.testing.assert_array_equal(app[2:], np.clip(cmd[:-2], -lim, lim))
+
+
+@pytest.mark.parametrize("scheme", ["gauss-seidel", "jacobi"])
+def test_applied_force_reaches_the_controller(sim, scheme):
+    """The built controller has the inputs, so the harness connects them; the controller
+    reads them only with observer_force = 2 (with the default the connection is inert:
+    the golden traces, run with it, are unchanged). Under Gauss-Seidel, with the same
+    limits in plant and controller and no lag, the applied force is the controller's own
+    clipped command: the two settings agree exactly; a lag or Jacobi stepping separates
+    them."""
+    from harness.cosim.master import RunSpec
+    assert sim.applied_connected
+    for plant, same in ((dict(LIMITS), scheme == "gauss-seidel"),
+                        ({**LIMITS, "T_thruster": 0.3}, False)):
+        base = RunSpec(case=1, method="Proposed", T=2.0, scheme=scheme, plant=plant,
+                       controller=dict(LIMITS))
+        own = sim.run(base)
+        applied = sim.run(base.with_(controller={**LIMITS, "observer_force": 2}))
+        assert own.status == applied.status == "ok"
+        a, b = own.column("tau_du_hat"), applied.column("tau_du_hat")
+        assert np.array_equal(a, b) == same, (plant, scheme)
