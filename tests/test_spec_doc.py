@@ -130,31 +130,25 @@ def test_spec_keeps_the_section_numbering():
         assert n in s and s[n].startswith(word), (n, s.get(n))
 
 
-def test_extensions_status_matches_the_interface():
-    """Section 6.1 lists every extension variable; each FMU's bullet says whether it is
-    **implemented**: then every variable it names is in that FMU's tables, otherwise none
-    is (when one is implemented, this fails until the bullet is rewritten)."""
+def test_extensions_section_says_what_exists():
+    """Section 6.1 marks each FMU's part implemented or planned: the variables of an
+    implemented part exist in that FMU's tables, those of a planned part do not (so the
+    section fails this test until it is rewritten when a part is implemented)."""
     part = TEXT.split("### 6.1 ", 1)[1].split("\n## ", 1)[0]
-    names = {"kinematic_law", "u_d_max", "q_d_max", "r_d_max", "saturation_handling",
-             "observer_force", "X_applied", "M_applied", "N_applied", "X_max", "M_max", "N_max",
-             "T_thruster"}
-    assert all(n in part for n in names)
-    tables = {"AUVController.fmu": (ctl.PARAMETERS, ctl.INPUTS, ctl.OUTPUTS),
-              "AUVPlant.fmu": (pi.PLANT_PARAMETERS, pi.PLANT_INPUTS, pi.PLANT_OUTPUTS)}
-    bullets = ["- " + b for b in part.split("\n- ")[1:]]
-    seen = set()
-    for fmu, tabs in tables.items():
-        bullet = next(b for b in bullets if b.startswith(f"- `{fmu}`"))
-        seen.add(fmu)
-        existing = {v.name for t in tabs for v in t}
-        mentioned = {n for n in names if re.search(rf"\b{n}\b", bullet)}
-        # the limits X_max M_max N_max predate the extensions in the controller
-        new = mentioned - ({"X_max", "M_max", "N_max"} if fmu == "AUVController.fmu" else set())
-        if "**implemented**" in bullet.split(":", 1)[0]:
-            assert new <= existing, (fmu, new - existing)
-        else:
-            assert not new & existing, (fmu, new & existing)
-    assert seen == set(tables)
+    ctl_part = part[part.index("**`AUVController.fmu`: implemented.**"):
+                    part.index("**`AUVPlant.fmu` and the harness: implemented.**")]
+    plant_part = part[part.index("**`AUVPlant.fmu` and the harness: implemented.**"):]
+    controller = {"kinematic_law", "u_d_max", "q_d_max", "r_d_max", "Delta_los", "T_beta",
+                  "saturation_handling", "k_xi", "observer_force", "X_applied", "M_applied",
+                  "N_applied"}
+    ctl_names = {v.name for t in (ctl.PARAMETERS, ctl.INPUTS, ctl.OUTPUTS) for v in t}
+    assert all(re.search(rf"\b{n}\b", ctl_part) for n in controller)
+    assert controller <= ctl_names
+    plant = {"X_applied", "M_applied", "N_applied", "X_max", "M_max", "N_max", "T_thruster"}
+    plant_names = {v.name for t in (pi.PLANT_PARAMETERS, pi.PLANT_INPUTS, pi.PLANT_OUTPUTS)
+                   for v in t}
+    assert all(re.search(rf"\b{n}\b", plant_part) for n in plant)
+    assert plant <= plant_names
 
 
 # -- citations ----------------------------------------------------------------------

@@ -15,8 +15,8 @@ from auvmodel.vehicle import (VEHICLE_DOC, VEHICLE_PARAMETER_NAMES, VehicleParam
 from .observers import levant_condition
 
 __all__ = ["Variable", "SELECTORS", "METHODS", "PARAMETERS", "INPUTS",
-           "OUTPUTS", "INPUT_NAMES", "N_MEASUREMENT", "N_REFERENCE", "OUTPUT_NAMES", "ControllerParams",
-           "validate_params", "parameter_problem", "levant_warnings", "method_gains", "CHANNELS"]
+           "OUTPUTS", "INPUT_NAMES", "N_MEASUREMENT", "N_REFERENCE", "OUTPUT_NAMES",
+           "ControllerParams", "validate_params", "parameter_problem", "levant_warnings", "method_gains", "CHANNELS"]
 
 #: The selectors (FMI Integer parameters, SPEC section 6): name -> ((value, item, meaning), ...).
 SELECTORS = {
@@ -103,7 +103,7 @@ PARAMETERS = (
     _gain("T_beta", 2.0, "s", "low-pass time constant of the sideslip with kinematic_law = 2"),
     selector("saturation_handling", 1, "actuator saturation at the dynamic level (SPEC 6.1)",
              SELECTORS["saturation_handling"]),
-    _gain("k_xi", 2.0, "1/s", "decay rate of the anti-windup state (saturation_handling = 2)"),
+    _gain("k_xi", 20.0, "1/s", "decay rate of the anti-windup state (saturation_handling = 2)"),
     selector("observer_force", 1, "force the observers integrate (SPEC 6.1)",
              SELECTORS["observer_force"]),
 )
