@@ -1,8 +1,8 @@
 """The report's "Beyond the paper" section: the benchmark of the controller extensions
 (:mod:`harness.studies.extensions`), read from its result file
-(``studies/results/extensions_grid.json``, written by
+(``studies/extensions_grid.json``, written by
 ``python -m harness.studies.extensions``) and, when present, the Monte Carlo summaries
-(``studies/results/extensions_mc_*.json``).
+(``studies/extensions_mc_*.json``).
 """
 import json
 from pathlib import Path
@@ -10,9 +10,9 @@ from pathlib import Path
 __all__ = ["GRID_FILE", "MC_FILES", "load", "summary_line", "section", "appendix"]
 
 ROOT = Path(__file__).resolve().parents[2]
-GRID_FILE = ROOT / "studies" / "results" / "extensions_grid.json"
-MC_FILES = {"gauss-seidel": ROOT / "studies" / "results" / "extensions_mc_gs.json",
-            "jacobi": ROOT / "studies" / "results" / "extensions_mc_jacobi.json"}
+GRID_FILE = ROOT / "studies" / "extensions_grid.json"
+MC_FILES = {"gauss-seidel": ROOT / "studies" / "extensions_mc_gs.json",
+            "jacobi": ROOT / "studies" / "extensions_mc_jacobi.json"}
 ORDER = ("BSMC", "BDSC_ESO", "NTSMC", "Proposed")
 MASTERS = ("gauss-seidel", "jacobi", "libcosim")
 
@@ -78,7 +78,7 @@ def section(doc):
     """Markdown lines of the section."""
     if doc is None:
         return ["No benchmark result file; run `python -m harness.studies.extensions` "
-                "(writes `studies/results/extensions_grid.json`)."]
+                "(writes `studies/extensions_grid.json`)."]
     rows = doc["rows"]
     ext = ", ".join(f"`{k} = {v}`" for k, v in doc["extensions"].items())
     md = [f"Measured by `{doc['command'].strip()}` at commit {doc['commit']} ({doc['date']}, "

@@ -1,6 +1,6 @@
 """The benchmark of the controller extensions (SPEC 6.1) against the paper's law.
 
-    python -m harness.studies.extensions [--out studies/results/extensions_grid.json]
+    python -m harness.studies.extensions [--out studies/extensions_grid.json]
                                          [--masters gauss-seidel,jacobi,libcosim] [--T 150]
 
 Every method x {paper law, all extensions on} x both cases x both presets x
@@ -46,7 +46,7 @@ LIMIT_SETS = ("none", "realistic")
 #: Window of the RMS estimation error [s].
 EST_WINDOW = (60.0, 99.0)
 ROOT = Path(__file__).resolve().parents[2]
-DEFAULT_OUT = ROOT / "studies" / "results" / "extensions_grid.json"
+DEFAULT_OUT = ROOT / "studies" / "extensions_grid.json"
 
 
 def spec_of(case, method, preset, law, master, limits, T=None):
