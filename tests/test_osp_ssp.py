@@ -25,7 +25,7 @@ pytest.importorskip("libcosimpy", reason="libcosimpy is a test dependency (pip i
 
 from harness.cases import CASES, METHODS, STATE_NAMES  # noqa: E402
 from harness.cosim.master import COLUMNS, CTL_NAMES, REF_NAMES, TRUE_NAMES, CoSimulation, RunSpec  # noqa: E402
-from harness.cosim.osp import CONNECTIONS, GROUP_CONNECTIONS, LOOP, run_libcosim  # noqa: E402
+from harness.cosim.osp import APPLIED_CONNECTIONS, CONNECTIONS, GROUP_CONNECTIONS, LOOP, run_libcosim  # noqa: E402
 from harness.cosim.ssp import (SSP_NAME, ecos_command, ecos_environment, ecos_parameter_sets,  # noqa: E402
                          fmpy_parameter_set, parameter_set_names, run_ssp_ecos, run_ssp_fmpy,
                          run_ssp_libcosim)
@@ -231,7 +231,8 @@ def test_ssp_validates_against_ssp10_schemas(fmus):
     for n, ssd in ssds.items():
         conns = {(c.get("startElement"), c.get("startConnector"), c.get("endElement"), c.get("endConnector"))
                  for c in ssd.iterfind(".//ssd:Connection", SSD_NS)}
-        assert conns == set(CONNECTIONS), n
+        # the loop, and the applied force plant -> controller (both FMUs have it)
+        assert conns == set(CONNECTIONS) | set(APPLIED_CONNECTIONS), n
         own = "case1_Proposed" if n == "SystemStructure.ssd" else n.removesuffix(".ssd")
         system = ssd.find("ssd:System", SSD_NS)
         assert [b.get("source") for b in system.iterfind("ssd:ParameterBindings/ssd:ParameterBinding", SSD_NS)] \
