@@ -70,7 +70,8 @@ def _levant_ok(l1, l2, d):
 # close to the case-1 start of SPEC section 5)
 _CTL_NOMINAL = {"x": -5.0, "y": 45.0, "z": 3.0, "theta": 0.0, "psi": 0.0, "u": 0.15, "v": 0.0,
                 "w": 0.0, "q": 0.0, "r": 0.0, "x_r": 0.0, "y_r": 40.0, "z_r": 0.0, "xd_r": 2.0,
-                "yd_r": 0.0, "zd_r": 1.0, "xdd_r": 0.0, "ydd_r": -0.1, "zdd_r": 0.0}
+                "yd_r": 0.0, "zd_r": 1.0, "xdd_r": 0.0, "ydd_r": -0.1, "zdd_r": 0.0,
+                "X_applied": 0.0, "M_applied": 0.0, "N_applied": 0.0}
 
 
 def _ctl_input_domain(name):
@@ -99,7 +100,8 @@ def _ctl_rejects(u, p, h):
 def _plant_valid(p):
     return (p["scenario"] in (0, 1, 2) and 1 <= p["n_substeps"] <= 1000
             and math.isfinite(p["theta0"]) and abs(p["theta0"]) < 0.5 * math.pi
-            and math.isfinite(p["x0"]) and _finite_pos(p["m1"]))
+            and math.isfinite(p["x0"]) and _finite_pos(p["m1"])
+            and all(math.isfinite(p[n]) and p[n] >= 0.0 for n in ("X_max", "T_thruster")))
 
 
 def _plant_rejects(u, p, h):
@@ -126,7 +128,8 @@ MODELS = {
     "AUVPlant": ModelFacts(
         valid=_plant_valid, warns=lambda p: False, rejects=_plant_rejects,
         domains={"scenario": (0, 1, 2, 3, -1), "n_substeps": (1, 2, 10, 0, 1001, 2 ** 31 - 1),
-                 "theta0": (0.0, 0.3, 1.6, NAN), "x0": (-5.0, 10.0, INF), "m1": (215.0, 0.0)},
+                 "theta0": (0.0, 0.3, 1.6, NAN), "x0": (-5.0, 10.0, INF), "m1": (215.0, 0.0),
+                 "X_max": (0.0, 100.0, -1.0, NAN), "T_thruster": (0.0, 0.2, -0.1, INF)},
         input_domain=lambda name: (0.0, 10.0, -5.0, 50.0, 1.0, NAN, INF)),
     "ReferenceTrajectory": ModelFacts(
         valid=lambda p: p["shape"] in (1, 2), warns=lambda p: False,

@@ -97,7 +97,7 @@ def test_example_runs_as_a_script(elsewhere, name):
         rows = [ln for ln in out.splitlines() if re.match(r"\s+\d", ln)]
         assert len(rows) == 9 and all(len(r.split()) == 5 for r in rows)
     elif name == "plot_csv":          # made the run it plots, then read and plotted it
-        assert "read results/examples/one_run.csv (100 rows, 45 columns)" in out
+        assert "read results/examples/one_run.csv (100 rows, 48 columns)" in out
         assert (workdir / "results/examples/one_run.png").stat().st_size > 10_000
     elif name == "fmu_log":           # the FMU's own reasons, not only fmpy's "status 3"
         nan, h2 = out.splitlines()
