@@ -24,10 +24,11 @@ H = 0.01                                               # communication step [s]
 
 STATE = ("x", "y", "z", "theta", "psi", "u", "v", "w", "q", "r")
 REFERENCE = ("x_r", "y_r", "z_r", "xd_r", "yd_r", "zd_r", "xdd_r", "ydd_r", "zdd_r")
+APPLIED = ("X_applied", "M_applied", "N_applied")      # the plant's applied force (0 here)
 
 
 def main():
-    names = STATE + REFERENCE
+    names = STATE + REFERENCE + APPLIED
     signals = np.zeros(2, dtype=[("time", np.float64)] + [(n, np.float64) for n in names])
     signals["time"] = (0.0, T)                         # constant inputs from 0 to T
     signals["u"] = 0.5                                 # measured surge speed [m/s]

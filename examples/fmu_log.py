@@ -20,7 +20,8 @@ import numpy as np
 from fmpy import simulate_fmu
 
 INPUTS = ("x", "y", "z", "theta", "psi", "u", "v", "w", "q", "r",             # measured state
-          "x_r", "y_r", "z_r", "xd_r", "yd_r", "zd_r", "xdd_r", "ydd_r", "zdd_r")   # reference
+          "x_r", "y_r", "z_r", "xd_r", "yd_r", "zd_r", "xdd_r", "ydd_r", "zdd_r",   # reference
+          "X_applied", "M_applied", "N_applied")           # the plant's applied force
 FMUS = Path(os.environ.get("AUV_FMUS") or Path(__file__).resolve().parents[1] / "build")
 
 

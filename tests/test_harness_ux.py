@@ -226,7 +226,7 @@ MASTER_CHECK = r"""
 import json, math
 import numpy as np
 import harness.cosim.master as hm
-from harness.cosim.master import CoSimulation, RunSpec, COLUMNS, STATE_NAMES, TRUE_NAMES, REF_NAMES, CTL_NAMES
+from harness.cosim.master import CoSimulation, RunSpec, COLUMNS, STATE_NAMES, TRUE_NAMES, REF_NAMES, CTL_NAMES, APPLIED_NAMES, PLANT_NAMES
 
 def reference(sim, spec):
     # the straightforward loop: fmpy's FMU2Slave.getReal/setReal/doStep, lists of rows
@@ -236,11 +236,16 @@ def reference(sim, spec):
     p_ctl, p_plant, p_traj = sim.parameters(spec)
     ctl.setup(0.0, p_ctl); plant.setup(0.0, p_plant); traj.setup(0.0, p_traj)
     cf, pf, tf = ctl.fmu, plant.fmu, traj.fmu
-    mv, rv = plant.refs(STATE_NAMES + TRUE_NAMES), traj.refs(REF_NAMES)
+    mv, rv = plant.refs(PLANT_NAMES), traj.refs(REF_NAMES)
     civ, cov, piv = ctl.refs(STATE_NAMES + REF_NAMES), ctl.refs(CTL_NAMES), plant.refs(("X", "M", "N"))
+    # the applied force plant -> controller, when the controller has the inputs
+    cav = ctl.refs(APPLIED_NAMES) if all(n in ctl.vr for n in APPLIED_NAMES) else None
+    napp = len(STATE_NAMES + TRUE_NAMES)
     meas, ref = pf.getReal(mv), tf.getReal(rv)
     cf.setReal(civ, meas[:10] + ref)
     pf.setReal(piv, cf.getReal(cov)[:3])
+    if cav:
+        cf.setReal(cav, pf.getReal(mv)[napp:])
     for s in (traj, plant, ctl):
         s.initialize()
     rows, jacobi, tau = [], spec.scheme == "jacobi", None
@@ -253,6 +258,8 @@ def reference(sim, spec):
             tau = tau or cf.getReal(cov)[:3]
             pf.setReal(piv, tau)
         cf.setReal(civ, meas[:10] + ref)
+        if cav:
+            cf.setReal(cav, meas[napp:])
         cf.doStep(t, spec.h)
         out = cf.getReal(cov)
         if jacobi:
@@ -264,7 +271,12 @@ def reference(sim, spec):
         rows.append([t] + meas + ref + out)
     return np.array(rows)
 
-specs = [RunSpec(case=1, method="Proposed", T=2.0), RunSpec(case=2, method="BDSC_ESO", T=2.0, scheme="jacobi"),
+from fmpy import read_model_description
+sim_vars = {v.name for v in read_model_description("build/AUVController.fmu").modelVariables}
+lim = {"X_max": 500.0, "M_max": 100.0, "N_max": 100.0}
+specs = [RunSpec(case=1, method="Proposed", T=2.0),
+         RunSpec(case=2, method="BDSC_ESO", T=2.0, scheme="jacobi", plant={**lim, "T_thruster": 0.2},
+                 controller={"observer_force": 2} if "observer_force" in sim_vars else {}),
          RunSpec(case=2, method="BSMC", T=12.0), RunSpec(case=1, method="NTSMC", T=1.0, h=0.02)]
 out = {}
 with CoSimulation("build") as sim:
