@@ -54,9 +54,18 @@ def summary_line(doc):
             parts.append(f"{preset}, {'no limits' if limits == 'none' else 'realistic limits'}: "
                          f"{ok_p}/{n_p} runs track with the paper's law, {ok_e}/{n_e} with all "
                          f"extensions on")
+    mc = []
+    for scheme, path in MC_FILES.items():
+        m = load(path)
+        if m and "Proposed" in m["counts"]:
+            c = m["counts"]["Proposed"]
+            mc.append(f"{scheme} " + ", ".join(f"case {k} {c[k]['ok']}/{c[k]['n']}" for k in sorted(c)))
+    mc_text = (" Under +-20 % plant masses and damping with realistic limits (Monte Carlo), "
+               "Proposed with the extensions tracks in " + "; ".join(mc) + " runs."
+               if mc else "")
     return ("- **Beyond the paper** (controller extensions, every method, both cases, "
-            "Gauss-Seidel, Jacobi and libcosim): " + "; ".join(parts) + ". Details and every "
-            "run that diverges or is lost: section 'Beyond the paper'.")
+            "Gauss-Seidel, Jacobi and libcosim): " + "; ".join(parts) + "." + mc_text
+            + " Details and every run that diverges or is lost: section 'Beyond the paper'.")
 
 
 def _mc_lines():
