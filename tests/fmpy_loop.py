@@ -25,6 +25,7 @@ from fmpy.fmi2 import FMU2Slave
 
 STATE = ("x", "y", "z", "theta", "psi", "u", "v", "w", "q", "r")
 TRUE = ("tau_du", "tau_dv", "tau_dw", "tau_dq", "tau_dr")
+APPLIED = ("X_applied", "M_applied", "N_applied")     # plant outputs -> controller inputs
 REF = ("x_r", "y_r", "z_r", "xd_r", "yd_r", "zd_r", "xdd_r", "ydd_r", "zdd_r")
 CTL = ("X", "M", "N", "tau_du_hat", "tau_dq_hat", "tau_dr_hat", "u_d", "q_d", "r_d",
        "u_df", "q_df", "r_df", "x_e", "y_e", "z_e", "theta_e", "psi_e", "s_u", "s_q", "s_r")
@@ -63,13 +64,19 @@ def main():
     ctl = Instance(job["fmus"]["controller"], "controller")
     plant = Instance(job["fmus"]["plant"], "plant")
     traj = Instance(job["fmus"]["trajectory"], "trajectory")
-    meas_vr, ref_vr = plant.refs(STATE + TRUE), traj.refs(REF)
+    applied = [n for n in APPLIED if n in plant.vr]
+    meas_vr, ref_vr = plant.refs(STATE + TRUE + tuple(applied)), traj.refs(REF)
     cin_vr, cout_vr, tau_vr = ctl.refs(STATE + REF), ctl.refs(CTL), plant.refs(("X", "M", "N"))
+    # the applied force plant -> controller when both have it (as the harness connects it)
+    capp_vr = ctl.refs(APPLIED) if len(applied) == 3 and all(n in ctl.vr for n in APPLIED) else []
+    n0 = len(STATE + TRUE)
     for inst, key in ((ctl, "controller"), (plant, "plant"), (traj, "trajectory")):
         inst.setup(job["params"][key])
     meas, ref = plant.fmu.getReal(meas_vr), traj.fmu.getReal(ref_vr)
     ctl.fmu.setReal(cin_vr, meas[:10] + ref)
     plant.fmu.setReal(tau_vr, ctl.fmu.getReal(cout_vr)[:3])
+    if capp_vr:
+        ctl.fmu.setReal(capp_vr, plant.fmu.getReal(meas_vr)[n0:])
     for inst in (traj, plant, ctl):
         inst.fmu.exitInitializationMode()
     rows = []
@@ -77,6 +84,8 @@ def main():
         t = k * h
         meas, ref = plant.fmu.getReal(meas_vr), traj.fmu.getReal(ref_vr)
         ctl.fmu.setReal(cin_vr, meas[:10] + ref)
+        if capp_vr:
+            ctl.fmu.setReal(capp_vr, meas[n0:])
         ctl.fmu.doStep(t, h)
         out = ctl.fmu.getReal(cout_vr)
         plant.fmu.setReal(tau_vr, out[:3])

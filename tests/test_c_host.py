@@ -81,8 +81,15 @@ def measured(k, t):
     return out
 
 
+def applied(k):
+    """The plant's applied force (controller inputs read with observer_force = 2): a
+    small deterministic sequence."""
+    return {"X_applied": 20.0 * math.sin(0.11 * k), "M_applied": 2.0 * math.cos(0.13 * k),
+            "N_applied": -1.5 * math.sin(0.07 * k)}
+
+
 def input_vector(input_names, k, t):
-    values = {**measured(k, t), **reference(t)}
+    values = {**measured(k, t), **reference(t), **applied(k)}
     missing = set(input_names) - set(values)
     assert not missing, f"FMU has inputs this test does not drive: {sorted(missing)}"
     return [values[n] for n in input_names]
@@ -116,7 +123,7 @@ def interface(fmus):
         by_causality.setdefault(v.causality, []).append(v)
     inputs = sorted(by_causality.get("input", []), key=lambda v: v.valueReference)
     outputs = sorted(by_causality.get("output", []), key=lambda v: v.valueReference)
-    assert len(inputs) == 19, [v.name for v in inputs]
+    assert len(inputs) == 22, [v.name for v in inputs]     # 19 + the applied force
     assert len(outputs) == 20, [v.name for v in outputs]
     assert all(v.type == "Real" for v in inputs + outputs)
     params = {v.name: v for v in by_causality.get("parameter", [])}
