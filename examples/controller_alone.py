@@ -24,7 +24,7 @@ H = 0.01                                               # communication step [s]
 
 STATE = ("x", "y", "z", "theta", "psi", "u", "v", "w", "q", "r")
 REFERENCE = ("x_r", "y_r", "z_r", "xd_r", "yd_r", "zd_r", "xdd_r", "ydd_r", "zdd_r")
-APPLIED = ("X_applied", "M_applied", "N_applied")      # the plant's applied force (0 here)
+APPLIED = ("X_applied", "M_applied", "N_applied")    # read only with observer_force = 2
 
 
 def main():
