@@ -25,7 +25,7 @@ pytest.importorskip("libcosimpy", reason="libcosimpy is a test dependency (pip i
 
 from harness.cases import CASES, METHODS, STATE_NAMES  # noqa: E402
 from harness.cosim.master import COLUMNS, CTL_NAMES, REF_NAMES, TRUE_NAMES, CoSimulation, RunSpec  # noqa: E402
-from harness.cosim.osp import CONNECTIONS, GROUP_CONNECTIONS, LOOP, run_libcosim  # noqa: E402
+from harness.cosim.osp import APPLIED_CONNECTIONS, CONNECTIONS, GROUP_CONNECTIONS, LOOP, run_libcosim  # noqa: E402
 from harness.cosim.ssp import (SSP_NAME, ecos_command, ecos_environment, ecos_parameter_sets,  # noqa: E402
                          fmpy_parameter_set, parameter_set_names, run_ssp_ecos, run_ssp_fmpy,
                          run_ssp_libcosim)
@@ -129,10 +129,13 @@ def test_shipped_osp_system_structure_runs_in_libcosim(fmus):
     _quiet()
     ex = CosimExecution.from_osp_config_file(str(BUILD / "osp" / "case2_BDSC_ESO"))
     data = record(ex, 20, 0.01)
-    assert data.shape == (20, 45)
+    assert data.shape == (20, len(COLUMNS))
     x0 = CASES[2].x0
     assert data[0, 1:11].tolist() == list(x0)           # plant started at case 2's x0
-    assert np.all(np.isfinite(data)) and np.any(data[:, 31] != 0.0)    # X was computed
+    X = data[:, COLUMNS.index("X")]
+    assert np.all(np.isfinite(data)) and np.any(X != 0.0)    # X was computed
+    # Jacobi: the plant applied (no limit, no lag) the command of the previous point
+    assert data[2:, COLUMNS.index("X_applied")].tolist() == X[:-2].tolist()
 
 
 @pytest.mark.parametrize("case", sorted(CASES))
@@ -228,7 +231,8 @@ def test_ssp_validates_against_ssp10_schemas(fmus):
     for n, ssd in ssds.items():
         conns = {(c.get("startElement"), c.get("startConnector"), c.get("endElement"), c.get("endConnector"))
                  for c in ssd.iterfind(".//ssd:Connection", SSD_NS)}
-        assert conns == set(CONNECTIONS), n
+        # the loop, and the applied force plant -> controller (both FMUs have it)
+        assert conns == set(CONNECTIONS) | set(APPLIED_CONNECTIONS), n
         own = "case1_Proposed" if n == "SystemStructure.ssd" else n.removesuffix(".ssd")
         system = ssd.find("ssd:System", SSD_NS)
         assert [b.get("source") for b in system.iterfind("ssd:ParameterBindings/ssd:ParameterBinding", SSD_NS)] \

@@ -137,19 +137,19 @@ def test_extensions_section_says_what_exists():
     section fails this test until it is rewritten when a part is implemented)."""
     part = TEXT.split("### 6.1 ", 1)[1].split("\n## ", 1)[0]
     ctl_part = part[part.index("**`AUVController.fmu`: implemented.**"):
-                    part.index("**`AUVPlant.fmu` and the harness: planned.**")]
-    plant_part = part[part.index("**`AUVPlant.fmu` and the harness: planned.**"):]
+                    part.index("**`AUVPlant.fmu` and the harness: implemented.**")]
+    plant_part = part[part.index("**`AUVPlant.fmu` and the harness: implemented.**"):]
     controller = {"kinematic_law", "u_d_max", "q_d_max", "r_d_max", "Delta_los", "T_beta",
                   "saturation_handling", "k_xi", "observer_force", "X_applied", "M_applied",
                   "N_applied"}
     ctl_names = {v.name for t in (ctl.PARAMETERS, ctl.INPUTS, ctl.OUTPUTS) for v in t}
     assert all(re.search(rf"\b{n}\b", ctl_part) for n in controller)
     assert controller <= ctl_names
-    plant_planned = {"X_applied", "M_applied", "N_applied", "T_thruster"}
+    plant = {"X_applied", "M_applied", "N_applied", "X_max", "M_max", "N_max", "T_thruster"}
     plant_names = {v.name for t in (pi.PLANT_PARAMETERS, pi.PLANT_INPUTS, pi.PLANT_OUTPUTS)
                    for v in t}
-    assert all(f"`{n}`" in plant_part or n in plant_part for n in plant_planned)
-    assert not plant_planned & plant_names
+    assert all(re.search(rf"\b{n}\b", plant_part) for n in plant)
+    assert plant <= plant_names
 
 
 # -- citations ----------------------------------------------------------------------
