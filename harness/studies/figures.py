@@ -180,6 +180,18 @@ def stability_map(rows, px, py, path, title=None):
     return Path(path)
 
 
+def _minor_labels(lo, hi):
+    """Labels of a log axis's minor ticks (2, 3, ... 9 times a power of ten) that do not
+    overlap: all of them within about a decade, 2 and 5 within a few, none over more."""
+    decades = math.log10(hi / lo) if lo > 0 and hi > lo else 0.0
+    keep = (2, 3, 4, 5, 6, 7, 8, 9) if decades <= 1.1 else (2, 5) if decades <= 2.5 else ()
+
+    def label(y, _):
+        mantissa = round(y / 10 ** math.floor(math.log10(y) + 1e-9))
+        return f"{y:g}" if mantissa in keep else ""
+    return matplotlib.ticker.FuncFormatter(label)
+
+
 def distributions(rows, path, title=None, groups=None, labels=None):
     """Box plots of the Monte Carlo RMSE and final 20 s MAE per case/method/preset
     (converged and lost runs; diverged and failed runs are counted in the labels)."""
@@ -206,7 +218,7 @@ def distributions(rows, path, title=None, groups=None, labels=None):
         ax.set_yscale("log")
         plain = matplotlib.ticker.FuncFormatter(lambda y, _: f"{y:g}")   # 3, not 3x10^0
         ax.yaxis.set_major_formatter(plain)
-        ax.yaxis.set_minor_formatter(plain)
+        ax.yaxis.set_minor_formatter(_minor_labels(*ax.get_ylim()))
         ax.tick_params(axis="y", which="minor", labelsize=7)
         ax.grid(True, which="both", axis="y", alpha=0.3)
     few = any(0 < sum(1 for r in rows if _group(r) == g and r["status"] in ("ok", "lost")) < MIN_BOX
