@@ -118,6 +118,7 @@ def section(doc):
            "sized for the benchmark vehicle: their pitch and yaw moments alone exceed remus100's "
            "6 N.m of fin authority), no controller can hold the path; those runs are reported "
            "as they come out, not tuned."]
+    md += _switching_note(doc)
     # Jacobi observers: the RMS estimation error against Gauss-Seidel's
     md += ["", "RMS estimation error over 60-99 s [N, N.m, N.m] (u, q, r), observer methods, "
            "no limits, benchmark vehicle:", "",
@@ -154,3 +155,27 @@ def appendix(doc):
                   f"{_f(r.get('peak_X'))} | {_f(r.get('peak_M'))} | {_f(r.get('peak_N'))} | {est} | "
                   f"{(r.get('reason') or '').replace('|', '/')} |")
     return md
+
+
+def _switching_note(doc):
+    """Why the sign-switching methods fail under a limit the path does not need: their
+    switching term alone asks for more than the limit (paper gains, benchmark vehicle)."""
+    from auvctl.params import ControllerParams
+    from auvmodel.vehicle import PRESETS
+    lim = doc.get("limits", {}).get("benchmark")
+    if not lim:
+        return []
+    p, v = ControllerParams(), PRESETS["benchmark"]
+    parts = []
+    for m in ("BSMC", "BDSC_ESO"):
+        X = v.m1 * getattr(p, f"{m}_k2_u")
+        M = v.m4 * getattr(p, f"{m}_k2_q")
+        parts.append(f"{m}: m1 k2_u = {X:.0f} N against X_max = {lim['X_max']:g} N, "
+                     f"m4 k2_q = {M:.0f} N.m against M_max = {lim['M_max']:g} N.m")
+    return ["", "Why BSMC and BDSC-ESO fail under the benchmark's limits although the path "
+            "needs far less (table above): their switching term k2 sign(s) of (A1)/(A4) alone "
+            "asks for more than the limit (" + "; ".join(parts) + ", with the paper's gains). "
+            "The clipped command then chatters between the limits and the anti-windup state "
+            "(driven by sat(tau) - tau) never settles; NTSMC and Proposed, whose reaching law "
+            "is continuous, do not have this term. Making them hold would need switching "
+            "gains below the limits (k2_u < X_max / m1), a redesign this project has not done."]
