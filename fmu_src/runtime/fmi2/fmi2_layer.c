@@ -64,6 +64,7 @@
 #include "fmi2Functions.h"
 #include "bridge.h"
 #include "runtime.h"
+#include "state_blob.h"
 
 #define STR_(x) #x
 #define STR(x) STR_(x)
@@ -117,8 +118,6 @@ static const char *CATEGORIES[] = {"logStatusError", "logStatusWarning", "logSta
 
 #define INSTANCE_MAGIC 0x46554D41u  /* "AMUF" */
 #define STATE_MAGIC 0x54534D41u     /* "AMST" */
-#define BLOB_MAGIC "AUVFMUS"
-#define BLOB_VERSION 1
 
 typedef struct {
     unsigned magic;
@@ -144,16 +143,6 @@ typedef struct {                /* an FMU state: magic + a serialised blob */
     size_t size;
     char *blob;
 } State;
-
-typedef struct {                /* header of a serialised state (then values, then Python state) */
-    char magic[8];
-    uint32_t version;
-    char guid[64];
-    uint64_t n;
-    int32_t state, inputs_dirty, params_dirty, stop_defined;
-    double time, start_time, stop_time;
-    uint64_t py_size;
-} BlobHeader;
 
 /* ------------------------------------------------------------------------ */
 /* logging                                                                   */
@@ -652,40 +641,12 @@ static State *checked_state(Instance *c, const char *fn, fmi2FMUstate s)
     return st;
 }
 
-/* validate a blob against this instance; returns the header or NULL */
-/* the GUID field of a blob header as printable text (a corrupted blob holds any bytes) */
-static void printable_guid(const BlobHeader *h, char out[65])
-{
-    size_t i = 0;
-    for (; i < sizeof h->guid && h->guid[i]; i++)
-        out[i] = (h->guid[i] >= 0x20 && h->guid[i] < 0x7f) ? h->guid[i] : '?';
-    out[i] = '\0';
-}
-
 static const BlobHeader *checked_blob(Instance *c, const char *fn, const char *blob, size_t size)
 {
-    const BlobHeader *h = (const BlobHeader *)blob;
-    if (size < sizeof(BlobHeader) || memcmp(h->magic, BLOB_MAGIC, sizeof BLOB_MAGIC) != 0) {
-        LOG_ERROR(c, "%s: the data is not a serialised state of this FMU", fn);
-        return NULL;
-    }
-    if (h->version != BLOB_VERSION) {
-        LOG_ERROR(c, "%s: serialised state format %u, expected %u", fn, (unsigned)h->version,
-                  (unsigned)BLOB_VERSION);
-        return NULL;
-    }
-    if (strncmp(h->guid, FMU_GUID, sizeof h->guid) != 0) {
-        char shown[65];
-        printable_guid(h, shown);
-        LOG_ERROR(c, "%s: the state belongs to an FMU with GUID %s, not %s", fn, shown, FMU_GUID);
-        return NULL;
-    }
-    if (h->n != c->n || h->py_size > size ||
-        size != sizeof(BlobHeader) + c->n * sizeof(double) + h->py_size ||
-        !(h->state & ANY_STATE) || (h->state & (h->state - 1))) {
-        LOG_ERROR(c, "%s: the serialised state is corrupted (sizes or machine state)", fn);
-        return NULL;
-    }
+    char why[256];
+    const BlobHeader *h = blob_header(blob, size, FMU_GUID, "GUID", c->n, ANY_STATE, why,
+                                      sizeof why);
+    if (!h) LOG_ERROR(c, "%s: %s", fn, why);
     return h;
 }
 
