@@ -13,8 +13,9 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from auvctl.controller import Controller
-from auvctl.kinematic import (SOFT_CLIP_KNEE, flow_angles, kinematic_law, kinematic_law_bounded,
-                              position_feedback, soft_clip)
+from auvctl.kinematic import (SOFT_CLIP_KNEE, feasible_rate_bounds, flow_angles, kinematic_law,
+                              kinematic_law_bounded, position_feedback, reference_angles, soft_clip,
+                              steady_flow_angles)
 from auvctl.laws import (anti_windup_advance, anti_windup_constants, anti_windup_inputs, ntsmc,
                          saturate)
 from auvctl.observers import (eso_advance, sto_correct_implicit, sto_implicit_constants,
@@ -24,7 +25,8 @@ from fmu_helpers import run_job
 from harness.cosim.master import CTL_NAMES, REF_NAMES, STATE_NAMES, TRUE_NAMES, CoSimulation, RunSpec
 
 GAINS = (0.6, 0.5, 0.45, 5.0, 3.0, 1.0)
-BOUNDS = (4.0, 0.5, 0.5, 1.0)
+#: (u_d_max, du_max, q_max, r_max, Delta_los, L_los); L_los = 1 m is the paper's cross-track slope
+BOUNDS = (4.0, 0.2, 0.5, 0.5, 1.0, 1.0)
 
 finite = st.floats(min_value=-1e6, max_value=1e6, allow_nan=False)
 angle = st.floats(min_value=-1.5, max_value=1.5)
@@ -83,15 +85,21 @@ def test_position_feedback_is_the_bounded_gradient_of_the_pseudo_huber_function(
        ref=st.tuples(finite, finite, finite, st.floats(-5, 5), st.floats(-5, 5), st.floats(-5, 5),
                      st.floats(-5, 5), st.floats(-5, 5), st.floats(-5, 5)),
        beta=st.floats(-1.6, 1.6),
-       bounds=st.tuples(st.floats(0.1, 10), st.floats(0.05, 5), st.floats(0.05, 5),
-                        st.floats(0.1, 10)),
+       bounds=st.tuples(st.floats(0.1, 10), st.floats(0.05, 2), st.floats(0.05, 5),
+                        st.floats(0.05, 5), st.floats(0.1, 10), st.floats(0.1, 10)),
        literal=st.booleans())
 def test_bounded_law_respects_its_bounds_for_any_input(pos, att, vel, ref, beta, bounds, literal):
     meas = (*pos, *att, *vel)
     (u_d, q_d, r_d), errors = kinematic_law_bounded(GAINS, bounds, literal, meas, ref,
                                                     (beta, flow_angles(meas)[1]))
-    assert abs(u_d) <= bounds[0] and abs(q_d) <= bounds[1] and abs(r_d) <= bounds[2]
+    assert abs(u_d) <= bounds[0] and abs(q_d) <= bounds[2] and abs(r_d) <= bounds[3]
     assert errors == kinematic_law(GAINS, literal, meas, ref)[1]     # errors (4) unchanged
+    # the catch-up: u_d departs from the feed-forward of (7) (the paper's u_d with k_x = k_y = 0)
+    # by at most du_max, while u_d_max does not bind
+    (u_ff, _, _), _ = kinematic_law((0.0, 0.0) + GAINS[2:], literal, meas, ref)
+    wide = (1e9,) + bounds[1:]
+    (u_w, _, _), _ = kinematic_law_bounded(GAINS, wide, literal, meas, ref, (beta, 0.0))
+    assert abs(u_w - u_ff) <= bounds[1] * (1 + 1e-12) + 1e-9 * abs(u_ff)
 
 
 def _rotation(theta, psi):
@@ -131,7 +139,81 @@ def test_large_initial_error_gives_a_bounded_command_where_the_paper_law_does_no
     (_, _, r_p), _ = kinematic_law(GAINS, False, meas, ref)
     assert r_p == pytest.approx(-6.95, abs=0.01)
     v_d, _ = kinematic_law_bounded(GAINS, BOUNDS, False, meas, ref, flow_angles(meas))
-    assert all(abs(a) <= b for a, b in zip(v_d, BOUNDS))
+    assert all(abs(a) <= b for a, b in zip(v_d, (BOUNDS[0], BOUNDS[2], BOUNDS[3])))
+
+
+def test_flow_angle_estimate_follows_the_measured_sideslip_through_the_low_pass():
+    """Straight reference along x at 2 m/s, the vehicle on it with heading 0; the measured
+    sway steps from 0 to 0.3 m/s after the first step. The steady sideslip of the reference
+    is 0, so the estimate is the low-pass of the measured one, f_k = beta_1 (1 - e^(k-1)),
+    e = exp(-h/T_flow) (exact ZOH, the measurement held), read back from r_d = -k_psi
+    sin(psi_e + f_k) (no position error, no reference turn)."""
+    T_flow, h = 3.0, 0.01
+    ctl = Controller(ControllerParams(method=4, kinematic_law=2, T_flow=T_flow))
+    beta_1 = math.atan2(0.3, 2.0)
+    e = math.exp(-h / T_flow)
+    for k in range(400):
+        t = k * h
+        v = 0.0 if k == 0 else 0.3
+        meas = (2.0 * t, 0.0, 0.0, 0.0, 0.0, 2.0, v, 0.0, 0.0, 0.0)
+        ref = (2.0 * t, 0.0, 0.0, 2.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        out = ctl.step(meas, ref, h)
+        f_k = 0.0 if k == 0 else beta_1 * (1.0 - e ** (k - 1))
+        assert out.r_d == pytest.approx(-3.0 * math.sin(f_k), abs=1e-12), k
+
+
+@pytest.mark.parametrize("preset", ["benchmark", "remus100"])
+@pytest.mark.parametrize("q_r,r_r", [(0.0, 0.05), (0.04, -0.1), (-0.03, 0.2)])
+def test_steady_flow_angles_are_where_the_sway_and_heave_of_the_plant_settle(preset, q_r, r_r):
+    """Against the plant's own equations (3) (auvmodel.vehicle.derivatives), integrated with the
+    surge, pitch and yaw rates held by the forces that hold them: the sideslip and attack angle
+    the sway and heave settle at."""
+    from auvmodel.vehicle import PRESETS, coefficients, derivatives
+    p = PRESETS[preset]
+    c = coefficients(p)
+    u, theta_r = 1.8, 0.1
+    y = np.array([0.0, 0.0, 0.0, 0.0, 0.0, u, 0.0, 0.0, q_r, r_r])
+    h = 0.01
+    for _ in range(int(60.0 / h)):   # 60 s >> the sway and heave time constants m2/d2, m3/d3
+        v, w = y[6], y[7]
+        # forces that keep u, q, r constant: X, M, N cancel their accelerations of (3)
+        d = np.array(derivatives(c, 0.0, 0.0, u, v, w, q_r, r_r, 0.0, 0.0, 0.0, 0.0, 0.0))
+        X, M, N = -d[5] * p.m1, -d[8] * p.m4, -d[9] * p.m5
+        f = lambda yy: np.array(derivatives(c, 0.0, 0.0, u, yy[6], yy[7], q_r, r_r, X, 0.0, 0.0,
+                                            M, N))
+        k1 = f(y); k2 = f(y + h / 2 * k1); k3 = f(y + h / 2 * k2); k4 = f(y + h * k3)
+        y = y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        y[5], y[8], y[9] = u, q_r, r_r
+    beta, alpha = math.atan2(y[6], u), math.atan2(y[7], u)
+    # the reference whose rates are these: theta_r' = q_r, psi_r' = r_r / cos(theta_r)
+    got = steady_flow_angles(p.m1 / p.d2, p.m1 / p.d3, theta_r, q_r, r_r / math.cos(theta_r))
+    assert got == pytest.approx((beta, alpha), abs=1e-6)
+
+
+@given(u=st.floats(0.0, 5.0), margin=st.floats(0.05, 1.0),
+       limits=st.tuples(st.floats(0.0, 1e3), st.floats(0.0, 500.0), st.floats(0.0, 500.0)))
+def test_feasible_rate_bounds_keep_the_steady_moment_of_the_bound_within_the_margin(u, margin,
+                                                                                      limits):
+    """The yaw (pitch) moment that holds the turn r = r_max (pitch rate q = q_max) at speed u,
+    from the plant's equations (3) with the sway (heave) of the settled turn in either
+    direction (its sign decides whether the Munk moment adds to the damping or not), is at most
+    margin * N_max (M_max), with equality for the worse direction where the bound binds; no
+    bound above the fixed ones."""
+    from auvmodel.vehicle import PRESETS
+    p = PRESETS["benchmark"]
+    c_q = (p.d4, abs(p.m3 - p.m1) * p.m1 / p.d3)
+    c_r = (p.d5, abs(p.m2 - p.m1) * p.m1 / p.d2)
+    q_max, r_max = feasible_rate_bounds(c_q, c_r, limits, margin, u, 0.5, 0.5)
+    assert 0.0 <= q_max <= 0.5 and 0.0 <= r_max <= 0.5
+    N = max(abs(p.d5 * r_max - (p.m1 - p.m2) * u * s * p.m1 * u * r_max / p.d2) for s in (1, -1))
+    M = max(abs(p.d4 * q_max - (p.m1 - p.m3) * u * s * p.m1 * u * q_max / p.d3) for s in (1, -1))
+    for moment, lim, bound in ((N, limits[2], r_max), (M, limits[1], q_max)):
+        if lim > 0.0:
+            assert moment <= margin * lim * (1 + 1e-9)
+            if bound < 0.5:
+                assert moment == pytest.approx(margin * lim, rel=1e-9)
+        else:
+            assert bound == 0.5
 
 
 # --------------------------------------------------------------------------------------
@@ -311,7 +393,9 @@ def test_new_variables_in_the_model_description(fmus):
             "Integer", "parameter", "1", min(values), max(values)), name
     for name, start, unit in (("u_d_max", "4.0", "m/s"), ("q_d_max", "0.5", "rad/s"),
                               ("r_d_max", "0.5", "rad/s"), ("Delta_los", "1.0", "m"),
-                              ("T_beta", "2.0", "s"), ("k_xi", "20.0", "1/s")):
+                              ("du_max", "0.2", "m/s"), ("L_los", "2.0", "m"),
+                              ("T_flow", "5.0", "s"), ("rate_margin", "0.5", None),
+                              ("k_xi", "20.0", "1/s")):
         v = var[name]
         assert (v.type, v.causality, v.variability, v.start, v.declaredType.unit
                 if v.declaredType else v.unit) == ("Real", "parameter", "tunable", start, unit)
@@ -333,7 +417,10 @@ def _job_steps(n, applied=None):
     ({"q_d_max": 0.0}, "q_d_max = 0.0 must be > 0"),
     ({"r_d_max": -0.5}, "r_d_max = -0.5 must be > 0"),
     ({"Delta_los": 0.0}, "Delta_los = 0.0 must be > 0"),
-    ({"T_beta": -2.0}, "T_beta = -2.0 must be > 0"),
+    ({"T_flow": -2.0}, "T_flow = -2.0 must be > 0"),
+    ({"du_max": 0.0}, "du_max = 0.0 must be > 0"),
+    ({"L_los": -1.0}, "L_los = -1.0 must be > 0"),
+    ({"rate_margin": 0.0}, "rate_margin = 0.0 must be > 0"),
     ({"k_xi": 0.0}, "k_xi = 0.0 must be > 0"),
 ])
 def test_invalid_extension_parameter_fails_initialization_with_message(fmus, params, fragment):
@@ -379,12 +466,14 @@ def sim(fmus):
 
 @pytest.mark.parametrize("scheme", ["gauss-seidel", "jacobi"])
 def test_closed_loop_bounded_law_keeps_case_2_commands_bounded(sim, scheme):
-    spec = RunSpec(case=2, method="Proposed", T=20.0, scheme=scheme,
+    spec = RunSpec(case=2, method="Proposed", T=60.0, scheme=scheme,
                    controller={"kinematic_law": 2})
     res = sim.run(spec)
     assert res.status == "ok", res.message
     for name, bound in (("u_d", 4.0), ("q_d", 0.5), ("r_d", 0.5)):
         assert np.max(np.abs(res.column(name))) <= bound
+    # the catch-up speed is bounded by du_max = 0.2 m/s above the path speed (2.01 m/s)
+    assert np.max(res.column("u_d")) <= np.hypot(2.0, 0.2) + 0.2
     err = np.sqrt(sum((res.column(a) - res.column(a + "_r")) ** 2 for a in "xyz"))
     assert err[-1] < 0.5 < err[0]
     paper = sim.run(RunSpec(case=2, method="Proposed", T=1.0, scheme=scheme))
@@ -400,6 +489,16 @@ def test_closed_loop_anti_windup_respects_the_limits_and_differs_from_clipping(s
     assert clip.status == aw.status == "ok", (clip.message, aw.message)
     for name, lim in (("X", 500.0), ("M", 100.0), ("N", 100.0)):
         assert np.max(np.abs(aw.column(name))) <= lim
+    # the rate commands stay within what the limits sustain at the measured speed
+    p = ControllerParams()
+    c_q = (p.d4, abs(p.m3 - p.m1) * p.m1 / p.d3)
+    c_r = (p.d5, abs(p.m2 - p.m1) * p.m1 / p.d2)
+    for run in (clip, aw):
+        bounds = np.array([feasible_rate_bounds(c_q, c_r, (500.0, 100.0, 100.0), 0.5, u, 0.5, 0.5)
+                           for u in run.column("u")])
+        assert np.all(np.abs(run.column("q_d")) <= bounds[:, 0])
+        assert np.all(np.abs(run.column("r_d")) <= bounds[:, 1])
+        assert np.min(bounds[:, 1]) < 0.2      # the bound binds at cruise speed
     # the sliding variables are those of the compensated error: not those of clipping
     assert np.max(np.abs(aw.column("s_u") - clip.column("s_u"))) > 1e-3
     # without limits the anti-windup is inert: the same run bit for bit
@@ -474,7 +573,7 @@ def test_closed_loop_applied_force_fixes_the_estimate_under_jacobi(sim):
      "X_max": 200.0, "M_max": 30.0, "N_max": 30.0},
     {"method": 2, "kinematic_law": 2, "observer_force": 2, "sto_discretization": 1}])
 def test_state_of_the_extensions_is_saved_and_restored(fmus, params):
-    """The filtered sideslip, the anti-windup state and the kept nu_{k-1}, f_{k-1} are part
+    """The filtered flow angles, the anti-windup state and the kept nu_{k-1}, f_{k-1} are part
     of the FMU state: get/set and serialised state continue bit for bit."""
     steps = _job_steps(120, applied=(50.0, -3.0, 2.0))
     res = run_job(op="state", fmu=str(fmus["AUVController"]), params=params,

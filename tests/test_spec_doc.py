@@ -139,7 +139,8 @@ def test_extensions_section_says_what_exists():
     ctl_part = part[part.index("**`AUVController.fmu`: implemented.**"):
                     part.index("**`AUVPlant.fmu` and the harness: implemented.**")]
     plant_part = part[part.index("**`AUVPlant.fmu` and the harness: implemented.**"):]
-    controller = {"kinematic_law", "u_d_max", "q_d_max", "r_d_max", "Delta_los", "T_beta",
+    controller = {"kinematic_law", "u_d_max", "du_max", "q_d_max", "r_d_max", "Delta_los", "L_los",
+                  "T_flow", "rate_margin",
                   "saturation_handling", "k_xi", "observer_force", "X_applied", "M_applied",
                   "N_applied"}
     ctl_names = {v.name for t in (ctl.PARAMETERS, ctl.INPUTS, ctl.OUTPUTS) for v in t}

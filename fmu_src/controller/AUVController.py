@@ -69,8 +69,9 @@ def _restore(state, t0):
         raise ValueError("; ".join(problems))
     st = ControllerState.from_dict(state["controller"])
     if not (isinstance(st.k, int) and st.k >= 0 and isinstance(st.h_prev, float)
-            and isinstance(st.beta_f, float)):
-        raise ValueError("step counter, previous step or filtered sideslip invalid")
+            and isinstance(st.flow_f, list) and len(st.flow_f) == 2
+            and all(isinstance(a, float) for a in st.flow_f)):
+        raise ValueError("step counter, previous step or filtered flow angles invalid")
     for name in ("v_d_prev", "v_df", "z1", "z2", "nu_hat", "D", "pred", "xi", "nu_prev", "f_prev"):
         x = getattr(st, name)
         if not (isinstance(x, list) and len(x) == 3 and all(isinstance(a, float) for a in x)):

@@ -25,7 +25,8 @@ import math
 
 from auvmodel.vehicle import coefficients, drift
 from .dsc import filter_advance, filter_decay, filter_rate
-from .kinematic import flow_angles, kinematic_law, kinematic_law_bounded
+from .kinematic import (feasible_rate_bounds, flow_angles, kinematic_law, kinematic_law_bounded,
+                        reference_angles, steady_flow_angles)
 from .laws import (anti_windup_advance, anti_windup_constants, anti_windup_inputs, bdsc_eso, bsmc,
                    ntsmc, saturate)
 from .observers import (eso_advance, sto_advance_explicit, sto_correct_implicit,
@@ -104,8 +105,9 @@ class ControllerState:
     pred : list of float
         Implicit STO: prediction ``nu_hat + h (f + tau/M + D)`` made at the
         end of the previous step (``observer_force = 1``).
-    beta_f : float
-        Low-pass filtered sideslip (``kinematic_law = 2``) [rad].
+    flow_f : list of float
+        Low-pass filtered corrections ``beta - beta_ss``, ``alpha - alpha_ss`` of the
+        flow angles (``kinematic_law = 2``) [rad].
     xi : list of float
         Anti-windup auxiliary state of :func:`auvctl.laws.anti_windup_advance`
         (``saturation_handling = 2``) [m/s, rad/s].
@@ -124,7 +126,7 @@ class ControllerState:
     D: list = _triple()
     pred: list = _triple()
     xi: list = _triple()
-    beta_f: float = 0.0
+    flow_f: list = field(default_factory=lambda: [0.0, 0.0])
     nu_prev: list = _triple()
     f_prev: list = _triple()
 
@@ -178,10 +180,14 @@ class Controller:
         self._limits = (p.X_max, p.M_max, p.N_max)
         self._limited = any(lim > 0.0 for lim in self._limits)
         self._bounded = p.kinematic_law == COMPENSATED
-        self._bounds = (p.u_d_max, p.q_d_max, p.r_d_max, p.Delta_los)
+        self._bounds = (p.u_d_max, p.du_max, p.q_d_max, p.r_d_max, p.Delta_los, p.L_los)
+        self._m1_d = (p.m1 / p.d2 if p.d2 > 0.0 else 0.0, p.m1 / p.d3 if p.d3 > 0.0 else 0.0)
+        self._c_q = (p.d4, abs(p.m3 - p.m1) * self._m1_d[1])
+        self._c_r = (p.d5, abs(p.m2 - p.m1) * self._m1_d[0])
+        self._rate_margin = p.rate_margin
         self._anti_windup = p.saturation_handling == ANTI_WINDUP and self._limited
         self._k_xi = p.k_xi
-        self._T_beta = p.T_beta
+        self._T_flow = p.T_flow
         self._applied = p.observer_force == APPLIED
         self._k1 = method_gains(p, "k1")
         self._k2 = method_gains(p, "k2")
@@ -197,7 +203,7 @@ class Controller:
         self._kernel = {BSMC: C._step_bsmc, BDSC_ESO: C._step_bdsc_eso,
                         NTSMC: C._step_ntsmc, PROPOSED: C._step_proposed}[m]
         # constants cached per step size
-        self._decay_h = self._sto_h = self._aw_h = self._beta_h = None
+        self._decay_h = self._sto_h = self._aw_h = self._flow_h = None
 
     def reset(self):
         """Return to the state before the first step (k = 0)."""
@@ -265,21 +271,34 @@ class Controller:
         return self._decay_exp
 
     def _kinematic_bounded(self, measurement, reference, h):
-        """:func:`~auvctl.kinematic.kinematic_law_bounded` with the sideslip low-pass
-        filtered (time constant ``T_beta``; at k = 0 the filter starts at the measured
-        sideslip) and the angle of attack as measured. The filter advances by exact
-        ZOH with the measured sideslip held; the new value is committed with the
-        step (``self._beta_next``)."""
+        """:func:`~auvctl.kinematic.kinematic_law_bounded` with the flow-angle estimates
+        ``beta_ss + flow_f[0]``, ``alpha_ss + flow_f[1]``: the steady angles of the
+        reference (:func:`~auvctl.kinematic.steady_flow_angles`) plus the measured
+        deviations from them (:func:`~auvctl.kinematic.flow_angles`) low-pass filtered
+        with ``T_flow`` (exact ZOH, the measured deviation held over the step; at k = 0
+        the filter starts at the measured deviation); and, with actuator limits, the
+        rate bounds of :func:`~auvctl.kinematic.feasible_rate_bounds`. The filter's
+        new value is committed with the step (``self._flow_next``)."""
         st = self.state
         beta, alpha = flow_angles(measurement)
-        beta_f = beta if st.k == 0 else st.beta_f
-        out = kinematic_law_bounded(self._kin, self._bounds, self._literal_yaw, measurement,
-                                    reference, (beta_f, alpha))
+        _, theta_r, _, theta_r_dot, psi_r_dot = reference_angles(*reference[3:])
+        beta_ss, alpha_ss = steady_flow_angles(self._m1_d[0], self._m1_d[1], theta_r,
+                                               theta_r_dot, psi_r_dot)
+        db, da = beta - beta_ss, alpha - alpha_ss
+        fb, fa = (db, da) if st.k == 0 else st.flow_f
+        b = self._bounds
+        if self._limited:
+            q_max, r_max = feasible_rate_bounds(self._c_q, self._c_r, self._limits,
+                                                self._rate_margin, measurement[5], b[2], b[3])
+            b = (b[0], b[1], q_max, r_max, b[4], b[5])
+        out = kinematic_law_bounded(self._kin, b, self._literal_yaw, measurement, reference,
+                                    (beta_ss + fb, alpha_ss + fa))
         if h is not None:
-            if h != self._beta_h:
-                self._beta_decay = _exp(-h / self._T_beta)
-                self._beta_h = h
-            self._beta_next = beta + (beta_f - beta) * self._beta_decay
+            if h != self._flow_h:
+                self._flow_decay = _exp(-h / self._T_flow)
+                self._flow_h = h
+            e = self._flow_decay
+            self._flow_next = (db + (fb - db) * e, da + (fa - da) * e)
         return out
 
     def _xi_next(self, tau_l, tau, h):
@@ -319,7 +338,7 @@ class Controller:
             if xi is not None:
                 st.xi[:] = xi
             if self._bounded:
-                st.beta_f = self._beta_next
+                st.flow_f[:] = self._flow_next
             st.h_prev = h
             st.k += 1
         return out
@@ -370,7 +389,7 @@ class Controller:
             if xi is not None:
                 st.xi[:] = xi
             if self._bounded:
-                st.beta_f = self._beta_next
+                st.flow_f[:] = self._flow_next
             st.h_prev = h
             st.k += 1
         return out
@@ -407,7 +426,7 @@ class Controller:
             if xi is not None:
                 st.xi[:] = xi
             if self._bounded:
-                st.beta_f = self._beta_next
+                st.flow_f[:] = self._flow_next
             st.h_prev = h
             st.k += 1
         return out
@@ -477,7 +496,7 @@ class Controller:
             if xi is not None:
                 st.xi[:] = xi
             if self._bounded:
-                st.beta_f = self._beta_next
+                st.flow_f[:] = self._flow_next
             st.h_prev = h
             st.k += 1
         return out

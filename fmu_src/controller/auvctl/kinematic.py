@@ -11,10 +11,10 @@ FMU). ``sign`` is written out as ``1.0 if x > 0.0 else (-1.0 if x < 0.0 else
 import math
 
 __all__ = ["reference_angles", "kinematic_law", "kinematic_law_bounded", "soft_clip", "flow_angles",
-           "position_feedback"]
+           "steady_flow_angles", "feasible_rate_bounds", "position_feedback"]
 
 _sin, _cos, _sqrt, _atan2, _remainder = math.sin, math.cos, math.sqrt, math.atan2, math.remainder
-_tanh, _copysign = math.tanh, math.copysign
+_tanh, _copysign, _atan = math.tanh, math.copysign, math.atan
 _PI, _TWO_PI = math.pi, 2.0 * math.pi
 
 
@@ -190,7 +190,7 @@ def soft_clip(x, bound):
     x : float
         Value to limit [any unit].
     bound : float
-        Bound, > 0 [same unit].
+        Bound, >= 0 [same unit] (0 gives 0).
 
     Returns
     -------
@@ -201,6 +201,8 @@ def soft_clip(x, bound):
     if ax <= a:
         return x
     b = bound - a
+    if not b > 0.0:      # bound 0 (or an underflow of it): the limit of the clip, 0
+        return 0.0 * x
     return _copysign(a + b * _tanh((ax - a) / b), x)
 
 
@@ -231,74 +233,171 @@ def flow_angles(measurement):
     return _atan2(v, u_pos), _atan2(w, u_pos)
 
 
+def steady_flow_angles(m1_d2, m1_d3, theta_r, theta_r_dot, psi_r_dot):
+    """Flow angles of the steady motion along the reference, from the model (3).
+
+    On the reference the body rates are ``q_r = theta_r'`` and
+    ``r_r = psi_r' cos(theta_r)`` (kinematics (2), no roll). With those rates held,
+    the unactuated sway and heave of (3), ``m2 v' = -m1 u r - d2 v`` and
+    ``m3 w' = m1 u q - d3 w``, settle at ``v = -(m1/d2) u r_r`` and
+    ``w = (m1/d3) u q_r``, so for any ``u > 0``
+
+    ``beta_ss = atan(-(m1/d2) r_r)``, ``alpha_ss = atan((m1/d3) q_r)``.
+
+    Parameters
+    ----------
+    m1_d2, m1_d3 : float
+        ``m1/d2``, ``m1/d3`` of the controller's model [s].
+    theta_r, theta_r_dot, psi_r_dot : float
+        Reference pitch [rad] and the rates of the reference angles [rad/s]
+        (:func:`reference_angles`).
+
+    Returns
+    -------
+    beta_ss, alpha_ss : float
+        [rad].
+    """
+    return (_atan(-m1_d2 * psi_r_dot * _cos(theta_r)), _atan(m1_d3 * theta_r_dot))
+
+
+def feasible_rate_bounds(c_q, c_r, limits, margin, u, q_d_max, r_d_max):
+    """Bounds of ``|q_d|``, ``|r_d|`` that the actuator limits can sustain at surge ``u``.
+
+    A turn at the rate ``r`` held at speed ``u`` builds the sway
+    ``v = -(m1/d2) u r`` (:func:`steady_flow_angles`); the yaw moment that holds it is,
+    from (3), ``N = d5 r - (m1 - m2) u v = (d5 + (m1 - m2) m1 u^2/d2) r``. The
+    destabilising Munk term grows with ``u^2``: at 2 m/s it is 9 times ``d5`` for
+    ``benchmark``, so a rate command that is harmless at low speed asks at cruise for
+    more than ``N_max``, the actuator saturates and the sway-yaw motion, open-loop
+    unstable where ``m2 > m1``, departs (measured under +-20 % model error). The
+    bounds keep the steady moment of the commanded rates within ``margin`` times the
+    limit (pitch likewise with ``m3`` and ``d3, d4``):
+
+    ``r_max = min(r_d_max, margin N_max / (d5 + |m2 - m1| m1 u^2/d2))``,
+    ``q_max = min(q_d_max, margin M_max / (d4 + |m3 - m1| m1 u^2/d3))``,
+
+    each only where its limit is set (> 0). The rest of the limit is left for the
+    disturbance, the model error and the transients. This is a command governor on
+    the virtual controls: it changes which commands (7) may ask for, not the
+    Lyapunov argument that holds below the bounds (:func:`kinematic_law_bounded`).
+
+    Parameters
+    ----------
+    c_q, c_r : tuple of float
+        ``(d4, |m3 - m1| m1/d3)`` [N.m.s, kg.s] and ``(d5, |m2 - m1| m1/d2)`` of the
+        controller's model.
+    limits : tuple of float
+        ``(X_max, M_max, N_max)`` [N, N.m, N.m], 0 = no limit.
+    margin : float
+        Fraction of the limit the steady rates may use, > 0.
+    u : float
+        Measured surge velocity [m/s].
+    q_d_max, r_d_max : float
+        The fixed bounds [rad/s].
+
+    Returns
+    -------
+    q_max, r_max : float
+        [rad/s], >= 0 (0 only where the limit itself underflows the quotient).
+    """
+    u2 = u * u
+    q_max, r_max = q_d_max, r_d_max
+    if limits[1] > 0.0:
+        q = margin * limits[1] / (c_q[0] + c_q[1] * u2)
+        q_max = q if q < q_max else q_max
+    if limits[2] > 0.0:
+        r = margin * limits[2] / (c_r[0] + c_r[1] * u2)
+        r_max = r if r < r_max else r_max
+    return q_max, r_max
+
+
 def kinematic_law_bounded(gains, bounds, literal_yaw, measurement, reference, angles):
-    """Sideslip-compensated, bounded virtual velocities (``kinematic_law = 2``).
+    """Flow-angle-compensated, bounded virtual velocities (``kinematic_law = 2``).
 
     Built on (5)-(8) of the paper with three changes:
 
-    1. *Crab and attack angles.* With the sideslip ``beta`` (low-pass filtered,
-       see below) and the angle of attack ``alpha`` (:func:`flow_angles`),
-       the heading and pitch errors of the angular terms are those of the
-       velocity vector, not of the body axis:
-       ``psi_c = psi_e + beta`` (wrapped) and ``theta_c = theta_e - alpha``.
-       From (2) (z down, pitch nose-up): at ``theta = 0`` the course is
-       ``psi + atan2(v, u)``, and at ``psi = 0`` the climb angle of the velocity
-       is ``theta - atan2(w, u)`` (``z' = -u sin theta + w cos theta``). Under (7)
-       the heading error settles at ``-beta`` only through the position errors
-       (a steady ``y_e``, ``z_e``); here the angle terms aim the velocity itself.
-    2. *Bounded position feedback.* The position errors enter through
-       ``g = e / sqrt(1 + |e|^2/Delta^2)`` (:func:`position_feedback`), the
-       gradient of the Lyapunov term ``Phi(e)`` that replaces ``|e|^2/2`` in (5);
-       ``Delta`` = ``Delta_los`` [m]. The cross-track terms of (7) become
-       ``-v_p g_y cos(theta_r)`` and ``v_p g_z cos(psi_e)``: bounded by
-       ``v_p Delta`` (LOS-like: with ``v_p Delta < k_psi`` the heading has an
-       equilibrium approach angle ``asin(v_p g_y / k_psi)`` for any ``y_e``).
+    1. *Crab and attack angles.* With estimates ``beta_c`` of the sideslip and
+       ``alpha_c`` of the angle of attack (the caller's, see below), the heading and
+       pitch errors of the angular terms are those of the velocity vector, not of
+       the body axis: ``psi_c = psi_e + beta_c`` (wrapped) and
+       ``theta_c = theta_e - alpha_c``. From (2) (z down, pitch nose-up): at
+       ``theta = 0`` the course is ``psi + atan2(v, u)``, and at ``psi = 0`` the climb
+       angle of the velocity is ``theta - atan2(w, u)`` (``z' = -u sin theta + w cos
+       theta``). Under (7) the heading error settles at ``-beta`` only through the
+       position errors (a steady ``y_e``, ``z_e``: the 0.31 m of case 1); here the
+       angle terms aim the velocity itself.
+    2. *Bounded line-of-sight position feedback.* The position errors enter through
+       ``g = e / sqrt(1 + |e|^2/Delta^2)`` (:func:`position_feedback`, ``Delta`` =
+       ``Delta_los`` [m]), the gradient of ``Phi(e)``, and the Lyapunov function
+       weighs ``Phi(e) / L`` (``L`` = ``L_los`` [m]) against the angle terms, so the
+       cross-track terms of (7) become ``-(v_p/L) g_y cos(theta_r)`` and
+       ``(v_p/L) g_z cos(psi_e)``. Their slope at ``e = 0`` is ``v_p/L`` rad/s per m
+       (the paper's is ``v_p``, i.e. ``L`` = 1 m), their bound ``v_p Delta/L``; with
+       ``v_p Delta/L < k_psi`` the heading has an equilibrium approach angle
+       ``asin(v_p g_y/(L k_psi))`` for any ``y_e``, the line-of-sight steering of
+       Breivik & Fossen (2005) with an equivalent lookahead distance
+       ``L k_psi / v_p``. The paper's slope (a 1.5-m lookahead for ``benchmark``)
+       is far shorter than the sway time constant ``m2/d2`` = 2.65 s times the speed
+       allows: the lateral acceleration a yaw rate produces at once is only
+       ``(1 - m1/m2) u r`` (0.19 u r for ``benchmark``, reversed where ``m1 > m2``),
+       and under +-20 % model error the cross-track loop became a growing
+       oscillation (measured); ``L`` = 2 m removed it.
     3. *Bounded commands.* Each command is limited by :func:`soft_clip` with the
-       bounds ``u_d_max, q_d_max, r_d_max``, so ``|u_d| <= u_d_max``,
-       ``|q_d| <= q_d_max``, ``|r_d| <= r_d_max`` for every finite input.
+       bounds ``u_d_max, q_max, r_max`` (the caller passes
+       :func:`feasible_rate_bounds` when the actuator is limited), so
+       ``|u_d| <= u_d_max``, ``|q_d| <= q_max``, ``|r_d| <= r_max`` for every finite
+       input; and the position feedback of ``u_d`` (the catch-up speed) is limited
+       to ``du_max``, because the yaw moment a turn along the path needs grows with
+       the cube of the speed (``r = kappa u``, ``v ~ u r``, Munk moment ``~ u v``):
+       with ``du_max`` 0.3 m/s or more the vehicle catching up departed in yaw on the
+       +-20 % draws with the strongest Munk moment (measured).
 
     The laws, with ``sigma = soft_clip``:
 
-    ``u_d = sigma(-k_x g_x + v_p sin(theta_r) sin(theta) + v_p cos(theta_r) cos(theta) cos(psi_e)
-    - k_y |g_y| sign(g_x) / (o + |g_x|), u_d_max)``
+    ``u_d = sigma(v_p sin(theta_r) sin(theta) + v_p cos(theta_r) cos(theta) cos(psi_e)
+    + sigma(-k_x g_x - k_y |g_y| sign(g_x) / (o + |g_x|), du_max), u_d_max)``
 
-    ``q_d = sigma(-k_theta sin(theta_c) + theta_r' + v_p g_z cos(psi_e)
-    - k_z |g_z| sign(sin theta_c) / (o + |sin theta_c|), q_d_max)``
+    ``q_d = sigma(-k_theta sin(theta_c) + theta_r' + (v_p/L) g_z cos(psi_e)
+    - k_z |g_z| sign(sin theta_c) / (o + |sin theta_c|), q_max)``
 
-    ``r_d = sigma((-k_psi sin(psi_c) + psi_r_term - v_p g_y cos(theta_r)) cos(theta), r_d_max)``
+    ``r_d = sigma((-k_psi sin(psi_c) + psi_r_term - (v_p/L) g_y cos(theta_r)) cos(theta), r_max)``
 
     (the feed-forward of ``u_d`` keeps the true ``psi_e``, ``theta``: it is the exact
-    cancellation of ``x_e'`` in (4)). With ``e = 0``, ``v = w = 0`` and commands
-    below the knees this is (7) exactly.
+    cancellation of ``x_e'`` in (4)). With ``e = 0``, no flow angles, ``L`` = 1 m and
+    commands below the knees this is (7) exactly.
 
-    Stability sketch: with ``V = Phi(e) + (1 - cos psi_c) + (1 - cos theta_c)``
-    and the unclipped commands tracked, ``V'`` is (8) with ``e -> g`` in the
+    Stability sketch: with ``V = Phi(e)/L + (1 - cos psi_c) + (1 - cos theta_c)``
+    and the unclipped commands tracked, ``V'`` is (8) with ``e -> g/L`` in the
     position terms and with the sway perturbation ``v y_e`` of (8) replaced by
-    ``g_y (v - v_p cos(theta_r) cos(psi_c) sin(beta)) + O(g_y sin(psi_c) (1 - cos beta))``,
-    which vanishes as the surge tracks (``sqrt(u^2 + v^2) -> v_p cos(theta_r)``)
-    and ``psi_c -> 0`` (likewise for heave with ``alpha``). Hence the residual
-    that (7) leaves with ``v, w != 0`` is removed to first order. The drift of
-    the angles (``beta'``, ``alpha'``) is neglected, a perturbation bounded by
-    the velocity dynamics. The argument holds below the knees of the clip; above
-    them the commands are bounded and keep the sign of the unclipped ones (a
-    transient, not covered by the sketch).
+    ``(g_y/L) (v - v_p cos(theta_r) cos(psi_c) sin(beta)) + O(g_y sin(psi_c) (1 - cos beta))``
+    plus ``(g_y/L) v_p (sin(beta) - sin(beta_c))``, which vanish as the surge tracks
+    and the estimate converges (likewise for heave with ``alpha``). Hence the
+    residual that (7) leaves with ``v, w != 0`` is removed to first order. The
+    argument holds below the bounds; above them the commands are bounded and keep
+    the sign of the unclipped ones (a transient, not covered by the sketch).
 
-    The sideslip is low-pass filtered (time constant ``T_beta``, by the caller)
-    before it enters: the measured sideslip responds to the yaw rate itself
-    (sway ``m2 v' = -m1 u r - d2 v`` gives ``beta -> -(m1/d2) r``), a loop
-    ``r -> v -> beta -> r_d`` of gain ``k_psi m1/d2`` (6.5 for the benchmark
-    vehicle) that, fed back unfiltered through the DSC filter and the velocity
-    loop, turned case 2's heading loop into a growing oscillation (measured);
-    a slow filter keeps the steady crab angle (unit DC gain) and removes that
-    loop at the heading loop's frequencies, in the spirit of the slowly
-    adapted sideslip of integral LOS (Børhaug, Pavlov & Pettersen, IEEE CDC 2008;
-    Fossen, Pettersen & Galeazzi, IEEE TCST 23(2), 2015). The angle of attack
-    enters unfiltered: the same loop through the heave dynamics was measured
-    stable in both cases, and filtering it lags the varying attack angle of
-    case 1's spiral (last-20-s error 0.006 m -> 0.04 m with a 2 s filter).
-    See Breivik & Fossen (2005), "Principles of guidance-based path following
-    in 2D and 3D", IEEE CDC, for the bounded (LOS) approach and the sideslip
-    compensation, and Fossen (2011), *Handbook of Marine Craft Hydrodynamics*,
+    *The flow-angle estimates* (the caller, :class:`auvctl.controller.Controller`):
+    ``beta_c = beta_ss + LPF(beta - beta_ss)``, ``alpha_c = alpha_ss + LPF(alpha -
+    alpha_ss)``: the steady angles of the reference motion from the model
+    (:func:`steady_flow_angles`, a feed-forward of the reference alone, so no loop),
+    corrected by the measured angles (:func:`flow_angles`) through a first-order
+    low-pass of time constant ``T_flow``. The measured angles must not enter fast:
+    they respond to the commanded rates themselves (sway and heave of (3):
+    ``beta' = -(m1/m2) r + ...``, ``alpha' = (m1/m3) q + ...``), so fed back at once
+    they make the flight-path angle respond to ``q`` with the gain ``1 - m1/m3``,
+    reversed where ``m1 > m3`` (measured: the pitch loop diverged in 27 % of the
+    +-20 % Monte Carlo draws with ``alpha`` unfiltered). Through the low-pass the
+    loop ``r -> beta -> r_d`` has the characteristic polynomial
+    ``tau_s T s^3 + (tau_s + T + k tau_s T) s^2 + (1 + k (tau_s + T - m1/d2)) s + k``
+    (``tau_s = m2/d2``, ``k = k_psi``, linearised, position terms left out); its roots
+    lie in the left half-plane for both presets and for the +-20 % corners of
+    ``m1, m2, d2`` at every ``T`` from 0.1 to 50 s we checked (``benchmark``,
+    ``T = 5`` s: slowest root -0.20 1/s). The feed-forward carries the part of the
+    angles the reference explains, so a slow ``T`` costs little accuracy. This
+    follows the slowly adapted sideslip of integral LOS (Børhaug, Pavlov &
+    Pettersen, IEEE CDC 2008; Fossen, Pettersen & Galeazzi, IEEE TCST 23(2), 2015).
+    See Breivik & Fossen (2005), "Principles of guidance-based path following in 2D
+    and 3D", IEEE CDC, and Fossen (2011), *Handbook of Marine Craft Hydrodynamics*,
     ch. 10.
 
     Parameters
@@ -306,9 +405,10 @@ def kinematic_law_bounded(gains, bounds, literal_yaw, measurement, reference, an
     gains : tuple of float
         ``(k_x, k_y, k_z, k_theta, k_psi, o)`` of (7) (see :func:`kinematic_law`).
     bounds : tuple of float
-        ``(u_d_max, q_d_max, r_d_max, Delta_los)`` [m/s, rad/s, rad/s, m], > 0.
+        ``(u_d_max, du_max, q_max, r_max, Delta_los, L_los)`` [m/s, m/s, rad/s, rad/s,
+        m, m], > 0.
     angles : tuple of float
-        ``(beta, alpha)`` [rad]: the flow angles compensated (``beta`` filtered).
+        ``(beta_c, alpha_c)`` [rad]: the flow-angle estimates compensated.
     literal_yaw : bool
         The reading of ``psi_r' / cos(theta_r)`` (:func:`kinematic_law`).
     measurement, reference : sequence of float
@@ -322,7 +422,7 @@ def kinematic_law_bounded(gains, bounds, literal_yaw, measurement, reference, an
         ``(x_e, y_e, z_e, theta_e, psi_e)`` of (4) [m, m, m, rad, rad] (uncompensated).
     """
     k_x, k_y, k_z, k_theta, k_psi, o = gains
-    u_d_max, q_d_max, r_d_max, delta = bounds
+    u_d_max, du_max, q_max, r_max, delta, ell = bounds
     x_e, y_e, z_e, theta_e, psi_e, v_p, theta_r, theta_r_dot, psi_r_dot, ct, st = _errors(
         measurement, reference)
     beta, alpha = angles
@@ -332,13 +432,14 @@ def kinematic_law_bounded(gains, bounds, literal_yaw, measurement, reference, an
     st_r, ct_r = _sin(theta_r), _cos(theta_r)
     c_pe = _cos(psi_e)
     s_tc = _sin(theta_c)
+    v_l = v_p / ell
     sign_g_x = 1.0 if g_x > 0.0 else (-1.0 if g_x < 0.0 else 0.0)
     sign_s_tc = 1.0 if s_tc > 0.0 else (-1.0 if s_tc < 0.0 else 0.0)
-    u_d = (-k_x * g_x + v_p * st_r * st + v_p * ct_r * ct * c_pe
-           - k_y * abs(g_y) * sign_g_x / (o + abs(g_x)))
-    q_d = (-k_theta * s_tc + theta_r_dot + v_p * g_z * c_pe
+    u_fb = -k_x * g_x - k_y * abs(g_y) * sign_g_x / (o + abs(g_x))
+    u_d = v_p * st_r * st + v_p * ct_r * ct * c_pe + soft_clip(u_fb, du_max)
+    q_d = (-k_theta * s_tc + theta_r_dot + v_l * g_z * c_pe
            - k_z * abs(g_z) * sign_s_tc / (o + abs(s_tc)))
     psi_r_term = psi_r_dot / ct_r if literal_yaw else psi_r_dot
-    r_d = (-k_psi * _sin(psi_c) + psi_r_term - v_p * g_y * ct_r) * ct
-    return ((soft_clip(u_d, u_d_max), soft_clip(q_d, q_d_max), soft_clip(r_d, r_d_max)),
+    r_d = (-k_psi * _sin(psi_c) + psi_r_term - v_l * g_y * ct_r) * ct
+    return ((soft_clip(u_d, u_d_max), soft_clip(q_d, q_max), soft_clip(r_d, r_max)),
             (x_e, y_e, z_e, theta_e, psi_e))
