@@ -581,3 +581,24 @@ def test_state_of_the_extensions_is_saved_and_restored(fmus, params):
     assert res["rerun"] == res["full"]
     assert res["restored"] == res["full"][50:]
     assert res["deserialized"] == res["full"][50:]
+
+
+@pytest.mark.parametrize("preset", ["benchmark", "remus100"])
+def test_feasibility_is_the_effort_that_holds_the_settled_helix(preset):
+    """Case 2's helix has constant speed and rates: the surge force and yaw moment that
+    :func:`harness.studies.extensions.feasibility` gives for the path (no disturbance) are
+    those that make the plant's own derivatives (auvmodel.vehicle.derivatives) zero in surge,
+    sway, heave and yaw at the settled sway and heave."""
+    from auvmodel.vehicle import PRESETS, coefficients, derivatives
+    from harness.studies.extensions import feasibility
+    p = PRESETS[preset]
+    f = feasibility(preset, 2)
+    U, theta = math.hypot(2.0, 0.2), math.atan2(0.2, 2.0)
+    r = 0.05 * math.cos(theta)
+    v = -p.m1 * U * r / p.d2
+    c = coefficients(p)
+    d = derivatives(c, theta, 0.0, U, v, 0.0, 0.0, r, f["path_X"], 0.0, 0.0, 0.0, 0.0)
+    assert abs(d[6]) < 1e-12                      # the sway is settled
+    assert d[5] == pytest.approx(0.0, abs=1e-6)   # X holds the speed
+    N_needed = -d[9] * p.m5                       # the moment that zeroes r'
+    assert f["path_N"] == pytest.approx(abs(N_needed), rel=1e-3)

@@ -80,7 +80,41 @@ def _mc_lines():
         out.append(f"- Monte Carlo, {scheme} ({doc['samples']} draws of +-20 % on m1..m5, "
                    f"d1..d5, extensions on, realistic limits, benchmark vehicle): runs that "
                    f"track, " + "; ".join(parts) + (f". {doc['note']}" if doc.get("note") else "."))
+        out += _mc_need_lines(doc)
     return out
+
+
+def _mc_need_lines(doc):
+    """Which of Proposed's Monte Carlo runs fail, against how much yaw moment their draw's
+    plant needs on the path (``need_N`` of :func:`harness.studies.extensions.mc_summary`)."""
+    needs = doc.get("need_N")
+    if not needs:
+        return []
+    lines = []
+    for case in sorted(needs):
+        nd = needs[case]
+        bad = [r for r in doc["not_ok"] if r["method"] == "Proposed" and str(r["case"]) == case]
+        text = (f"  - case {case}: the draws' plants need a steady yaw moment on the path "
+                f"(settled sway, Munk moment and the case's disturbance, `feasibility`) of "
+                f"{nd['min']:.0f}-{nd['max']:.0f} N.m (median {nd['median']:.0f}) against "
+                f"N_max = 100 N.m")
+        if bad:
+            top = nd["sorted_desc"]
+            ranks = []
+            for r in sorted(bad, key=lambda r: -r["need_N"]):
+                k = next((i + 1 for i, v in enumerate(top) if abs(v - r["need_N"]) < 1e-9), None)
+                ranks.append(f"{r['need_N']:.0f} N.m ({r['status']}; "
+                             + (f"the {_ordinal(k)} largest need" if k else "not among the 10 largest")
+                             + ")")
+            text += "; Proposed's runs that do not track: " + ", ".join(ranks)
+        else:
+            text += "; every Proposed run tracks"
+        lines.append(text + ".")
+    return lines
+
+
+def _ordinal(k):
+    return {1: "1st", 2: "2nd", 3: "3rd"}.get(k, f"{k}th")
 
 
 def section(doc):
@@ -107,7 +141,8 @@ def section(doc):
                 md.append(f"| {preset} | {limits} | {law} | " + " | ".join(cells) + " |")
     md += ["", "Feasibility of the realistic limits (`harness.studies.extensions.feasibility`): "
            "the peak steady surge force and moments the reference path needs (vehicle on the "
-           "path, no sway or heave) and with the case's disturbance, against the limits:", "",
+           "path with the sway and heave its turn and pitch rates settle at, so with their Munk "
+           "moments) and with the case's disturbance, against the limits:", "",
            "| preset | case | path abs(X) [N] | abs(M) [N.m] | abs(N) [N.m] | with disturbance "
            "abs(X) | abs(M) | abs(N) | limits X, M, N | feasible |", "|---" * 10 + "|"]
     for f in doc["feasibility"]:

@@ -111,19 +111,35 @@ def run_grid(points, fmu_dir=None, T=None, progress=True):
     return rows
 
 
-def feasibility(preset, case, n=3001):
+def feasibility(preset, case, n=3001, vehicle=None):
     """The steady actuator effort the reference path and the case's disturbance need,
     against the preset's :data:`REALISTIC_LIMITS`.
 
-    Along the reference (speed ``U``, course rate ``r_r``, flight-path angle
-    ``theta_r`` and its rate ``q_r``, the vehicle on the path with no sway or heave),
-    (3) needs ``X = m1 U' + d1 U - tau_du``, ``M = m4 q_r' + d4 q_r + W_GML sin(theta_r)
-    - tau_dq`` and ``N = m5 r_r' + d5 r_r - tau_dr``. Returns the peaks over the case's
-    run of ``|X|, |M|, |N|`` (with and without the disturbance) and the limits.
+    Along the reference (speed ``U``, body rates ``q_r = theta_r'`` and
+    ``r_r = psi_r' cos(theta_r)``), the unactuated sway and heave of (3) settle at
+    ``v = -(m1/d2) U r_r`` and ``w = (m1/d3) U q_r``
+    (:func:`auvctl.kinematic.steady_flow_angles`), and (3) needs
+    ``X = m1 U' + d1 U - m2 v r_r + m3 w q_r - tau_du``,
+    ``M = m4 q_r' + d4 q_r + (m1 - m3) U w + W_GML sin(theta_r) - tau_dq`` and
+    ``N = m5 r_r' + d5 r_r - (m1 - m2) U v - tau_dr``: the Munk moments of the settled
+    sway and heave are most of what a turn at cruise needs (benchmark, case 2: 21.5 of
+    24 N.m in yaw). Returns the peaks over the case's run of ``|X|, |M|, |N|`` (with and
+    without the disturbance) and the limits.
+
+    Parameters
+    ----------
+    preset : str
+        Vehicle preset (its limits; its model unless ``vehicle`` is given).
+    case : int
+    n : int
+        Samples of the run.
+    vehicle : dict, optional
+        Vehicle parameters overriding the preset's (a Monte Carlo draw's plant).
     """
     from auvplant.disturbances import SCENARIOS
     from auvplant.trajectories import SHAPES
-    p = PRESETS[preset]
+    p = {**PRESETS[preset],
+         **(vehicle or {})}
     c = CASES[case]
     t = np.linspace(0.0, c.T, n)
     ref = np.array([SHAPES[c.shape](ti) for ti in t])       # (x, y, z, xd, yd, zd, xdd, ...)
@@ -134,17 +150,20 @@ def feasibility(preset, case, n=3001):
     dt = t[1] - t[0]
     r_r = np.gradient(course, dt) * np.cos(theta)       # psi' = r / cos(theta)
     q_r = np.gradient(theta, dt)
+    v = -p["m1"] / p["d2"] * U * r_r if p["d2"] > 0 else np.zeros_like(U)
+    w = p["m1"] / p["d3"] * U * q_r if p["d3"] > 0 else np.zeros_like(U)
     sc = SCENARIOS[c.scenario]
     d = np.array([sc.value(ti, sc.segment(ti)) for ti in t])
-    X0 = p["m1"] * np.gradient(U, dt) + p["d1"] * U
-    M0 = p["m4"] * np.gradient(q_r, dt) + p["d4"] * q_r + p["W_GML"] * np.sin(theta)
-    N0 = p["m5"] * np.gradient(r_r, dt) + p["d5"] * r_r
+    X0 = p["m1"] * np.gradient(U, dt) + p["d1"] * U - p["m2"] * v * r_r + p["m3"] * w * q_r
+    M0 = (p["m4"] * np.gradient(q_r, dt) + p["d4"] * q_r + (p["m1"] - p["m3"]) * U * w
+          + p["W_GML"] * np.sin(theta))
+    N0 = p["m5"] * np.gradient(r_r, dt) + p["d5"] * r_r - (p["m1"] - p["m2"]) * U * v
     need = {"X": X0 - d[:, 0], "M": M0 - d[:, 3], "N": N0 - d[:, 4]}
     path = {"X": X0, "M": M0, "N": N0}
     lim = REALISTIC_LIMITS[preset]
     return {"preset": preset, "case": case, "U_max": float(U.max()),
-            **{f"path_{k}": float(np.max(np.abs(v))) for k, v in path.items()},
-            **{f"need_{k}": float(np.max(np.abs(v))) for k, v in need.items()},
+            **{f"path_{k}": float(np.max(np.abs(v_))) for k, v_ in path.items()},
+            **{f"need_{k}": float(np.max(np.abs(v_))) for k, v_ in need.items()},
             **{f"{k}_max": lim[f"{k}_max"] for k in ("X", "M", "N")},
             "feasible": all(np.max(np.abs(need[k])) < lim[f"{k}_max"] for k in need)}
 
@@ -152,18 +171,31 @@ def feasibility(preset, case, n=3001):
 def mc_summary(store, scheme, samples, note=""):
     """Counts of a Monte Carlo study's outcomes per method and case from its Parquet
     ``store`` (:func:`harness.studies.store.read_store`), with every run that is not
-    ``ok`` listed (method, case, status, reason, values)."""
+    ``ok`` listed (method, case, status, reason, values, and ``need_N``: the steady yaw
+    moment the draw's plant needs on the path, :func:`feasibility`), and the spread of
+    ``need_N`` over the draws per case (``need_N``: min, median, max, the 10 largest)."""
     from .store import read_store
     t = read_store(store, ["case", "method", "status", "reason", "values", "final_mae_20s"]).to_pylist()
     counts = {}
+    need = {}       # (case, values) -> the draw's steady yaw-moment need on the path [N.m]
     for r in t:
         c = counts.setdefault(r["method"], {}).setdefault(str(r["case"]), {"ok": 0, "n": 0})
         c["n"] += 1
         c["ok"] += r["status"] == "ok"
-    bad = [{k: r[k] for k in ("method", "case", "status", "reason", "values")}
-           for r in t if r["status"] != "ok"]
+        key = (r["case"], r["values"])
+        if key not in need:
+            draw = {k.split(".", 1)[1]: v for k, v in json.loads(r["values"]).items()
+                    if k.startswith("plant.")}
+            need[key] = feasibility("benchmark", r["case"], n=601, vehicle=draw)["need_N"]
+    bad = [{**{k: r[k] for k in ("method", "case", "status", "reason", "values")},
+            "need_N": need[(r["case"], r["values"])]} for r in t if r["status"] != "ok"]
+    by_case = {}
+    for (case, _), v in need.items():
+        by_case.setdefault(str(case), []).append(v)
+    needs = {c: {"min": min(v), "median": float(np.median(v)), "max": max(v),
+                 "sorted_desc": sorted(v, reverse=True)[:10]} for c, v in by_case.items()}
     return {"scheme": scheme, "samples": samples, "runs": len(t), "counts": counts,
-            "not_ok": bad, "note": note, "commit": _commit(),
+            "not_ok": bad, "need_N": needs, "note": note, "commit": _commit(),
             "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}
 
 
