@@ -59,13 +59,32 @@ def summary_line(doc):
         m = load(path)
         if m and "Proposed" in m["counts"]:
             c = m["counts"]["Proposed"]
-            mc.append(f"{scheme} " + ", ".join(f"case {k} {c[k]['ok']}/{c[k]['n']}" for k in sorted(c)))
+            mc.append(f"{scheme} " + ", ".join(
+                f"case {k} {c[k]['ok']}/{c[k]['n']} ({100.0 * c[k]['ok'] / c[k]['n']:.1f} %)"
+                for k in sorted(c)))
     mc_text = (" Under +-20 % plant masses and damping with realistic limits (Monte Carlo), "
                "Proposed with the extensions tracks in " + "; ".join(mc) + " runs."
                if mc else "")
     return ("- **Beyond the paper** (controller extensions, every method, both cases, "
             "Gauss-Seidel, Jacobi and libcosim): " + "; ".join(parts) + "." + mc_text
+            + " " + _verdict(rows)
             + " Details and every run that diverges or is lost: section 'Beyond the paper'.")
+
+
+def _verdict(rows):
+    """What works on a real vehicle and what does not, from the benchmark's rows: the
+    methods that track with the extensions under realistic limits in every case and
+    master, per preset."""
+    out = []
+    for preset in ("benchmark", "remus100"):
+        good = [m for m in ORDER
+                if all(r["status"] == "ok" for r in _pick(rows, preset=preset, law="extensions",
+                                                          limits="realistic", method=m))
+                and _pick(rows, preset=preset, law="extensions", limits="realistic", method=m)]
+        out.append(f"{preset} under its realistic limits: "
+                   + (", ".join(good) + " track in every case and master"
+                      if good else "no method tracks in every case and master"))
+    return ("On a real vehicle (extensions on): " + "; ".join(out) + ".")
 
 
 def _mc_lines():
@@ -103,10 +122,16 @@ def _mc_need_lines(doc):
             ranks = []
             for r in sorted(bad, key=lambda r: -r["need_N"]):
                 k = next((i + 1 for i, v in enumerate(top) if abs(v - r["need_N"]) < 1e-9), None)
+                draw = json.loads(r["values"])
+                ratio = draw.get("plant.m1", 0.0) / draw.get("plant.m2", 1.0)
                 ranks.append(f"{r['need_N']:.0f} N.m ({r['status']}; "
                              + (f"the {_ordinal(k)} largest need" if k else "not among the 10 largest")
-                             + ")")
-            text += "; Proposed's runs that do not track: " + ", ".join(ranks)
+                             + f"; m1/m2 = {ratio:.2f})")
+            text += ("; Proposed's runs that do not track, with their need and their plant's "
+                     "m1/m2 (above 1 the lateral acceleration a yaw rate produces at once, "
+                     "(1 - m1/m2) u r, is reversed; the nominal is 0.81; "
+                     f"{doc.get('draws_m1_above_m2', '?')} of the {doc['samples']} draws have "
+                     "m1 > m2): " + ", ".join(ranks))
         else:
             text += "; every Proposed run tracks"
         lines.append(text + ".")
