@@ -119,6 +119,31 @@ def test_extensions_section_counts_and_lists_every_run():
     assert sum(ln.count("| diverged |") for ln in app) == 72     # 2 x 2 x 2 x 3 methods x 3 masters
     assert "24/24 runs track with the paper's law, 6/24 with all extensions on" in \
         ext.summary_line(doc)
+    # the verdict names the methods that track in every case and master, per preset
+    assert ("benchmark under its realistic limits: Proposed track in every case and master; "
+            "remus100 under its realistic limits: Proposed track") in ext.summary_line(doc)
+    # the cost line gives the RMSE ranges of the rows
+    assert "case 1: paper RMSE 0.1-0.1 m, last 20 s 0.01-0.01 m (4 of 4 methods track)" in sec
+
+
+def test_monte_carlo_lines_rank_the_failing_draws_by_their_need():
+    from harness.paper import extensions_report as ext
+    values = json.dumps({"plant.m1": 258.0, "plant.m2": 223.0})
+    doc = {"samples": 200, "draws_m1_above_m2": 25,
+           "need_N": {"2": {"min": 9.0, "median": 36.0, "max": 70.0,
+                            "sorted_desc": [70.0, 65.0, 60.0]}},
+           "not_ok": [{"method": "Proposed", "case": 2, "status": "lost", "values": values,
+                       "need_N": 65.0},
+                      {"method": "NTSMC", "case": 2, "status": "lost", "values": values,
+                       "need_N": 70.0},
+                      {"method": "Proposed", "case": 2, "status": "lost", "values": values,
+                       "need_N": 25.4}]}
+    text = " ".join(ext._mc_need_lines(doc))
+    assert "of 9-70 N.m (median 36) against N_max = 100 N.m" in text
+    assert "65 N.m (lost; the 2nd largest need; m1/m2 = 1.16)" in text
+    assert "25 N.m (lost; not among the 10 largest; m1/m2 = 1.16)" in text
+    assert "70 N.m" not in text.split("Proposed's runs")[1]     # NTSMC's run is not Proposed's
+    assert "25 of the 200 draws have m1 > m2" in text
 
 
 def test_claims_table_cells_are_short_and_notes_numbered(paper_run):

@@ -67,11 +67,11 @@ def summary_line(doc):
                if mc else "")
     return ("- **Beyond the paper** (controller extensions, every method, both cases, "
             "Gauss-Seidel, Jacobi and libcosim): " + "; ".join(parts) + "." + mc_text
-            + " " + _verdict(rows)
+            + " " + _verdict(rows, doc.get("feasibility", []))
             + " Details and every run that diverges or is lost: section 'Beyond the paper'.")
 
 
-def _verdict(rows):
+def _verdict(rows, feasibility=()):
     """What works on a real vehicle and what does not, from the benchmark's rows: the
     methods that track with the extensions under realistic limits in every case and
     master, per preset."""
@@ -81,9 +81,12 @@ def _verdict(rows):
                 if all(r["status"] == "ok" for r in _pick(rows, preset=preset, law="extensions",
                                                           limits="realistic", method=m))
                 and _pick(rows, preset=preset, law="extensions", limits="realistic", method=m)]
+        infeasible = [f["case"] for f in feasibility if f["preset"] == preset and not f["feasible"]]
         out.append(f"{preset} under its realistic limits: "
                    + (", ".join(good) + " track in every case and master"
-                      if good else "no method tracks in every case and master"))
+                      if good else "no method tracks in every case and master")
+                   + (f" (case {' and '.join(map(str, infeasible))} needs more than the limits, "
+                      "feasibility table)" if infeasible else ""))
     return ("On a real vehicle (extensions on): " + "; ".join(out) + ".")
 
 
@@ -101,6 +104,65 @@ def _mc_lines():
                    f"track, " + "; ".join(parts) + (f". {doc['note']}" if doc.get("note") else "."))
         out += _mc_need_lines(doc)
     return out
+
+
+def _ratio_lines(rows):
+    """The Jacobi and libcosim RMS estimation errors against Gauss-Seidel's, extensions
+    on (``observer_force = 2``), every observer run that has both: the largest ratio per
+    channel, and every channel above 2 with its absolute values."""
+    worst = {c: 0.0 for c in "uqr"}
+    above = []
+    for r in rows:
+        if r["law"] != "extensions" or r["master"] == "gauss-seidel" or "est_rms_u" not in r:
+            continue
+        g = _pick(rows, preset=r["preset"], limits=r["limits"], law="extensions",
+                  master="gauss-seidel", case=r["case"], method=r["method"])
+        if not g or "est_rms_u" not in g[0]:
+            continue
+        for c in "uqr":
+            a, b = r[f"est_rms_{c}"], g[0][f"est_rms_{c}"]
+            if b > 0.0:
+                worst[c] = max(worst[c], a / b)
+                if a / b > 2.0:
+                    lim = "no limits" if r["limits"] == "none" else "realistic limits"
+                    above.append(f"{r['preset']}, {lim}, case {r['case']}, "
+                                 f"{r['method']}, {r['master']}, channel {c}: {_f(a)} against "
+                                 f"{_f(b)}")
+    text = ("Estimation error of the observers with `observer_force = 2` under Jacobi and "
+            "libcosim against Gauss-Seidel (every run with both): largest ratio u "
+            f"{worst['u']:.2f}, q {worst['q']:.2f}, r {worst['r']:.2f}.")
+    if above:
+        text += (" Above 2: " + "; ".join(above) + ". These are the step-rate ripple that "
+                 "BDSC-ESO's switching term (m1 k2_u, about 1.9 kN, reversed every step) leaves "
+                 "in the ESO's surge estimate, hundredths of a newton against a 10 N disturbance; "
+                 "a Jacobi master's one-step-older force changes the chattering pattern and so "
+                 "the ripple, not the estimate (with `observer_force = 1` the same runs are off "
+                 "by newtons, table above).")
+    return ["", text]
+
+
+def _cost_lines(rows):
+    """What the extensions cost: the RMSE (dominated by the initial error of about 7.7 m)
+    and the last-20-s error, paper law against extensions, benchmark vehicle, Gauss-Seidel."""
+    parts = []
+    for case in (1, 2):
+        cells = []
+        for law in ("paper", "extensions"):
+            r = [x for x in _pick(rows, preset="benchmark", limits="none", law=law,
+                                  master="gauss-seidel", case=case) if x["status"] == "ok"]
+            if r:
+                rm = [x["rmse"] for x in r]
+                fm = [x["final_mae"] for x in r]
+                cells.append(f"{law} RMSE {_f(min(rm))}-{_f(max(rm))} m, last 20 s "
+                             f"{_f(min(fm))}-{_f(max(fm))} m ({len(r)} of 4 methods track)")
+        parts.append(f"case {case}: " + "; ".join(cells))
+    return ["", "What the extensions cost (benchmark vehicle, no limits, Gauss-Seidel): "
+            + ". ".join(parts) + ". The RMSE is that of the initial transient: the catch-up "
+            "speed is bounded (`du_max` = 0.2 m/s above the path speed), so the initial error "
+            "closes in tens of seconds instead of a few; the bound is what keeps the Munk moment "
+            "of a turn at the catch-up speed within the yaw authority under model error "
+            "(Monte Carlo below). `du_max` is a parameter: a vehicle with more yaw authority can "
+            "catch up faster."]
 
 
 def _mc_need_lines(doc):
@@ -164,6 +226,7 @@ def section(doc):
                     ok, n = _count(_pick(rows, preset=preset, limits=limits, law=law, master=ma))
                     cells.append(f"{ok}/{n}" if n else "-")
                 md.append(f"| {preset} | {limits} | {law} | " + " | ".join(cells) + " |")
+    md += _cost_lines(rows)
     md += ["", "Feasibility of the realistic limits (`harness.studies.extensions.feasibility`): "
            "the peak steady surge force and moments the reference path needs (vehicle on the "
            "path with the sway and heave its turn and pitch rates settle at, so with their Munk "
@@ -194,6 +257,7 @@ def section(doc):
                     cells.append(" / ".join(_f(r.get(f"est_rms_{c}")) for c in "uqr")
                                  + ("" if r.get("status") == "ok" else f" ({r.get('status', '-')})"))
                 md.append(f"| {case} | {m} | {law} | " + " | ".join(cells) + " |")
+    md += _ratio_lines(rows)
     md += [""] + _mc_lines()
     md += ["", "Every run (outcome, reason) is in Appendix E."]
     return md
