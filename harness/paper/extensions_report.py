@@ -85,7 +85,8 @@ def _verdict(rows, feasibility=()):
         out.append(f"{preset} under its realistic limits: "
                    + (", ".join(good) + " track in every case and master"
                       if good else "no method tracks in every case and master")
-                   + (f" (case {' and '.join(map(str, infeasible))} needs more than the limits, "
+                   + (f" ({'cases' if len(infeasible) > 1 else 'case'} {' and '.join(map(str, infeasible))} "
+                      f"{'need' if len(infeasible) > 1 else 'needs'} more than the limits, "
                       "feasibility table)" if infeasible else ""))
     return ("On a real vehicle (extensions on): " + "; ".join(out) + ".")
 
@@ -104,6 +105,33 @@ def _mc_lines():
                    f"track, " + "; ".join(parts) + (f". {doc['note']}" if doc.get("note") else "."))
         out += _mc_need_lines(doc)
     return out
+
+
+def _design_lines():
+    """What the extensions are, with their default parameters (from the controller's own
+    parameter table, so the text stays true to the FMU); the equations and the stability
+    argument are in docs/SPEC.md section 6.1."""
+    from auvctl.params import ControllerParams
+    p = ControllerParams()
+    return ["What the extensions are (equations, stability sketch and sources in "
+            "docs/SPEC.md section 6.1; each is an FMI parameter, the defaults are the paper's law):",
+            "",
+            f"- `kinematic_law = 2`: the angle errors of (7) become those of the velocity vector, "
+            f"with the sideslip and attack angles estimated as the steady angles of the reference "
+            f"motion from the model plus the measured deviation through a {p.T_flow:g}-s low-pass "
+            f"(the measured angles respond to the commanded rates: fed back at once they made the "
+            f"pitch loop diverge under model error); position errors through a bounded "
+            f"line-of-sight feedback (`Delta_los` = {p.Delta_los:g} m) weighted by 1/`L_los` "
+            f"(`L_los` = {p.L_los:g} m, the paper's is 1 m); bounded commands (`u_d_max` = "
+            f"{p.u_d_max:g} m/s, catch-up `du_max` = {p.du_max:g} m/s above the path speed, "
+            f"`q_d_max` = `r_d_max` = {p.r_d_max:g} rad/s), and with moment limits set, rate bounds "
+            f"that keep the steady moment of the commanded turn within `rate_margin` = "
+            f"{p.rate_margin:g} of the limit at the measured speed.",
+            f"- `saturation_handling = 2`: an anti-windup auxiliary state (rate `k_xi` = "
+            f"{p.k_xi:g} 1/s) on which every method's law acts.",
+            "- `observer_force = 2`: the observers integrate the force the plant applied "
+            "(`X_applied`, `M_applied`, `N_applied`), so a Jacobi master's one-step delay no longer "
+            "corrupts them.", ""]
 
 
 def _ratio_lines(rows):
@@ -211,7 +239,8 @@ def section(doc):
                 "(writes `studies/extensions_grid.json`)."]
     rows = doc["rows"]
     ext = ", ".join(f"`{k} = {v}`" for k, v in doc["extensions"].items())
-    md = [f"Measured by `{doc['command'].strip()}` at commit {doc['commit']} ({doc['date']}, "
+    md = _design_lines()
+    md += [f"Measured by `{doc['command'].strip()}` at commit {doc['commit']} ({doc['date']}, "
           f"{len(rows)} runs, {doc['wall_time_s']:.0f} s). \"Extensions\" = {ext}; \"realistic "
           f"limits\" are set on the plant's actuator and on the controller: "
           + "; ".join(f"{p} X_max = {v['X_max']:g} N, M_max = N_max = {v['M_max']:g} N.m ("
@@ -259,7 +288,10 @@ def section(doc):
                 md.append(f"| {case} | {m} | {law} | " + " | ".join(cells) + " |")
     md += _ratio_lines(rows)
     md += [""] + _mc_lines()
-    md += ["", "Every run (outcome, reason) is in Appendix E."]
+    md += ["", "The Monte Carlo figures are `studies/extensions_mc_gs_distributions.png` and "
+           "`studies/extensions_mc_jacobi_distributions.png` in the repository (RMSE and last-20-s "
+           "MAE per method and case, boxes: quartiles, whiskers: 5-95 %).",
+           "", "Every run (outcome, reason) is in Appendix E."]
     return md
 
 
