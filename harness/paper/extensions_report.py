@@ -124,7 +124,8 @@ def _design_lines():
             f"line-of-sight feedback (`Delta_los` = {p.Delta_los:g} m) weighted by 1/`L_los` "
             f"(`L_los` = {p.L_los:g} m, the paper's is 1 m); bounded commands (`u_d_max` = "
             f"{p.u_d_max:g} m/s, catch-up `du_max` = {p.du_max:g} m/s above the path speed, "
-            f"`q_d_max` = `r_d_max` = {p.r_d_max:g} rad/s), and with moment limits set, rate bounds "
+            f"`q_d_max` = {p.q_d_max:g} rad/s, `r_d_max` = {p.r_d_max:g} rad/s), and with moment limits "
+            f"set, rate bounds "
             f"that keep the steady moment of the commanded turn within `rate_margin` = "
             f"{p.rate_margin:g} of the limit at the measured speed.",
             f"- `saturation_handling = 2`: an anti-windup auxiliary state (rate `k_xi` = "
