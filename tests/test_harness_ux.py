@@ -81,11 +81,11 @@ def test_readme_snippet_runs_as_a_saved_script(elsewhere):
 
 
 @pytest.mark.parametrize("name", ["one_run", "gain_sweep", "plot_csv", "controller_alone",
-                                  "fmu_log"])
+                                  "fmu_log", "real_vehicle"])
 def test_example_runs_as_a_script(elsewhere, name):
     """From a folder outside the repository (no build/ there): each finds the built FMUs."""
     workdir = elsewhere
-    env = {**CLEAN_ENV, "AUV_EXAMPLE_T": "1"}
+    env = {**CLEAN_ENV, "AUV_EXAMPLE_T": "10" if name == "real_vehicle" else "1"}
     p = subprocess.run([sys.executable, str(EXAMPLES / f"{name}.py")], cwd=workdir,
                        capture_output=True, text=True, timeout=300, env=env)
     assert p.returncode == 0, p.stderr[-3000:]
@@ -99,6 +99,14 @@ def test_example_runs_as_a_script(elsewhere, name):
     elif name == "plot_csv":          # made the run it plots, then read and plotted it
         assert "read results/examples/one_run.csv (100 rows, 48 columns)" in out
         assert (workdir / "results/examples/one_run.png").stat().st_size > 10_000
+    elif name == "real_vehicle":      # limits: the paper's law diverges, the extensions hold
+        lines = out.splitlines()
+        assert lines[0].startswith("limits: {'X_max': 500.0, 'M_max': 100.0, 'N_max': 100.0}")
+        for scheme in ("gauss-seidel", "jacobi"):
+            paper = next(ln for ln in lines if ln.startswith(f"paper law  {scheme}"))
+            ext = next(ln for ln in lines if ln.startswith(f"extensions {scheme}"))
+            assert "diverged after 6.14 s" in paper, paper
+            assert "after 10 s" in ext and "diverged" not in ext, ext
     elif name == "fmu_log":           # the FMU's own reasons, not only fmpy's "status 3"
         nan, h2 = out.splitlines()
         assert nan.startswith("a NaN input u: fmi2SetReal failed with status 3") and \
