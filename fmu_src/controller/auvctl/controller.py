@@ -281,7 +281,8 @@ class Controller:
         new value is committed with the step (``self._flow_next``)."""
         st = self.state
         beta, alpha = flow_angles(measurement)
-        _, theta_r, _, theta_r_dot, psi_r_dot = reference_angles(*reference[3:])
+        ref_angles = reference_angles(*reference[3:])
+        _, theta_r, _, theta_r_dot, psi_r_dot = ref_angles
         beta_ss, alpha_ss = steady_flow_angles(self._m1_d[0], self._m1_d[1], theta_r,
                                                theta_r_dot, psi_r_dot)
         db, da = beta - beta_ss, alpha - alpha_ss
@@ -292,7 +293,7 @@ class Controller:
                                                 self._rate_margin, measurement[5], b[2], b[3])
             b = (b[0], b[1], q_max, r_max, b[4], b[5])
         out = kinematic_law_bounded(self._kin, b, self._literal_yaw, measurement, reference,
-                                    (beta_ss + fb, alpha_ss + fa))
+                                    (beta_ss + fb, alpha_ss + fa), ref_angles)
         if h is not None:
             if h != self._flow_h:
                 self._flow_decay = _exp(-h / self._T_flow)
@@ -300,6 +301,28 @@ class Controller:
             e = self._flow_decay
             self._flow_next = (db + (fb - db) * e, da + (fa - da) * e)
         return out
+
+    def _kinematics(self, measurement, reference, h):
+        """Step 1: the virtual velocities ``v_d`` and errors (4) of the selected kinematic
+        law, the measured ``nu = (u, q, r)`` and the model drift ``f0`` of (3)."""
+        if self._bounded:
+            v_d, errors = self._kinematic_bounded(measurement, reference, h)
+        else:
+            v_d, errors = kinematic_law(self._kin, self._literal_yaw, measurement, reference)
+        _, _, _, theta, _, u, v, w, q, r = measurement
+        return v_d, errors, (u, q, r), drift(self._vehicle, u, v, w, q, r, _sin(theta))
+
+    def _commit(self, xi, h):
+        """The end of step 5, shared by every method once its own states are written:
+        the anti-windup state ``xi`` (None without it), the flow-angle filter, ``h_prev``
+        and the step counter."""
+        st = self.state
+        if xi is not None:
+            st.xi[:] = xi
+        if self._bounded:
+            st.flow_f[:] = self._flow_next
+        st.h_prev = h
+        st.k += 1
 
     def _xi_next(self, tau_l, tau, h):
         """Anti-windup state at ``t_k + h`` (:func:`~auvctl.laws.anti_windup_advance`),
@@ -316,13 +339,7 @@ class Controller:
         """BSMC, eq. (A1): ``v_ref = v_d``, ``v_ref'`` the backward difference of ``v_d``."""
         st, M = self.state, self._M
         # 1. errors (4), virtual velocities (7), model drift f0 of (3)
-        if self._bounded:
-            v_d, errors = self._kinematic_bounded(measurement, reference, h)
-        else:
-            v_d, errors = kinematic_law(self._kin, self._literal_yaw, measurement, reference)
-        x, y, z, theta, psi, u, v, w, q, r = measurement
-        nu = (u, q, r)
-        f = drift(self._vehicle, u, v, w, q, r, _sin(theta))
+        v_d, errors, nu, f = self._kinematics(measurement, reference, h)
         # 3.-4. reference velocity v_d, its backward difference, law and force (no step 2)
         nu_l, f_l = anti_windup_inputs(nu, f, st.xi, self._k_xi) if self._anti_windup else (nu, f)
         s, tau_l = bsmc(nu_l, v_d, None if st.k == 0 else st.v_d_prev, st.h_prev, f_l, self._k1,
@@ -335,12 +352,7 @@ class Controller:
         if h is not None:
             xi = self._xi_next(tau_l, tau, h) if self._anti_windup else None
             st.v_d_prev[:] = v_d
-            if xi is not None:
-                st.xi[:] = xi
-            if self._bounded:
-                st.flow_f[:] = self._flow_next
-            st.h_prev = h
-            st.k += 1
+            self._commit(xi, h)
         return out
 
     def _step_bdsc_eso(self, measurement, reference, applied, h):
@@ -348,13 +360,7 @@ class Controller:
         st, M = self.state, self._M
         first = st.k == 0
         # 1. errors (4), virtual velocities (7), model drift f0 of (3)
-        if self._bounded:
-            v_d, errors = self._kinematic_bounded(measurement, reference, h)
-        else:
-            v_d, errors = kinematic_law(self._kin, self._literal_yaw, measurement, reference)
-        x, y, z, theta, psi, u, v, w, q, r = measurement
-        nu = (u, q, r)
-        f = drift(self._vehicle, u, v, w, q, r, _sin(theta))
+        v_d, errors, nu, f = self._kinematics(measurement, reference, h)
         # 2. observer: the ESO corrects in step 5 (at k = 0: z1 = nu, z2 = 0); with the
         #    applied force, it advances here over [t_{k-1}, t_k] instead
         if first:
@@ -386,25 +392,14 @@ class Controller:
             if not _isfinite(_sum(z2, _sum(z1, _sum(v_df)))):
                 _refuse_state()
             st.v_df[:], st.z1[:], st.z2[:] = v_df, z1, z2
-            if xi is not None:
-                st.xi[:] = xi
-            if self._bounded:
-                st.flow_f[:] = self._flow_next
-            st.h_prev = h
-            st.k += 1
+            self._commit(xi, h)
         return out
 
     def _step_ntsmc(self, measurement, reference, applied, h):
         """NTSMC, eqs. (A5)-(A6): DSC filters (10)-(13), no observer."""
         st, M = self.state, self._M
         # 1. errors (4), virtual velocities (7), model drift f0 of (3)
-        if self._bounded:
-            v_d, errors = self._kinematic_bounded(measurement, reference, h)
-        else:
-            v_d, errors = kinematic_law(self._kin, self._literal_yaw, measurement, reference)
-        x, y, z, theta, psi, u, v, w, q, r = measurement
-        nu = (u, q, r)
-        f = drift(self._vehicle, u, v, w, q, r, _sin(theta))
+        v_d, errors, nu, f = self._kinematics(measurement, reference, h)
         # 3. reference velocity: DSC filter state (at k = 0: v_df = v_d); no step 2
         v_ref = v_d if st.k == 0 else tuple(st.v_df)
         v_ref_dot = filter_rate(v_d, v_ref, self._T)
@@ -423,12 +418,7 @@ class Controller:
             if not _isfinite(_sum(v_df)):
                 _refuse_state()
             st.v_df[:] = v_df
-            if xi is not None:
-                st.xi[:] = xi
-            if self._bounded:
-                st.flow_f[:] = self._flow_next
-            st.h_prev = h
-            st.k += 1
+            self._commit(xi, h)
         return out
 
     def _step_proposed(self, measurement, reference, applied, h):
@@ -437,13 +427,7 @@ class Controller:
         st, M = self.state, self._M
         first = st.k == 0
         # 1. errors (4), virtual velocities (7), model drift f0 of (3)
-        if self._bounded:
-            v_d, errors = self._kinematic_bounded(measurement, reference, h)
-        else:
-            v_d, errors = kinematic_law(self._kin, self._literal_yaw, measurement, reference)
-        x, y, z, theta, psi, u, v, w, q, r = measurement
-        nu = (u, q, r)
-        f = drift(self._vehicle, u, v, w, q, r, _sin(theta))
+        v_d, errors, nu, f = self._kinematics(measurement, reference, h)
         # 2. observer correction (at k = 0: nu_hat = nu, D = 0)
         if first:
             nu_hat, D = nu, _ZEROS
@@ -493,10 +477,5 @@ class Controller:
                     _refuse_state()
             st.nu_hat[:], st.D[:] = nu_hat, D
             st.v_df[:] = v_df
-            if xi is not None:
-                st.xi[:] = xi
-            if self._bounded:
-                st.flow_f[:] = self._flow_next
-            st.h_prev = h
-            st.k += 1
+            self._commit(xi, h)
         return out

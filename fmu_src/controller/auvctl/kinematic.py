@@ -63,13 +63,14 @@ def reference_angles(xd_r, yd_r, zd_r, xdd_r, ydd_r, zdd_r):
     return _sqrt(v2), theta_r, psi_r, theta_r_dot, psi_r_dot
 
 
-def _errors(measurement, reference):
+def _errors(measurement, reference, ref_angles=None):
     """Errors (4) and what (7) needs of the reference and the attitude:
-    ``(x_e, y_e, z_e, theta_e, psi_e, v_p, theta_r, theta_r', psi_r', cos theta, sin theta)``."""
+    ``(x_e, y_e, z_e, theta_e, psi_e, v_p, theta_r, theta_r', psi_r', cos theta, sin theta)``.
+    ``ref_angles``: :func:`reference_angles` of ``reference`` if the caller has them."""
     x, y, z, theta, psi = measurement[:5]
-    x_r, y_r, z_r, xd_r, yd_r, zd_r, xdd_r, ydd_r, zdd_r = reference
-    v_p, theta_r, psi_r, theta_r_dot, psi_r_dot = reference_angles(
-        xd_r, yd_r, zd_r, xdd_r, ydd_r, zdd_r)
+    x_r, y_r, z_r = reference[:3]
+    v_p, theta_r, psi_r, theta_r_dot, psi_r_dot = (
+        reference_angles(*reference[3:]) if ref_angles is None else ref_angles)
     ct, st = _cos(theta), _sin(theta)
     cp, sp = _cos(psi), _sin(psi)
     dx, dy, dz = x - x_r, y - y_r, z - z_r
@@ -311,7 +312,8 @@ def feasible_rate_bounds(c_q, c_r, limits, margin, u, q_d_max, r_d_max):
     return q_max, r_max
 
 
-def kinematic_law_bounded(gains, bounds, literal_yaw, measurement, reference, angles):
+def kinematic_law_bounded(gains, bounds, literal_yaw, measurement, reference, angles,
+                          ref_angles=None):
     """Flow-angle-compensated, bounded virtual velocities (``kinematic_law = 2``).
 
     Built on (5)-(8) of the paper with three changes:
@@ -413,6 +415,9 @@ def kinematic_law_bounded(gains, bounds, literal_yaw, measurement, reference, an
         The reading of ``psi_r' / cos(theta_r)`` (:func:`kinematic_law`).
     measurement, reference : sequence of float
         As :func:`kinematic_law`.
+    ref_angles : tuple of float, optional
+        :func:`reference_angles` of ``reference``, when the caller has computed them
+        (the controller needs them for the flow-angle estimates).
 
     Returns
     -------
@@ -424,7 +429,7 @@ def kinematic_law_bounded(gains, bounds, literal_yaw, measurement, reference, an
     k_x, k_y, k_z, k_theta, k_psi, o = gains
     u_d_max, du_max, q_max, r_max, delta, ell = bounds
     x_e, y_e, z_e, theta_e, psi_e, v_p, theta_r, theta_r_dot, psi_r_dot, ct, st = _errors(
-        measurement, reference)
+        measurement, reference, ref_angles)
     beta, alpha = angles
     psi_c = _wrap(psi_e + beta)          # heading error of the velocity
     theta_c = theta_e - alpha            # pitch error of the velocity
