@@ -138,11 +138,6 @@ typedef struct {
     const Bridge *bridge;       /* this binary's bridge (runtime.h) */
 } Instance;
 
-typedef struct {                /* an FMU state: magic + a serialised blob */
-    unsigned magic;
-    size_t size;
-    char *blob;
-} State;
 
 /* ------------------------------------------------------------------------ */
 /* logging                                                                   */
@@ -629,177 +624,47 @@ fmi2Status fmi2SetString(fmi2Component comp, const fmi2ValueReference vr[], size
 }
 
 /* ------------------------------------------------------------------------ */
-/* FMU states                                                                */
+/* FMU states (fmu_states.h, shared with the FMI 3.0 layer)                          */
 /* ------------------------------------------------------------------------ */
-static State *checked_state(Instance *c, const char *fn, fmi2FMUstate s)
-{
-    State *st = (State *)s;
-    if (!st || st->magic != STATE_MAGIC) {
-        LOG_ERROR(c, "%s: not an FMU state of this FMU (NULL or freed)", fn);
-        return NULL;
-    }
-    return st;
-}
-
-static const BlobHeader *checked_blob(Instance *c, const char *fn, const char *blob, size_t size)
-{
-    char why[256];
-    const BlobHeader *h = blob_header(blob, size, FMU_GUID, "GUID", c->n, ANY_STATE, why,
-                                      sizeof why);
-    if (!h) LOG_ERROR(c, "%s: %s", fn, why);
-    return h;
-}
+#define GUID_NAME "GUID"
+#define STATE_ARG "FMUstate"
+#include "fmu_states.h"
 
 fmi2Status fmi2GetFMUstate(fmi2Component comp, fmi2FMUstate *FMUstate)
 {
     ENTER("fmi2GetFMUstate", MASK_FMUstate)
-    if (!FMUstate) {
-        LOG_ERROR(c, "fmi2GetFMUstate: FMUstate is NULL");
-        return fmi2Error;
-    }
-    State *old = NULL;
-    if (*FMUstate) {
-        old = checked_state(c, "fmi2GetFMUstate", *FMUstate);
-        if (!old) return fmi2Error;
-    }
-    char *py = NULL;
-    size_t py_size = 0;
-    if (c->bridge->get_state(c->slave, &py, &py_size) != BRIDGE_OK) return fmi2Error;
-    size_t size = sizeof(BlobHeader) + c->n * sizeof(double) + py_size;
-    char *blob = calloc(1, size);
-    State *st = old ? old : calloc(1, sizeof(State));
-    if (!blob || !st) {
-        free(py);
-        free(blob);
-        if (!old) free(st);
-        LOG_ERROR(c, "fmi2GetFMUstate: out of memory");
-        return fmi2Error;
-    }
-    BlobHeader *h = (BlobHeader *)blob;
-    memcpy(h->magic, BLOB_MAGIC, sizeof BLOB_MAGIC);
-    h->version = BLOB_VERSION;
-    snprintf(h->guid, sizeof h->guid, "%s", FMU_GUID);
-    h->n = c->n;
-    h->state = c->state;
-    h->inputs_dirty = c->inputs_dirty;
-    h->params_dirty = c->params_dirty;
-    h->stop_defined = c->stop_defined;
-    h->time = c->time;
-    h->start_time = c->start_time;
-    h->stop_time = c->stop_time;
-    h->py_size = py_size;
-    memcpy(blob + sizeof(BlobHeader), c->values, c->n * sizeof(double));
-    memcpy(blob + sizeof(BlobHeader) + c->n * sizeof(double), py, py_size);
-    free(py);
-    if (old) free(old->blob);
-    st->magic = STATE_MAGIC;
-    st->blob = blob;
-    st->size = size;
-    *FMUstate = st;
-    return fmi2OK;
+    return states_get(c, "fmi2GetFMUstate", FMUstate) ? fmi2Error : fmi2OK;
 }
 
 fmi2Status fmi2SetFMUstate(fmi2Component comp, fmi2FMUstate FMUstate)
 {
     ENTER("fmi2SetFMUstate", MASK_FMUstate)
-    State *st = checked_state(c, "fmi2SetFMUstate", FMUstate);
-    if (!st) return fmi2Error;
-    const BlobHeader *h = checked_blob(c, "fmi2SetFMUstate", st->blob, st->size);
-    if (!h) return fmi2Error;
-    double *saved = malloc(c->n * sizeof(double));
-    if (!saved) return fmi2Error;
-    memcpy(saved, c->values, c->n * sizeof(double));
-    memcpy(c->values, st->blob + sizeof(BlobHeader), c->n * sizeof(double));
-    const char *py = st->blob + sizeof(BlobHeader) + c->n * sizeof(double);
-    if (c->bridge->set_state(c->slave, py, (size_t)h->py_size) != BRIDGE_OK) {
-        memcpy(c->values, saved, c->n * sizeof(double));   /* all or nothing */
-        free(saved);
-        return fmi2Error;
-    }
-    free(saved);
-    c->state = h->state;
-    c->inputs_dirty = h->inputs_dirty;
-    c->params_dirty = h->params_dirty;
-    c->stop_defined = h->stop_defined;
-    c->time = h->time;
-    c->start_time = h->start_time;
-    c->stop_time = h->stop_time;
-    return fmi2OK;
+    return states_set(c, "fmi2SetFMUstate", FMUstate) ? fmi2Error : fmi2OK;
 }
 
 fmi2Status fmi2FreeFMUstate(fmi2Component comp, fmi2FMUstate *FMUstate)
 {
     ENTER("fmi2FreeFMUstate", MASK_FMUstate)
-    if (!FMUstate) {
-        LOG_ERROR(c, "fmi2FreeFMUstate: FMUstate is NULL");
-        return fmi2Error;
-    }
-    if (!*FMUstate) return fmi2OK;
-    State *st = checked_state(c, "fmi2FreeFMUstate", *FMUstate);
-    if (!st) return fmi2Error;
-    st->magic = 0;
-    free(st->blob);
-    free(st);
-    *FMUstate = NULL;
-    return fmi2OK;
+    return states_free(c, "fmi2FreeFMUstate", FMUstate) ? fmi2Error : fmi2OK;
 }
 
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component comp, fmi2FMUstate FMUstate, size_t *size)
 {
     ENTER("fmi2SerializedFMUstateSize", MASK_FMUstate)
-    State *st = checked_state(c, "fmi2SerializedFMUstateSize", FMUstate);
-    if (!st) return fmi2Error;
-    if (!size) {
-        LOG_ERROR(c, "fmi2SerializedFMUstateSize: size is NULL");
-        return fmi2Error;
-    }
-    *size = st->size;
-    return fmi2OK;
+    return states_size(c, "fmi2SerializedFMUstateSize", FMUstate, size) ? fmi2Error : fmi2OK;
 }
 
-fmi2Status fmi2SerializeFMUstate(fmi2Component comp, fmi2FMUstate FMUstate,
-                                 fmi2Byte serializedState[], size_t size)
+fmi2Status fmi2SerializeFMUstate(fmi2Component comp, fmi2FMUstate FMUstate, fmi2Byte serializedState[], size_t size)
 {
     ENTER("fmi2SerializeFMUstate", MASK_FMUstate)
-    State *st = checked_state(c, "fmi2SerializeFMUstate", FMUstate);
-    if (!st) return fmi2Error;
-    if (!serializedState || size != st->size) {
-        LOG_ERROR(c, "fmi2SerializeFMUstate: buffer NULL or size %zu differs from %zu", size,
-                  st->size);
-        return fmi2Error;
-    }
-    memcpy(serializedState, st->blob, size);
-    return fmi2OK;
+    return states_serialize(c, "fmi2SerializeFMUstate", FMUstate, serializedState, size) ? fmi2Error : fmi2OK;
 }
 
-fmi2Status fmi2DeSerializeFMUstate(fmi2Component comp, const fmi2Byte serializedState[],
-                                   size_t size, fmi2FMUstate *FMUstate)
+fmi2Status fmi2DeSerializeFMUstate(fmi2Component comp, const fmi2Byte serializedState[], size_t size,
+                                   fmi2FMUstate *FMUstate)
 {
     ENTER("fmi2DeSerializeFMUstate", MASK_FMUstate)
-    if (!serializedState || !FMUstate) {
-        LOG_ERROR(c, "fmi2DeSerializeFMUstate: serializedState or FMUstate is NULL");
-        return fmi2Error;
-    }
-    if (!checked_blob(c, "fmi2DeSerializeFMUstate", serializedState, size)) return fmi2Error;
-    State *old = NULL;
-    if (*FMUstate) {
-        old = checked_state(c, "fmi2DeSerializeFMUstate", *FMUstate);
-        if (!old) return fmi2Error;
-    }
-    char *blob = malloc(size);
-    State *st = old ? old : calloc(1, sizeof(State));
-    if (!blob || !st) {
-        free(blob);
-        if (!old) free(st);
-        return fmi2Error;
-    }
-    memcpy(blob, serializedState, size);
-    if (old) free(old->blob);
-    st->magic = STATE_MAGIC;
-    st->blob = blob;
-    st->size = size;
-    *FMUstate = st;
-    return fmi2OK;
+    return states_deserialize(c, "fmi2DeSerializeFMUstate", serializedState, size, FMUstate) ? fmi2Error : fmi2OK;
 }
 
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component comp, const fmi2ValueReference vUnknown_ref[],

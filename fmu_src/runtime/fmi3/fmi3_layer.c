@@ -118,11 +118,6 @@ typedef struct {
     const Bridge *bridge;
 } Instance;
 
-typedef struct {
-    unsigned magic;
-    size_t size;
-    char *blob;
-} State;
 
 /* ------------------------------------------------------------------------ */
 /* logging                                                                   */
@@ -694,178 +689,47 @@ fmi3Status fmi3GetVariableDependencies(fmi3Instance instance, fmi3ValueReference
 }
 
 /* ------------------------------------------------------------------------ */
-/* FMU states (the blob format of the FMI 2.0 layer)                         */
+/* FMU states (fmu_states.h, shared with the FMI 2.0 layer)                          */
 /* ------------------------------------------------------------------------ */
-static State *checked_state(Instance *c, const char *fn, fmi3FMUState s)
-{
-    State *st = (State *)s;
-    if (!st || st->magic != STATE_MAGIC) {
-        LOG_ERROR(c, "%s: not an FMU state of this FMU (NULL or freed)", fn);
-        return NULL;
-    }
-    return st;
-}
-
-static const BlobHeader *checked_blob(Instance *c, const char *fn, const char *blob, size_t size)
-{
-    char why[256];
-    const BlobHeader *h = blob_header(blob, size, FMU_GUID, "instantiation token", c->n, ANY_STATE, why,
-                                      sizeof why);
-    if (!h) LOG_ERROR(c, "%s: %s", fn, why);
-    return h;
-}
+#define GUID_NAME "instantiation token"
+#define STATE_ARG "FMUState"
+#include "fmu_states.h"
 
 fmi3Status fmi3GetFMUState(fmi3Instance instance, fmi3FMUState *FMUState)
 {
     ENTER("fmi3GetFMUState", MASK_FMUState)
-    if (!FMUState) {
-        LOG_ERROR(c, "fmi3GetFMUState: FMUState is NULL");
-        return fmi3Error;
-    }
-    State *old = NULL;
-    if (*FMUState) {
-        old = checked_state(c, "fmi3GetFMUState", *FMUState);
-        if (!old) return fmi3Error;
-    }
-    char *py = NULL;
-    size_t py_size = 0;
-    if (c->bridge->get_state(c->slave, &py, &py_size) != BRIDGE_OK) return fmi3Error;
-    size_t size = sizeof(BlobHeader) + c->n * sizeof(double) + py_size;
-    char *blob = calloc(1, size);
-    State *st = old ? old : calloc(1, sizeof(State));
-    if (!blob || !st) {
-        free(py);
-        free(blob);
-        if (!old) free(st);
-        LOG_ERROR(c, "fmi3GetFMUState: out of memory");
-        return fmi3Error;
-    }
-    BlobHeader *h = (BlobHeader *)blob;
-    memcpy(h->magic, BLOB_MAGIC, sizeof BLOB_MAGIC);
-    h->version = BLOB_VERSION;
-    snprintf(h->guid, sizeof h->guid, "%s", FMU_GUID);
-    h->n = c->n;
-    h->state = c->state;
-    h->inputs_dirty = c->inputs_dirty;
-    h->params_dirty = c->params_dirty;
-    h->stop_defined = c->stop_defined;
-    h->time = c->time;
-    h->start_time = c->start_time;
-    h->stop_time = c->stop_time;
-    h->py_size = py_size;
-    memcpy(blob + sizeof(BlobHeader), c->values, c->n * sizeof(double));
-    memcpy(blob + sizeof(BlobHeader) + c->n * sizeof(double), py, py_size);
-    free(py);
-    if (old) free(old->blob);
-    st->magic = STATE_MAGIC;
-    st->blob = blob;
-    st->size = size;
-    *FMUState = st;
-    return fmi3OK;
+    return states_get(c, "fmi3GetFMUState", FMUState) ? fmi3Error : fmi3OK;
 }
 
 fmi3Status fmi3SetFMUState(fmi3Instance instance, fmi3FMUState FMUState)
 {
     ENTER("fmi3SetFMUState", MASK_FMUState)
-    State *st = checked_state(c, "fmi3SetFMUState", FMUState);
-    if (!st) return fmi3Error;
-    const BlobHeader *h = checked_blob(c, "fmi3SetFMUState", st->blob, st->size);
-    if (!h) return fmi3Error;
-    double *saved = malloc(c->n * sizeof(double));
-    if (!saved) return fmi3Error;
-    memcpy(saved, c->values, c->n * sizeof(double));
-    memcpy(c->values, st->blob + sizeof(BlobHeader), c->n * sizeof(double));
-    const char *py = st->blob + sizeof(BlobHeader) + c->n * sizeof(double);
-    if (c->bridge->set_state(c->slave, py, (size_t)h->py_size) != BRIDGE_OK) {
-        memcpy(c->values, saved, c->n * sizeof(double));   /* all or nothing */
-        free(saved);
-        return fmi3Error;
-    }
-    free(saved);
-    c->state = h->state;
-    c->inputs_dirty = h->inputs_dirty;
-    c->params_dirty = h->params_dirty;
-    c->stop_defined = h->stop_defined;
-    c->time = h->time;
-    c->start_time = h->start_time;
-    c->stop_time = h->stop_time;
-    return fmi3OK;
+    return states_set(c, "fmi3SetFMUState", FMUState) ? fmi3Error : fmi3OK;
 }
 
 fmi3Status fmi3FreeFMUState(fmi3Instance instance, fmi3FMUState *FMUState)
 {
     ENTER("fmi3FreeFMUState", MASK_FMUState)
-    if (!FMUState) {
-        LOG_ERROR(c, "fmi3FreeFMUState: FMUState is NULL");
-        return fmi3Error;
-    }
-    if (!*FMUState) return fmi3OK;
-    State *st = checked_state(c, "fmi3FreeFMUState", *FMUState);
-    if (!st) return fmi3Error;
-    st->magic = 0;
-    free(st->blob);
-    free(st);
-    *FMUState = NULL;
-    return fmi3OK;
+    return states_free(c, "fmi3FreeFMUState", FMUState) ? fmi3Error : fmi3OK;
 }
 
 fmi3Status fmi3SerializedFMUStateSize(fmi3Instance instance, fmi3FMUState FMUState, size_t *size)
 {
     ENTER("fmi3SerializedFMUStateSize", MASK_FMUState)
-    State *st = checked_state(c, "fmi3SerializedFMUStateSize", FMUState);
-    if (!st) return fmi3Error;
-    if (!size) {
-        LOG_ERROR(c, "fmi3SerializedFMUStateSize: size is NULL");
-        return fmi3Error;
-    }
-    *size = st->size;
-    return fmi3OK;
+    return states_size(c, "fmi3SerializedFMUStateSize", FMUState, size) ? fmi3Error : fmi3OK;
 }
 
-fmi3Status fmi3SerializeFMUState(fmi3Instance instance, fmi3FMUState FMUState,
-                                 fmi3Byte serializedState[], size_t size)
+fmi3Status fmi3SerializeFMUState(fmi3Instance instance, fmi3FMUState FMUState, fmi3Byte serializedState[], size_t size)
 {
     ENTER("fmi3SerializeFMUState", MASK_FMUState)
-    State *st = checked_state(c, "fmi3SerializeFMUState", FMUState);
-    if (!st) return fmi3Error;
-    if (!serializedState || size != st->size) {
-        LOG_ERROR(c, "fmi3SerializeFMUState: buffer NULL or size %zu differs from %zu", size,
-                  st->size);
-        return fmi3Error;
-    }
-    memcpy(serializedState, st->blob, size);
-    return fmi3OK;
+    return states_serialize(c, "fmi3SerializeFMUState", FMUState, serializedState, size) ? fmi3Error : fmi3OK;
 }
 
-fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte serializedState[],
-                                   size_t size, fmi3FMUState *FMUState)
+fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte serializedState[], size_t size,
+                                   fmi3FMUState *FMUState)
 {
     ENTER("fmi3DeserializeFMUState", MASK_FMUState)
-    if (!serializedState || !FMUState) {
-        LOG_ERROR(c, "fmi3DeserializeFMUState: serializedState or FMUState is NULL");
-        return fmi3Error;
-    }
-    if (!checked_blob(c, "fmi3DeserializeFMUState", (const char *)serializedState, size))
-        return fmi3Error;
-    State *old = NULL;
-    if (*FMUState) {
-        old = checked_state(c, "fmi3DeserializeFMUState", *FMUState);
-        if (!old) return fmi3Error;
-    }
-    char *blob = malloc(size);
-    State *st = old ? old : calloc(1, sizeof(State));
-    if (!blob || !st) {
-        free(blob);
-        if (!old) free(st);
-        return fmi3Error;
-    }
-    memcpy(blob, serializedState, size);
-    if (old) free(old->blob);
-    st->magic = STATE_MAGIC;
-    st->blob = blob;
-    st->size = size;
-    *FMUState = st;
-    return fmi3OK;
+    return states_deserialize(c, "fmi3DeserializeFMUState", serializedState, size, FMUState) ? fmi3Error : fmi3OK;
 }
 
 /* ------------------------------------------------------------------------ */
