@@ -16,6 +16,45 @@ from .specs import DEG, LOG_CATEGORIES, UNITS, VERSION, BuildError
 __all__ = ["initial_dependencies", "model_description"]
 
 
+
+def _variable(spec, vr, v):
+    """The attributes of variable ``v`` at value reference ``vr`` of ``spec``'s table
+    (inputs, outputs, parameters): the common ones (name, value reference, description,
+    causality, variability, initial) and the typed ones (start, min, max, unit,
+    displayUnit), which FMI 2.0 puts on the type element and FMI 3.0 on the variable."""
+    causality = ("input" if vr < len(spec.inputs) else
+                 "output" if vr < len(spec.inputs) + len(spec.outputs) else "parameter")
+    attrs = {"name": v.name, "valueReference": str(vr), "description": v.description,
+             "causality": causality}
+    if causality == "parameter":
+        attrs.update(variability=v.variability, initial="exact")
+    else:
+        attrs["variability"] = "continuous"
+        if causality == "output":
+            attrs["initial"] = "calculated"
+    typed = {}
+    if causality != "output":
+        typed["start"] = _num(float(v.start) if v.kind == "real" else int(v.start))
+    if v.min is not None:
+        typed["min"] = _num(v.min)
+    if v.max is not None:
+        typed["max"] = _num(v.max)
+    if v.kind == "real" and v.unit:
+        typed["unit"] = v.unit
+        if UNITS[v.unit][1]:
+            typed["displayUnit"] = UNITS[v.unit][1]
+    return attrs, typed
+
+
+def _categories_experiment_variables(root):
+    """The log categories and the default experiment under ``root``; returns the new
+    ``ModelVariables`` element (the same in FMI 2.0 and 3.0)."""
+    cats = ET.SubElement(root, "LogCategories")
+    for name, what in LOG_CATEGORIES:
+        ET.SubElement(cats, "Category", name=name, description=what)
+    ET.SubElement(root, "DefaultExperiment", startTime="0.0", stopTime="150.0", stepSize="0.01")
+    return ET.SubElement(root, "ModelVariables")
+
 def initial_dependencies(spec, initial_outputs, params_cls, samples=2, seed=1):
     """For each output, the sorted 0-based positions (inputs, outputs,
     parameters) of the knowns that change it in initialization mode."""
@@ -105,35 +144,11 @@ def model_description(spec, deps, guid, fmi=2):
         ET.SubElement(el, "BaseUnit", {k: str(e) for k, e in base.items()})
         if display:
             ET.SubElement(el, "DisplayUnit", name=display, factor=repr(DEG))
-    cats = ET.SubElement(root, "LogCategories")
-    for name, what in LOG_CATEGORIES:
-        ET.SubElement(cats, "Category", name=name, description=what)
-    ET.SubElement(root, "DefaultExperiment", startTime="0.0", stopTime="150.0", stepSize="0.01")
-    variables = ET.SubElement(root, "ModelVariables")
+    variables = _categories_experiment_variables(root)
     for vr, v in enumerate(table):
-        causality = ("input" if vr < len(spec.inputs) else
-                     "output" if vr < len(spec.inputs) + len(spec.outputs) else "parameter")
-        attrs = {"name": v.name, "valueReference": str(vr), "description": v.description,
-                 "causality": causality}
-        if causality == "parameter":
-            attrs.update(variability=v.variability, initial="exact")
-        else:
-            attrs["variability"] = "continuous"
-            if causality == "output":
-                attrs["initial"] = "calculated"
+        attrs, typed = _variable(spec, vr, v)
         sv = ET.SubElement(variables, "ScalarVariable", attrs)
-        child = {}
-        if causality != "output":
-            child["start"] = _num(float(v.start) if v.kind == "real" else int(v.start))
-        if v.min is not None:
-            child["min"] = _num(v.min)
-        if v.max is not None:
-            child["max"] = _num(v.max)
-        if v.kind == "real" and v.unit:
-            child["unit"] = v.unit
-            if UNITS[v.unit][1]:
-                child["displayUnit"] = UNITS[v.unit][1]
-        ET.SubElement(sv, "Real" if v.kind == "real" else "Integer", child)
+        ET.SubElement(sv, "Real" if v.kind == "real" else "Integer", typed)
     ms = ET.SubElement(root, "ModelStructure")
     first_out = len(spec.inputs) + 1
     if spec.outputs:
@@ -190,37 +205,14 @@ def model_description3(spec, deps, token):
         "canReturnEarlyAfterIntermediateUpdate": "false", "hasEventMode": "false",
         "providesEvaluateDiscreteStates": "false"})
     _units(root, spec, extra=("s",))
-    cats = ET.SubElement(root, "LogCategories")
-    for name, what in LOG_CATEGORIES:
-        ET.SubElement(cats, "Category", name=name, description=what)
-    ET.SubElement(root, "DefaultExperiment", startTime="0.0", stopTime="150.0", stepSize="0.01")
-    variables = ET.SubElement(root, "ModelVariables")
+    variables = _categories_experiment_variables(root)
     table = (*spec.inputs, *spec.outputs, *spec.parameters)
     ET.SubElement(variables, "Float64", {
         "name": "time", "valueReference": str(len(table)), "description": "Simulation time",
         "causality": "independent", "variability": "continuous", "unit": "s"})
     for vr, v in enumerate(table):
-        causality = ("input" if vr < len(spec.inputs) else
-                     "output" if vr < len(spec.inputs) + len(spec.outputs) else "parameter")
-        attrs = {"name": v.name, "valueReference": str(vr), "description": v.description,
-                 "causality": causality}
-        if causality == "parameter":
-            attrs.update(variability=v.variability, initial="exact")
-        else:
-            attrs["variability"] = "continuous"
-            if causality == "output":
-                attrs["initial"] = "calculated"
-        if causality != "output":
-            attrs["start"] = _num(float(v.start) if v.kind == "real" else int(v.start))
-        if v.min is not None:
-            attrs["min"] = _num(v.min)
-        if v.max is not None:
-            attrs["max"] = _num(v.max)
-        if v.kind == "real" and v.unit:
-            attrs["unit"] = v.unit
-            if UNITS[v.unit][1]:
-                attrs["displayUnit"] = UNITS[v.unit][1]
-        ET.SubElement(variables, "Float64" if v.kind == "real" else "Int32", attrs)
+        attrs, typed = _variable(spec, vr, v)
+        ET.SubElement(variables, "Float64" if v.kind == "real" else "Int32", {**attrs, **typed})
     ms = ET.SubElement(root, "ModelStructure")
     first_out = len(spec.inputs)
     for i, _ in enumerate(spec.outputs):
