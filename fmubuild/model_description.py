@@ -16,7 +16,6 @@ from .specs import DEG, LOG_CATEGORIES, UNITS, VERSION, BuildError
 __all__ = ["initial_dependencies", "model_description"]
 
 
-
 def _variable(spec, vr, v):
     """The attributes of variable ``v`` at value reference ``vr`` of ``spec``'s table
     (inputs, outputs, parameters): the common ones (name, value reference, description,
@@ -133,17 +132,7 @@ def model_description(spec, deps, guid, fmi=2):
         "canNotUseMemoryManagementFunctions": "true", "canGetAndSetFMUstate": "true",
         "canSerializeFMUstate": "true", "providesDirectionalDerivative": "false"})
     table = (*spec.inputs, *spec.outputs, *spec.parameters)
-    used = sorted({v.unit for v in table if v.unit})
-    unknown = [u for u in used if u not in UNITS]
-    if unknown:
-        raise BuildError(f"{spec.name}: no definition for unit(s) {unknown}")
-    units = ET.SubElement(root, "UnitDefinitions")
-    for u in used:
-        base, display = UNITS[u]
-        el = ET.SubElement(units, "Unit", name=u)
-        ET.SubElement(el, "BaseUnit", {k: str(e) for k, e in base.items()})
-        if display:
-            ET.SubElement(el, "DisplayUnit", name=display, factor=repr(DEG))
+    _units(root, spec)
     variables = _categories_experiment_variables(root)
     for vr, v in enumerate(table):
         attrs, typed = _variable(spec, vr, v)
@@ -162,9 +151,8 @@ def model_description(spec, deps, guid, fmi=2):
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
 
 
-
-
 def _units(root, spec, extra=()):
+    """The ``UnitDefinitions`` of the units ``spec``'s variables use, and ``extra``."""
     table = (*spec.inputs, *spec.outputs, *spec.parameters)
     used = sorted({v.unit for v in table if v.unit} | set(extra))
     unknown = [u for u in used if u not in UNITS]
