@@ -177,7 +177,7 @@ def test_c_host_threads_under_valgrind(fmus, copies, thread_exe, tmp_path):
 
 
 OUR_CODE = ("auvfmu_python_bridge.so", "AUVController.so", "AUVPlant.so", "ReferenceTrajectory.so",
-            "libauvfmu_process_lock.so.1", "thread_host.c")
+            "libauvfmu_process_lock.so.1", "thread_host.c", "thread_common.h")
 
 
 @pytest.mark.skipif(shutil.which("valgrind") is None,

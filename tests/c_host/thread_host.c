@@ -29,45 +29,8 @@
  * stderr and ends the program with exit code 4 (usage and file errors: 2,
  * dlopen/dlsym errors: 3). FMU messages go to stderr.
  */
-#include <dlfcn.h>
-#include <math.h>
-#include <pthread.h>
-#include <stdarg.h>
-#include <stdint.h>
-#include <stdio.h>
-#include <stdlib.h>
-#include <string.h>
-
+#include "thread_common.h"
 #include "fmi2Functions.h"
-
-#define MAX_THREADS 64
-#define MAX_VARS 256
-
-typedef struct {
-    char lib[4096], guid[128], uri[4096];
-    int steps, n_in, n_out, n_int, unload;
-    fmi2ValueReference in_vr[MAX_VARS], out_vr[MAX_VARS], int_vr[MAX_VARS];
-    double in_start[MAX_VARS];
-    fmi2Integer int_val[MAX_VARS];
-    /* results */
-    uint64_t hash;
-    double last;
-} Job;
-
-static Job jobs[MAX_THREADS];
-static int n_jobs = 0;
-static pthread_barrier_t barrier;
-static int parallel = 0;
-
-static void die(int code, const char *fmt, ...)
-{
-    va_list ap;
-    va_start(ap, fmt);
-    vfprintf(stderr, fmt, ap);
-    va_end(ap);
-    fputc('\n', stderr);
-    exit(code);
-}
 
 static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
                    fmi2String category, fmi2String message, ...)
@@ -76,13 +39,6 @@ static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status sta
     if (status >= fmi2Warning)
         fprintf(stderr, "[%s] status %d %s: %s\n", name ? name : "?", (int)status,
                 category ? category : "", message ? message : "");
-}
-
-static void *sym(void *h, const char *name)
-{
-    void *f = dlsym(h, name);
-    if (!f) die(3, "dlsym %s: %s", name, dlerror());
-    return f;
 }
 
 #define CHECK(call, what)                                                  \
@@ -122,20 +78,13 @@ static void *run(void *arg)
     if (j->n_in) CHECK(set_real(c, j->in_vr, (size_t)j->n_in, j->in_start), "fmi2SetReal");
     CHECK(exit_init(c), "fmi2ExitInitializationMode");
     double u[MAX_VARS], y[MAX_VARS];
-    uint64_t hash = 1469598103934665603ull;
+    uint64_t hash = HASH_START;
     for (int k = 0; k < j->steps; k++) {
-        for (int m = 0; m < j->n_in; m++) {
-            double a = 0.01 * fmax(1.0, fabs(j->in_start[m]));
-            u[m] = j->in_start[m] + a * sin(0.37 * (k + 1) * (m + 1));
-        }
+        inputs_at(j, k, u);
         if (j->n_in) CHECK(set_real(c, j->in_vr, (size_t)j->n_in, u), "fmi2SetReal");
         CHECK(do_step(c, k * 0.01, 0.01, fmi2True), "fmi2DoStep");
         CHECK(get_real(c, j->out_vr, (size_t)j->n_out, y), "fmi2GetReal");
-        const unsigned char *b = (const unsigned char *)y;
-        for (size_t q = 0; q < (size_t)j->n_out * sizeof(double); q++) {
-            hash ^= b[q];
-            hash *= 1099511628211ull;
-        }
+        hash = hash_outputs(hash, y, j->n_out);
     }
     CHECK(terminate(c), "fmi2Terminate");
     free_instance(c);
@@ -145,68 +94,7 @@ static void *run(void *arg)
     return NULL;
 }
 
-static void read_config(const char *path)
-{
-    FILE *f = fopen(path, "r");
-    if (!f) die(2, "cannot open %s", path);
-    char key[32];
-    Job *j = NULL;
-    while (fscanf(f, "%31s", key) == 1) {
-        if (strcmp(key, "fmu") == 0) {
-            if (n_jobs == MAX_THREADS) die(2, "too many threads");
-            j = &jobs[n_jobs++];
-            memset(j, 0, sizeof *j);
-            j->steps = 1000;
-            if (fscanf(f, "%4095s %127s %4095s", j->lib, j->guid, j->uri) != 3) die(2, "bad fmu");
-        } else if (!j) {
-            die(2, "%s before fmu", key);
-        } else if (strcmp(key, "steps") == 0) {
-            if (fscanf(f, "%d", &j->steps) != 1) die(2, "bad steps");
-        } else if (strcmp(key, "unload") == 0) {
-            if (fscanf(f, "%d", &j->unload) != 1) die(2, "bad unload");
-        } else if (strcmp(key, "inputs") == 0) {
-            if (fscanf(f, "%d", &j->n_in) != 1 || j->n_in < 0 || j->n_in > MAX_VARS) die(2, "bad inputs");
-            for (int m = 0; m < j->n_in; m++)
-                if (fscanf(f, "%u %lf", &j->in_vr[m], &j->in_start[m]) != 2) die(2, "bad input");
-        } else if (strcmp(key, "outputs") == 0) {
-            if (fscanf(f, "%d", &j->n_out) != 1 || j->n_out < 1 || j->n_out > MAX_VARS) die(2, "bad outputs");
-            for (int m = 0; m < j->n_out; m++)
-                if (fscanf(f, "%u", &j->out_vr[m]) != 1) die(2, "bad output");
-        } else if (strcmp(key, "integer") == 0) {
-            if (j->n_int == MAX_VARS || fscanf(f, "%u %d", &j->int_vr[j->n_int], &j->int_val[j->n_int]) != 2)
-                die(2, "bad integer");
-            j->n_int++;
-        } else if (strcmp(key, "end") == 0) {
-            j = NULL;
-        } else {
-            die(2, "unknown keyword %s", key);
-        }
-    }
-    fclose(f);
-    if (n_jobs == 0) die(2, "no fmu in %s", path);
-}
-
 int main(int argc, char **argv)
 {
-    if (argc != 3 || (strcmp(argv[2], "parallel") && strcmp(argv[2], "serial")))
-        die(2, "usage: thread_host <config-file> parallel|serial");
-    read_config(argv[1]);
-    parallel = strcmp(argv[2], "parallel") == 0;
-    pthread_t t[MAX_THREADS];
-    if (parallel) {
-        pthread_barrier_init(&barrier, NULL, (unsigned)n_jobs);
-        for (int i = 0; i < n_jobs; i++)
-            if (pthread_create(&t[i], NULL, run, (void *)(intptr_t)i) != 0) die(2, "pthread_create");
-        for (int i = 0; i < n_jobs; i++) pthread_join(t[i], NULL);
-        pthread_barrier_destroy(&barrier);
-    } else {
-        for (int i = 0; i < n_jobs; i++) {
-            if (pthread_create(&t[i], NULL, run, (void *)(intptr_t)i) != 0) die(2, "pthread_create");
-            pthread_join(t[i], NULL);
-        }
-    }
-    for (int i = 0; i < n_jobs; i++)
-        printf("thread %d steps %d hash %016llx last %.17g\n", i, jobs[i].steps,
-               (unsigned long long)jobs[i].hash, jobs[i].last);
-    return 0;
+    return host_main(argc, argv, "thread_host", run);
 }
