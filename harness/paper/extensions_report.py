@@ -77,10 +77,9 @@ def _verdict(rows, feasibility=()):
     master, per preset."""
     out = []
     for preset in ("benchmark", "remus100"):
-        good = [m for m in ORDER
-                if all(r["status"] == "ok" for r in _pick(rows, preset=preset, law="extensions",
-                                                          limits="realistic", method=m))
-                and _pick(rows, preset=preset, law="extensions", limits="realistic", method=m)]
+        runs = {m: _pick(rows, preset=preset, law="extensions", limits="realistic", method=m)
+                for m in ORDER}
+        good = [m for m in ORDER if runs[m] and all(r["status"] == "ok" for r in runs[m])]
         infeasible = [f["case"] for f in feasibility if f["preset"] == preset and not f["feasible"]]
         out.append(f"{preset} under its realistic limits: "
                    + (", ".join(good) + " track in every case and master"

@@ -194,9 +194,8 @@ def mc_summary(store, scheme, samples, note=""):
         by_case.setdefault(str(case), []).append(v)
     needs = {c: {"min": min(v), "median": float(np.median(v)), "max": max(v),
                  "sorted_desc": sorted(v, reverse=True)[:10]} for c, v in by_case.items()}
-    draws = {r["values"] for r in t}
-    reversed_ = sum(1 for v in draws
-                    if (lambda d: d.get("plant.m1", 0.0) > d.get("plant.m2", math.inf))(json.loads(v)))
+    draws = [json.loads(v) for v in {r["values"] for r in t}]
+    reversed_ = sum(d.get("plant.m1", 0.0) > d.get("plant.m2", math.inf) for d in draws)
     return {"scheme": scheme, "samples": samples, "runs": len(t), "counts": counts,
             "not_ok": bad, "need_N": needs, "draws_m1_above_m2": reversed_,
             "note": note, "commit": _commit(),
