@@ -68,9 +68,10 @@ def _errors(measurement, reference, ref_angles=None):
     ``(x_e, y_e, z_e, theta_e, psi_e, v_p, theta_r, theta_r', psi_r', cos theta, sin theta)``.
     ``ref_angles``: :func:`reference_angles` of ``reference`` if the caller has them."""
     x, y, z, theta, psi = measurement[:5]
-    x_r, y_r, z_r = reference[:3]
-    v_p, theta_r, psi_r, theta_r_dot, psi_r_dot = (
-        reference_angles(*reference[3:]) if ref_angles is None else ref_angles)
+    x_r, y_r, z_r, xd_r, yd_r, zd_r, xdd_r, ydd_r, zdd_r = reference
+    if ref_angles is None:
+        ref_angles = reference_angles(xd_r, yd_r, zd_r, xdd_r, ydd_r, zdd_r)
+    v_p, theta_r, psi_r, theta_r_dot, psi_r_dot = ref_angles
     ct, st = _cos(theta), _sin(theta)
     cp, sp = _cos(psi), _sin(psi)
     dx, dy, dz = x - x_r, y - y_r, z - z_r

@@ -21,7 +21,6 @@ __all__ = ["bsmc", "bdsc_eso", "ntsmc", "saturate", "anti_windup_constants",
            "anti_windup_inputs", "anti_windup_advance"]
 
 _exp = math.exp
-_ZEROS = (0.0, 0.0, 0.0)
 
 
 def bsmc(nu, v_d, v_d_prev, h_prev, f, k1, k2, M):
@@ -46,10 +45,15 @@ def bsmc(nu, v_d, v_d_prev, h_prev, f, k1, k2, M):
     s, tau : list of float
         Sliding variable [m/s or rad/s] and force [N or N.m] per channel.
     """
-    v_d_dot = (_ZEROS if v_d_prev is None else
-               ((v_d[0] - v_d_prev[0]) / h_prev, (v_d[1] - v_d_prev[1]) / h_prev,
-                (v_d[2] - v_d_prev[2]) / h_prev))
-    return bdsc_eso(nu, v_d, v_d_dot, f, _ZEROS, k1, k2, M)   # the form of (A4), no estimate
+    s = [0.0, 0.0, 0.0]
+    tau = [0.0, 0.0, 0.0]
+    for i in (0, 1, 2):
+        v_d_dot = 0.0 if v_d_prev is None else (v_d[i] - v_d_prev[i]) / h_prev
+        v_e = nu[i] - v_d[i]
+        sgn = 1.0 if v_e > 0.0 else (-1.0 if v_e < 0.0 else 0.0)
+        s[i] = v_e
+        tau[i] = M[i] * (-k1[i] * v_e - k2[i] * sgn + v_d_dot - f[i])
+    return s, tau
 
 
 def bdsc_eso(nu, v_ref, v_ref_dot, f, z2, k1, k2, M):
