@@ -1,9 +1,19 @@
 """Shared fixtures: the built FMUs (rebuilt when a source is newer, by the Makefile's rules)."""
+import os
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
+
+# Hypothesis: a fixed, derandomised profile by default (CI and `make test` see the same
+# examples every run, and no example database carries a failure from one run to the next);
+# HYPOTHESIS_PROFILE=random explores new examples (opt-in, e.g. before a release).
+settings.register_profile("ci", derandomize=True, database=None, deadline=None,
+                          print_blob=True)
+settings.register_profile("random", derandomize=False, deadline=None, print_blob=True)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
 ROOT = Path(__file__).resolve().parents[1]
 BUILD = ROOT / "build"

@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import example, given, settings, strategies as st
 
 from auvctl.controller import Controller
 from auvctl.kinematic import (SOFT_CLIP_KNEE, feasible_rate_bounds, flow_angles, kinematic_law,
@@ -190,6 +190,13 @@ def test_steady_flow_angles_are_where_the_sway_and_heave_of_the_plant_settle(pre
     assert got == pytest.approx((beta, alpha), abs=1e-6)
 
 
+#: Absolute slack of the bound checks for subnormal limits (see below): 2**-1074 (the
+#: subnormal spacing) times 10**4, far above the rounding of a few products by coefficients
+#: of at most 1e3, far below any physical force.
+SUBNORMAL_SLACK = 1e4 * 5e-324
+
+
+@example(u=0.0, margin=0.125, limits=(0.0, 0.0, 2.2250738585e-313))   # issue 22: once red
 @given(u=st.floats(0.0, 5.0), margin=st.floats(0.05, 1.0),
        limits=st.tuples(st.floats(0.0, 1e3), st.floats(0.0, 500.0), st.floats(0.0, 500.0)))
 def test_feasible_rate_bounds_keep_the_steady_moment_of_the_bound_within_the_margin(u, margin,
@@ -209,9 +216,12 @@ def test_feasible_rate_bounds_keep_the_steady_moment_of_the_bound_within_the_mar
     M = max(abs(p.d4 * q_max - (p.m1 - p.m3) * u * s * p.m1 * u * q_max / p.d3) for s in (1, -1))
     for moment, lim, bound in ((N, limits[2], r_max), (M, limits[1], q_max)):
         if lim > 0.0:
-            assert moment <= margin * lim * (1 + 1e-9)
+            # below the smallest normal double (a limit of 1e-313 N.m, say) floats keep
+            # an absolute spacing of 4.9e-324, not a relative one: the recomputed moment
+            # then holds the bound to a few of those spacings times the coefficients
+            assert moment <= margin * lim * (1 + 1e-9) + SUBNORMAL_SLACK
             if bound < 0.5:
-                assert moment == pytest.approx(margin * lim, rel=1e-9)
+                assert moment == pytest.approx(margin * lim, rel=1e-9, abs=SUBNORMAL_SLACK)
         else:
             assert bound == 0.5
 
