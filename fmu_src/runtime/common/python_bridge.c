@@ -76,7 +76,13 @@ struct BridgeSlave {
     int fmi;                /* 0: an FMI 2.0 front-end, 1: FMI 3.0 (names in messages) */
 };
 
-static PyObject *helpers = NULL;   /* dict of the helper functions below */
+/* The helper functions below, as a dict, made by the first bridge_create of this
+ * library's life and released by the bridge_destroy of its last slave: a host that
+ * unloads the FMU (fmpy's freeInstance) unloads this library, whose statics are then
+ * gone, so what they held must be released before (else a dict and two functions per
+ * load stay in the interpreter). Both counters change only under the GIL. */
+static PyObject *helpers = NULL;
+static long live_slaves = 0;
 static int (*is_finalizing)(void) = NULL;
 
 static const char *HELPER_CODE =
@@ -211,7 +217,7 @@ static int make_helpers(char *err, size_t errlen)
     if (d && b && PyDict_SetItemString(d, "__builtins__", b) == 0)
         code = Py_CompileString(HELPER_CODE, "<auvfmu bridge>", Py_file_input);
     if (code) r = PyEval_EvalCode(code, d, d);
-    if (r && !helpers) {      /* another thread may have made them meanwhile: keep one */
+    if (r && !helpers) {      /* the helper code released the GIL: keep one */
         helpers = d;
         d = NULL;
     } else if (!r) {
@@ -222,6 +228,18 @@ static int make_helpers(char *err, size_t errlen)
     Py_XDECREF(code);
     Py_XDECREF(d);
     return helpers ? 0 : -1;
+}
+
+/* Release the helpers (GIL held): clear the dict first, since its functions refer to it
+ * as their globals (a cycle only the garbage collector would break). */
+static void release_helpers(void)
+{
+    PyObject *d = helpers;
+    helpers = NULL;
+    if (d) {
+        PyDict_Clear(d);
+        Py_DECREF(d);
+    }
 }
 
 typedef struct {               /* PyStatus, the same in CPython 3.8 to 3.13 */
@@ -303,6 +321,11 @@ static BridgeSlave *bridge_create(const char *bundle_dir, const char *package,
     s->fmi = fmi_version == 3 ? 1 : 0;
     s->log = log;
     s->env = env;
+    char why[200];
+    if (make_helpers(why, sizeof why) != 0) {   /* released with the last slave: again */
+        log_to(log, env, BRIDGE_ERROR, "logStatusError", why);
+        goto fail;
+    }
     PyObject *load = PyDict_GetItemString(helpers, "load");   /* borrowed */
     mod = PyObject_CallFunction(load, "ss", package, bundle_dir);
     if (!mod) { log_exception(log, env, "importing the FMU's Python code failed"); goto fail; }
@@ -343,6 +366,7 @@ static BridgeSlave *bridge_create(const char *bundle_dir, const char *package,
     *values = s->values;
     *n = s->n;
     *table = s->table;
+    live_slaves++;
     PyGILState_Release(g);
     return s;
 fail:
@@ -352,6 +376,7 @@ fail:
     Py_XDECREF(tab);
     Py_XDECREF(factory);
     Py_XDECREF(mod);
+    if (live_slaves == 0) release_helpers();
     PyGILState_Release(g);
     if (s) {
         /* release what was made; the buffer only once no view can reach it */
@@ -470,6 +495,7 @@ static void bridge_destroy(BridgeSlave *s)
         Py_CLEAR(s->raw_view);
         Py_CLEAR(s->messages);
         Py_CLEAR(s->obj);
+        if (--live_slaves == 0) release_helpers();
         PyGILState_Release(g);
     }
     /* while the interpreter is finalizing, its objects are left to it and the
