@@ -317,6 +317,7 @@ static BridgeSlave *bridge_create(const char *bundle_dir, const char *package,
     PyGILState_STATE g = PyGILState_Ensure();
     BridgeSlave *s = calloc(1, sizeof(BridgeSlave));
     PyObject *mod = NULL, *factory = NULL, *tab = NULL, *r = NULL;
+    int counted = 0;
     if (!s) goto fail;
     s->fmi = fmi_version == 3 ? 1 : 0;
     s->log = log;
@@ -326,6 +327,10 @@ static BridgeSlave *bridge_create(const char *bundle_dir, const char *package,
         log_to(log, env, BRIDGE_ERROR, "logStatusError", why);
         goto fail;
     }
+    /* counted from here: importing and creating release the GIL, and a slave freed
+     * meanwhile on another thread must not release the helpers this one is using */
+    live_slaves++;
+    counted = 1;
     PyObject *load = PyDict_GetItemString(helpers, "load");   /* borrowed */
     mod = PyObject_CallFunction(load, "ss", package, bundle_dir);
     if (!mod) { log_exception(log, env, "importing the FMU's Python code failed"); goto fail; }
@@ -366,7 +371,6 @@ static BridgeSlave *bridge_create(const char *bundle_dir, const char *package,
     *values = s->values;
     *n = s->n;
     *table = s->table;
-    live_slaves++;
     PyGILState_Release(g);
     return s;
 fail:
@@ -376,7 +380,7 @@ fail:
     Py_XDECREF(tab);
     Py_XDECREF(factory);
     Py_XDECREF(mod);
-    if (live_slaves == 0) release_helpers();
+    if (counted && --live_slaves == 0) release_helpers();
     PyGILState_Release(g);
     if (s) {
         /* release what was made; the buffer only once no view can reach it */
