@@ -9,18 +9,24 @@ first-order lag ``T_thruster``, evaluated exactly at every Runge-Kutta stage);
 ``X_applied M_applied N_applied`` are the mean force it applied over the step
 (the impulse / h). In initialization mode they are the force applied at ``t0``:
 the saturated command input without lag; with a lag, its state at ``t0``, 0
-(thrusters at rest). The lag's state ``a(t_k)`` is part of the FMU state. A non-finite input, a Runge-Kutta
-step above :data:`H_MAX_SUBSTEP` or a non-finite state after the step makes
-``doStep`` return ``fmi2Discard`` with an error log line naming it (state
-kept); invalid parameters fail ``fmi2ExitInitializationMode`` (``fmi2Error``)
+(thrusters at rest). The lag's state ``a(t_k)`` is part of the FMU state. A non-finite input or a Runge-Kutta
+step above :data:`H_MAX_SUBSTEP` makes ``doStep`` return ``fmi2Discard`` with an
+error log line naming it (state kept; the master may retry). A step whose end
+state is not finite or has ``|theta| >=`` :data:`auvplant.interface.PITCH_LIMIT`
+(the pitch singularity of (2), ``pi/2 - 1e-3``) is rejected as well, state kept,
+and the plant cannot continue: ``fmi2Discard`` with
+``fmi2GetBooleanStatus(fmi2Terminated)`` true (FMI 3.0: ``fmi3Discard`` with
+``terminateSimulation`` true) and an error log line naming the step's time, the
+pitch or the non-finite components it reached and the state kept. Invalid parameters fail ``fmi2ExitInitializationMode`` (``fmi2Error``)
 with a message naming them.
 """
 from dataclasses import asdict
 import math
 
-from fmislave import Model, StepRejected, TableSlave
-from auvplant.interface import (PLANT_INPUTS, PLANT_OUTPUTS, PLANT_PARAMETERS, STATE_NAMES,
-                                PlantParams, actuator_of, validate_plant_params, vehicle_of)
+from fmislave import CannotContinue, Model, StepRejected, TableSlave
+from auvplant.interface import (PITCH_LIMIT, PLANT_INPUTS, PLANT_OUTPUTS, PLANT_PARAMETERS,
+                                STATE_NAMES, PlantParams, actuator_of, validate_plant_params,
+                                vehicle_of)
 from auvplant.plant import Plant
 
 #: Largest Runge-Kutta step h / n_substeps [s] (well inside RK4's stability
@@ -66,13 +72,12 @@ class _Stepper:
         try:
             plant.t = t
             state = plant.step(X, M, N, h, (e1, e2, e3, e4, e5))
-            finite = math.isfinite(sum(state))
+            usable = math.isfinite(sum(state)) and abs(state[3]) < PITCH_LIMIT
         except (ArithmeticError, ValueError):
-            finite = False
-        if not finite:
+            state, usable = None, False
+        if not usable:
             plant.t, plant.state, act.applied, act.mean = old
-            raise StepRejected(f"the vehicle state became non-finite (inputs X = {X!r}, "
-                               f"M = {M!r}, N = {N!r})")
+            raise CannotContinue(_stop_reason(state, old[1], t, h, (X, M, N)))
         d = plant.disturbance()
         return (*state, d[0] + e1, d[1] + e2, d[2] + e3, d[3] + e4, d[4] + e5,
                 *plant.actuator.mean)
@@ -83,6 +88,26 @@ class _Stepper:
     def state(self):
         return {"params": asdict(self.params), "t": self.plant.t, "state": list(self.plant.state),
                 "applied": list(self.plant.actuator.applied)}
+
+
+def _state_text(state):
+    return ", ".join(f"{n} = {x:.6g}" for n, x in zip(STATE_NAMES, state))
+
+
+def _stop_reason(reached, kept, t, h, command):
+    """The log text of a step the plant cannot take: what the end state ``reached``
+    (None: the integration failed) has, and the state ``kept`` at ``t``."""
+    X, M, N = command
+    if reached is not None and all(math.isfinite(x) for x in reached):
+        what = (f"pitch reached the singularity abs(theta) = pi/2 of (2): theta = "
+                f"{reached[3]:.7f} rad at t = {t + h:.6g} s, abs(theta) >= pi/2 - 1e-3 = "
+                f"{PITCH_LIMIT:.7f} rad")
+    else:
+        bad = ("" if reached is None else " (" + ", ".join(
+            f"{n} = {x!r}" for n, x in zip(STATE_NAMES, reached) if not math.isfinite(x)) + ")")
+        what = f"the vehicle state became non-finite at t = {t + h:.6g} s{bad}"
+    return (f"{what}; inputs X = {X!r}, M = {M!r}, N = {N!r}; state at t = {t:.6g} s kept: "
+            f"{_state_text(kept)}")
 
 
 def _make(params, t0):

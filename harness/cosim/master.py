@@ -35,6 +35,8 @@ from pathlib import Path
 
 import numpy as np
 
+from auvplant.interface import PITCH_LIMIT
+
 from ..cases import CASES, METHODS, PRESETS, SELECTORS, STATE_NAMES, method_name, selector_value
 from .fmu import FMUError, Slave
 
@@ -62,8 +64,10 @@ SCHEMES = ("gauss-seidel", "jacobi", "jacobi-zero-start")
 
 #: A run stops as diverged when the position error exceeds this [m] ...
 MAX_POSITION_ERROR = 1000.0
-#: ... or the pitch reaches the singularity of (2), |theta| = pi/2.
-MAX_PITCH = 0.5 * math.pi - 1e-3
+#: ... or the pitch reaches the singularity of (2), |theta| = pi/2 (less 1e-3 rad: the
+#: plant's own limit, :data:`auvplant.interface.PITCH_LIMIT`, at which its doStep
+#: rejects the step and asks to terminate: the run then stops at the same step).
+MAX_PITCH = PITCH_LIMIT
 
 #: Largest communication step accepted [s]: the filter constants are 0.1 s and the
 #: plant's RK4 step is h; beyond 1 s a run is meaningless (and fails inside the FMUs).
@@ -506,6 +510,8 @@ class CoSimulation:
                         p.fail(SET, st)
                 st = p_step(pc, t, h, 1)
                 if st > 1:
+                    if st == 2 and p.terminated():   # row k is complete: k + 1 rows
+                        return "diverged", p.stop_reason(t), k + 1
                     p.fail(f"{STEP}(t={t!r}, h={h!r})", st)
                 st = r_step(rc, t, h, 1)
                 if st > 1:
@@ -538,6 +544,8 @@ _GET_SET3 = ctypes.PYFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ct
 _DO_STEP3 = ctypes.PYFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_double,
                              ctypes.c_bool, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p,
                              ctypes.c_void_p)
+_BOOL_STATUS = ctypes.PYFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_int, ctypes.c_void_p)
+_FMI2_TERMINATED = 3        # fmi2StatusKind fmi2Terminated
 _STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
 
 
@@ -547,7 +555,7 @@ class _Raw:
     plain addresses (no per-call allocation), failing with the messages of
     :meth:`harness.cosim.fmu.Slave._call`. The FMI 3.0 functions are called with the
     FMI 2.0 calls' arguments (nValues = nValueReferences; fmi3DoStep's outputs into
-    preallocated flags, which the master does not read: the FMUs never set them)."""
+    preallocated flags; the master reads terminateSimulation only after a discard)."""
 
     def __init__(self, slave):
         self.slave = slave
@@ -571,6 +579,22 @@ class _Raw:
             self.step = lambda comp, t, h, no_set: step(comp, t, h, no_set, e, ts, er, last)
         comp = slave.fmu.component
         self.comp = comp.value if isinstance(comp, ctypes.c_void_p) else comp
+
+    def terminated(self):
+        """Whether the FMU asked to terminate with its last discarded step
+        (fmi2GetBooleanStatus(fmi2Terminated); FMI 3.0: fmi3DoStep's terminateSimulation)."""
+        if self.slave.fmi == 3:
+            return bool(self._flags[1])
+        value = ctypes.c_int(0)
+        fn = _BOOL_STATUS(ctypes.cast(self.slave.fmu.dll.fmi2GetBooleanStatus, ctypes.c_void_p).value)
+        return fn(self.comp, _FMI2_TERMINATED, ctypes.addressof(value)) == 0 and bool(value.value)
+
+    def stop_reason(self, t):
+        """The reason of a terminal discard of the step from ``t`` for a run's message: the
+        FMU's log line after "cannot continue: " (fmislave), up to its first ';'."""
+        text = next((m for st, _, m in reversed(self.slave.messages) if st in ("error", "fatal")), "")
+        reason = text.split("cannot continue: ", 1)[-1].split(";", 1)[0]
+        return f"{reason} ({self.slave.name} rejected the step from t = {t:.2f} s and stopped)"
 
     def fail(self, what, status):
         label = _STATUS[status] if 0 <= status < len(_STATUS) else "illegal return code"

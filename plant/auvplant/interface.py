@@ -25,7 +25,16 @@ __all__ = ["Variable", "SCENARIO_CHOICES", "MAX_SUBSTEPS", "ACTUATOR_PARAMETERS"
            "TRAJECTORY_OUTPUTS", "STATE_NAMES", "VEHICLE_DOC", "CASE_INITIAL_STATES",
            "params_class", "PlantParams", "TrajectoryParams", "plant_parameter_problem",
            "trajectory_parameter_problem", "validate_plant_params", "validate_trajectory_params",
-           "vehicle_of", "actuator_of"]
+           "vehicle_of", "actuator_of", "PITCH_LIMIT"]
+
+#: The plant stops at the pitch singularity of the kinematics (2): a step whose
+#: end state has ``|theta| >= PITCH_LIMIT`` [rad] is rejected and the FMU cannot
+#: continue (SPEC section 6). The margin 1e-3 rad below pi/2 is where
+#: ``1 / cos(theta)`` in (2) reaches 1000: the yaw and depth kinematics are then
+#: no longer resolved by the plant's RK4 step. It is the harness's stopping rule
+#: too (``harness.cosim.master.MAX_PITCH`` is this value), so a run the harness
+#: stops ends at the same step with or without the plant's own check.
+PITCH_LIMIT = 0.5 * math.pi - 1e-3
 
 #: Initial states of SPEC section 5 (case -> state in STATE_NAMES order).
 CASE_INITIAL_STATES = {

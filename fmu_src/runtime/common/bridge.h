@@ -23,10 +23,14 @@
 
 #include <stddef.h>
 
-#define BRIDGE_ABI_VERSION 3
+#define BRIDGE_ABI_VERSION 4
 
 /* statuses returned by bridge calls (same numbers as fmi2Status and fmi3Status) */
 enum { BRIDGE_OK = 0, BRIDGE_WARNING = 1, BRIDGE_DISCARD = 2, BRIDGE_ERROR = 3 };
+/* CALL_DO_STEP only, not an FMI status: the model rejected the step (state kept)
+ * and cannot continue; the front-end returns fmi2Discard with fmi2Terminated true
+ * (fmi3Discard with terminateSimulation = fmi3True) */
+enum { BRIDGE_DISCARD_TERMINAL = 5 };
 
 /* what bridge_call runs (methods of the Python slave object) */
 enum {

@@ -374,7 +374,7 @@ fail:
     return NULL;
 }
 
-static int status_of(BridgeSlave *s, PyObject *r, const char *what)
+static int status_of(BridgeSlave *s, PyObject *r, const char *what, int do_step)
 {
     long st = BRIDGE_OK;
     if (!r) {
@@ -383,7 +383,8 @@ static int status_of(BridgeSlave *s, PyObject *r, const char *what)
     }
     if (r != Py_None) {
         st = PyLong_AsLong(r);
-        if (PyErr_Occurred() || st < BRIDGE_OK || st > BRIDGE_DISCARD) {
+        if (PyErr_Occurred()
+            || !((st >= BRIDGE_OK && st <= BRIDGE_DISCARD) || (do_step && st == BRIDGE_DISCARD_TERMINAL))) {
             PyErr_Clear();
             log_to(s->log, s->env, BRIDGE_ERROR, "logStatusError",
                    "the slave returned an invalid status");
@@ -411,7 +412,7 @@ static int bridge_call(BridgeSlave *s, int what, double a, double b, int flag)
     } else {
         r = PyObject_CallMethod(s->obj, METHODS[what], NULL);
     }
-    int st = status_of(s, r, FMI_NAMES[s->fmi][what]);
+    int st = status_of(s, r, FMI_NAMES[s->fmi][what], what == CALL_DO_STEP);
     drain(s);
     PyGILState_Release(g);
     return st;
@@ -445,7 +446,7 @@ static int bridge_set_state(BridgeSlave *s, const char *data, size_t size)
     PyGILState_STATE g = PyGILState_Ensure();
     PyObject *b = PyBytes_FromStringAndSize(data, (Py_ssize_t)size);
     PyObject *r = b ? PyObject_CallMethod(s->obj, "set_state", "O", b) : NULL;
-    int st = status_of(s, r, FMI_SET_STATE[s->fmi]);
+    int st = status_of(s, r, FMI_SET_STATE[s->fmi], 0);
     Py_XDECREF(b);
     drain(s);
     PyGILState_Release(g);

@@ -39,9 +39,14 @@
  * initialisation) returns fmi2Error and puts the instance into the Error
  * state, from which fmi2Reset, fmi2SetFMUstate, fmi2GetXXX and
  * fmi2FreeInstance remain; a step the model rejects (fmi2Discard) leaves its
- * state and outputs as they were, puts the instance into StepFailed (no
- * terminate request: fmi2GetBooleanStatus(fmi2Terminated) is false), and
- * fmi2SetFMUstate or fmi2Reset make it step again. fmi2Fatal is never
+ * state and outputs as they were, puts the instance into StepFailed, and
+ * fmi2SetFMUstate or fmi2Reset make it step again. When the model cannot
+ * continue from its state (the plant at the pitch singularity, a non-finite
+ * state), the fmi2Discard comes with a terminate request:
+ * fmi2GetBooleanStatus(fmi2Terminated) is then true (FMI 2.0 section 4.2.3: the
+ * slave wants to terminate the simulation; fmi2LastSuccessfulTime is the time it
+ * stopped at) until fmi2SetFMUstate or fmi2Reset; after any other discard it is
+ * false. fmi2Fatal is never
  * returned. Nothing runs at process exit; an interpreter this layer started is
  * never finalised.
  *
@@ -131,6 +136,7 @@ typedef struct {
     int stop_defined;
     double stop_time;
     int inputs_dirty, params_dirty;
+    int terminal;               /* the model asked to terminate (fmi2Terminated) */
     size_t n;
     double *values;             /* owned by the bridge slave */
     const unsigned char *table; /* 3 n bytes: type r/i, causality i/o/p, variability c/f/t */
@@ -510,6 +516,7 @@ fmi2Status fmi2Reset(fmi2Component comp)
     int st = c->bridge->call(c->slave, CALL_RESET, 0.0, 0.0, 0);
     if (st >= BRIDGE_ERROR) return model_status(c, st);
     c->state = Instantiated;
+    c->terminal = 0;
     c->time = c->start_time = 0.0;
     c->stop_defined = 0;
     c->inputs_dirty = c->params_dirty = 1;
@@ -639,7 +646,9 @@ fmi2Status fmi2GetFMUstate(fmi2Component comp, fmi2FMUstate *FMUstate)
 fmi2Status fmi2SetFMUstate(fmi2Component comp, fmi2FMUstate FMUstate)
 {
     ENTER("fmi2SetFMUstate", MASK_FMUstate)
-    return states_set(c, "fmi2SetFMUstate", FMUstate) ? fmi2Error : fmi2OK;
+    if (states_set(c, "fmi2SetFMUstate", FMUstate)) return fmi2Error;
+    c->terminal = 0;
+    return fmi2OK;
 }
 
 fmi2Status fmi2FreeFMUstate(fmi2Component comp, fmi2FMUstate *FMUstate)
@@ -725,8 +734,9 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real t, fmi2Real h,
         return fmi2Error;
     }
     int st = c->bridge->call(c->slave, CALL_DO_STEP, t, h, c->params_dirty);
-    if (st == BRIDGE_DISCARD) {
+    if (st == BRIDGE_DISCARD || st == BRIDGE_DISCARD_TERMINAL) {
         c->state = StepFailed;
+        c->terminal = st == BRIDGE_DISCARD_TERMINAL;
         return fmi2Discard;
     }
     if (st >= BRIDGE_ERROR) return model_status(c, st);
@@ -778,7 +788,7 @@ fmi2Status fmi2GetBooleanStatus(fmi2Component comp, const fmi2StatusKind s, fmi2
 {
     ENTER("fmi2GetBooleanStatus", MASK_GetStatus)
     if (s == fmi2Terminated && value) {
-        *value = fmi2False;   /* the FMU never asks the master to stop */
+        *value = c->terminal ? fmi2True : fmi2False;   /* the model cannot continue */
         return fmi2OK;
     }
     return status_unavailable(c, "fmi2GetBooleanStatus", s);

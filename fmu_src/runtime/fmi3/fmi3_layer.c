@@ -26,10 +26,14 @@
  *   functions of model exchange, scheduled execution, event mode, clocks,
  *   configuration mode and derivatives return fmi3Error with a log line.
  *
- * fmi3DoStep runs synchronously and never asks for events or termination:
- * eventHandlingNeeded = terminateSimulation = earlyReturn = false, and
- * lastSuccessfulTime is the FMU's time after the call (the end of the step,
- * or the unchanged time after fmi3Discard).
+ * fmi3DoStep runs synchronously and never asks for events or an early return:
+ * eventHandlingNeeded = earlyReturn = false, and lastSuccessfulTime is the
+ * FMU's time after the call (the end of the step, or the unchanged time after
+ * fmi3Discard). terminateSimulation is true only with an fmi3Discard after
+ * which the model cannot continue from its state (the plant at the pitch
+ * singularity, a non-finite state): the FMU cannot go on and the importer
+ * should end the simulation (fmi3Terminate); after any other discard it is
+ * false and the importer may retry (fmi3SetFMUState).
  *
  * Threading (FMI 3.0): one instance must not be called from two threads at
  * once; different instances, of this FMU or others, may be called from
@@ -763,8 +767,9 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 t, fmi3Float64 h,
         return fmi3Error;
     }
     int st = c->bridge->call(c->slave, CALL_DO_STEP, t, h, c->params_dirty);
-    if (st == BRIDGE_DISCARD) {
+    if (st == BRIDGE_DISCARD || st == BRIDGE_DISCARD_TERMINAL) {
         c->state = StepDiscarded;
+        if (terminateSimulation && st == BRIDGE_DISCARD_TERMINAL) *terminateSimulation = fmi3True;
         return fmi3Discard;
     }
     if (st >= BRIDGE_ERROR) return model_status(c, st);

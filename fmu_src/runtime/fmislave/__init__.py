@@ -7,7 +7,7 @@ the C layer drives (:class:`fmislave.slave.TableSlave`). Standard library
 only: this package runs inside the FMUs.
 """
 __all__ = ["Variable", "params_class", "choices_text", "ModelError", "StepRejected",
-           "TableSlave", "Model"]
+           "CannotContinue", "TableSlave", "Model"]
 
 from .variables import Variable, choices_text, params_class
-from .slave import Model, ModelError, StepRejected, TableSlave
+from .slave import CannotContinue, Model, ModelError, StepRejected, TableSlave

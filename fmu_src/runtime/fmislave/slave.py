@@ -8,7 +8,8 @@ gives it the value buffer of all variables (a memoryview of doubles, value
 reference = index; Integer values are exact doubles) and calls:
 
 ================================  ==========================================
-C call                            method (returns 0 ok, 1 warning, 2 discard)
+C call                            method (returns 0 ok, 1 warning, 2 discard,
+                                  do_step also 5 terminal discard)
 ================================  ==========================================
 fmi2SetupExperiment               :meth:`TableSlave.setup_experiment`
 fmi2EnterInitializationMode       :meth:`TableSlave.enter_initialization_mode`
@@ -28,7 +29,11 @@ A :class:`ModelError` (invalid parameters, a corrupted state) reaches the host
 as fmi2Error with its message; any other exception as fmi2Error with its
 traceback; a step the model rejects (``ValueError``/``ArithmeticError`` from
 the stepper, e.g. a NaN input) as fmi2Discard with its message, the model's
-state and outputs kept. Log lines are queued in :attr:`TableSlave.messages`
+state and outputs kept. A :class:`CannotContinue` from the stepper (the model has
+reached a state it cannot step from, e.g. the plant's pitch singularity) is a
+terminal discard (:data:`TERMINAL_DISCARD`): fmi2Discard with
+``fmi2GetBooleanStatus(fmi2Terminated)`` true, fmi3Discard with
+``terminateSimulation = fmi3True``, state and outputs kept as well. Log lines are queued in :attr:`TableSlave.messages`
 as ``(status, category, text)``; the C layer forwards them.
 """
 from array import array
@@ -37,9 +42,13 @@ import json
 import math
 import struct
 
-__all__ = ["Model", "TableSlave", "ModelError", "StepRejected", "OK", "WARNING", "DISCARD"]
+__all__ = ["Model", "TableSlave", "ModelError", "StepRejected", "CannotContinue", "OK", "WARNING",
+           "DISCARD", "TERMINAL_DISCARD"]
 
 OK, WARNING, DISCARD, ERROR = 0, 1, 2, 3
+#: do_step only: a discard after which the model cannot continue (not an FMI status;
+#: the C layer returns fmi2Discard / fmi3Discard and records the terminate request)
+TERMINAL_DISCARD = 5
 STATE_FORMAT = "auvfmu-model-state"
 STATE_VERSION = 1
 
@@ -53,7 +62,14 @@ class ModelError(ValueError):
 
 
 class StepRejected(ValueError):
-    """The model cannot take this step (fmi2Discard); state and outputs are kept."""
+    """The model cannot take this step (fmi2Discard); state and outputs are kept.
+    The host may retry (e.g. a smaller step, other inputs)."""
+
+
+class CannotContinue(StepRejected):
+    """The model cannot take this step and cannot go on from its state (fmi2Discard
+    with fmi2Terminated true, FMI 2.0 section 4.2.3; fmi3Discard with
+    ``terminateSimulation`` true, FMI 3.0 ``fmi3DoStep``); state and outputs are kept."""
 
 
 @dataclass(frozen=True)
@@ -229,6 +245,10 @@ class TableSlave:
                 self.log(WARNING, w)
         try:
             y = stepper.step(self._inputs.unpack_from(self._raw, 0), t, h)
+        except CannotContinue as e:
+            self.log(ERROR, f"doStep at t = {t!r} with h = {h!r} rejected, outputs and state kept; "
+                            f"the simulation cannot continue: {e}")
+            return TERMINAL_DISCARD
         except (ValueError, ArithmeticError) as e:
             self.log(ERROR, f"doStep at t = {t!r} with h = {h!r} rejected, outputs and state kept: {e}")
             return DISCARD
