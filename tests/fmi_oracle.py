@@ -18,7 +18,15 @@ What the oracle knows about each model is kept to a short table per FMU
 (:data:`MODELS`): the few parameters the fuzzer sets, their valid values
 (from SPEC section 6 and the models' documented bounds) and when a step is
 rejected (non-finite inputs; ``h`` outside the controller's [1e-6, 1] s or
-above ``n_substeps * 1 s`` for the plant). Value references, types,
+above ``n_substeps * 1 s`` for the plant). The plant's terminal discard (a step
+ending at ``|theta| >= pi/2 - 1e-3`` or in a non-finite state: fmi2Discard with
+``fmi2GetBooleanStatus(fmi2Terminated)`` true, fmi3Discard with
+``terminateSimulation`` true) depends on the vehicle's motion, which the oracle
+does not integrate: the machine models its flag (:attr:`Machine.terminal`, set
+by a terminal discard, cleared by fmi2Reset and fmi2SetFMUstate as in the C
+layer), and ``ModelFacts.stops`` predicts it where it is certain (never, for the
+fuzzer's domains: theta0 <= 0.3 rad; measured: no terminal discard in 40 examples
+of 20 cases). ``tests/test_failure.py`` tests it on the FMUs. Value references, types,
 causalities and variabilities come from ``modelDescription.xml``.
 
 :meth:`Oracle.plan` turns an abstract operation (drawn by hypothesis) into a
@@ -120,6 +128,7 @@ class ModelFacts:
     rejects: object                      # (inputs, params, h) -> bool: fmi2Discard
     domains: dict                        # variable name -> values the fuzzer sets
     input_domain: object = None          # input name -> values
+    stops: object = lambda u, p, h: False   # (inputs, params, h) -> bool: terminal discard
 
 
 MODELS = {
@@ -229,6 +238,7 @@ class Machine:
     stop_time: float = 0.0
     inputs_dirty: bool = True
     params_dirty: bool = True
+    terminal: bool = False       # the model asked to terminate (fmi2Terminated)
     values: dict = field(default_factory=dict)       # vr -> value (inputs and parameters)
 
 
@@ -408,10 +418,12 @@ class Oracle:
                 return Expect(DISCARD, log=True, value=self._step_outputs())
             if facts.warns(p):
                 self.warned = True
-        if facts.rejects(self._inputs(), p, h):
+        stops = facts.stops(self._inputs(), p, h)
+        if stops or facts.rejects(self._inputs(), p, h):
             m.state = STEP_FAILED
+            m.terminal = stops
             self.warned = False          # a rejected step reports Discard, not a warning later
-            return Expect(DISCARD, log=True, value=self._step_outputs())
+            return Expect(DISCARD, log=True, value=self._step_outputs(stops))
         m.time = t + h
         m.inputs_dirty = m.params_dirty = False
         if self.warned:
@@ -419,10 +431,10 @@ class Oracle:
             return Expect(WARNING, log=self._logs(WARNING), value=self._step_outputs())
         return Expect(OK, value=self._step_outputs())
 
-    def _step_outputs(self):
+    def _step_outputs(self, terminate=False):
         """FMI 3.0: fmi3DoStep's eventHandlingNeeded, terminateSimulation, earlyReturn
         and lastSuccessfulTime (FMI 2.0: nothing)."""
-        return [0, 0, 0, self.m.time] if self.fmi == 3 else None
+        return [0, int(terminate), 0, self.m.time] if self.fmi == 3 else None
 
     def status(self, fn, kind):
         if not self._allowed(MASK["status"]):
@@ -430,7 +442,7 @@ class Oracle:
         if fn == "fmi2GetRealStatus" and kind == LAST_SUCCESSFUL_TIME:
             return Expect(OK, value=[self.m.time])
         if fn == "fmi2GetBooleanStatus" and kind == TERMINATED_KIND:
-            return Expect(OK, value=[0])
+            return Expect(OK, value=[int(self.m.terminal)])
         return Expect(DISCARD, log=self._logs(DISCARD))
 
     def set_debug_logging(self, on, cats):
@@ -463,7 +475,7 @@ class Oracle:
         snap = self.slots.get(slot)
         if snap is None or snap is CORRUPT:
             return self._err()
-        self.m = replace(snap, values=dict(snap.values))
+        self.m = replace(snap, values=dict(snap.values), terminal=False)
         return Expect(OK)
 
     def free_state(self, slot):

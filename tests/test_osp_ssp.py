@@ -145,8 +145,15 @@ def test_libcosim_equals_harness_jacobi(sim, case, method):
     lc = run_libcosim(spec, BUILD)
     ref = sim.run(spec)
     assert lc.status == ref.status
-    assert len(lc.data) == len(ref.data) > 0
-    assert _diff(lc.data, ref.data) <= TOL
+    # a run the plant stops (case 2 NTSMC: its terminal fmi2Discard at the pitch
+    # singularity) ends in libcosim with the failed step, which has no row: the
+    # controller's outputs of that step are not recorded; the harness keeps it
+    stopped = "plant rejected the step" in ref.message
+    assert stopped == (case == 2 and method == "NTSMC")
+    assert len(lc.data) == len(ref.data) - stopped > 0
+    assert _diff(lc.data, ref.data[:len(lc.data)]) <= TOL
+    if stopped:
+        assert lc.message == ref.message and "pitch reached the singularity" in lc.message
 
 
 def test_methods_selectable_in_libcosim_differ(sim):

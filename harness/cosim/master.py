@@ -523,6 +523,15 @@ class CoSimulation:
         return "ok", "", n
 
 
+def stop_reason(log_text, name, t):
+    """A run's message when FMU ``name`` rejected the step from ``t`` [s] and asked to
+    terminate: the reason in its log line ``log_text`` (fmislave's "... cannot continue:
+    REASON; details"), e.g. the plant's "pitch reached the singularity ...", and who
+    stopped the run."""
+    reason = log_text.split("cannot continue: ", 1)[-1].split(";", 1)[0].strip()
+    return f"{reason or 'the FMU cannot continue'} ({name} rejected the step from t = {t:.2f} s and stopped)"
+
+
 def applied_connected(ctl_vars, plant_vars):
     """Whether the harness connects ``X_applied M_applied N_applied`` plant -> controller:
     when both FMUs have them (plant outputs, controller inputs)."""
@@ -590,11 +599,9 @@ class _Raw:
         return fn(self.comp, _FMI2_TERMINATED, ctypes.addressof(value)) == 0 and bool(value.value)
 
     def stop_reason(self, t):
-        """The reason of a terminal discard of the step from ``t`` for a run's message: the
-        FMU's log line after "cannot continue: " (fmislave), up to its first ';'."""
+        """:func:`stop_reason` of this FMU's last error line, for the step from ``t``."""
         text = next((m for st, _, m in reversed(self.slave.messages) if st in ("error", "fatal")), "")
-        reason = text.split("cannot continue: ", 1)[-1].split(";", 1)[0]
-        return f"{reason} ({self.slave.name} rejected the step from t = {t:.2f} s and stopped)"
+        return stop_reason(text, self.slave.name, t)
 
     def fail(self, what, status):
         label = _STATUS[status] if 0 <= status < len(_STATUS) else "illegal return code"

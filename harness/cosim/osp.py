@@ -23,7 +23,10 @@ starts with ``tau_0`` of the controller's initialization mode, as the
 harness's ``jacobi`` scheme does. Times are integer nanoseconds in libcosim:
 the communication step must be a whole number of nanoseconds.
 """
+import contextlib
 import math
+import os
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -182,6 +185,45 @@ def _quiet():
     log_output_level(CosimLogLevel.ERROR)
 
 
+class LibcosimStopped(RuntimeError):
+    """libcosim stopped before the end (an FMU's doStep failed, e.g. the plant's
+    terminal fmi2Discard at the pitch singularity). ``data``: the rows completed
+    (:func:`record`'s columns; row ``k`` needs the controller's step from ``t_k``,
+    so the step that failed has no row), ``time``: libcosim's time [s] when it
+    stopped (the start of the failed step)."""
+
+    def __init__(self, msg, data, stop_time):
+        super().__init__(msg)
+        self.data = data
+        self.time = stop_time
+
+
+@contextlib.contextmanager
+def _console_copy():
+    """Copy what is written to file descriptors 1 and 2 while the block runs
+    (libcosim's log goes to the console, with the FMUs' log lines); it still
+    reaches the console afterwards. Yields a list that holds the text after the block."""
+    out = []
+    for f in (sys.stdout, sys.stderr):
+        f.flush()
+    with tempfile.TemporaryFile() as tmp:
+        saved = [os.dup(fd) for fd in (1, 2)]
+        for fd in (1, 2):
+            os.dup2(tmp.fileno(), fd)
+        try:
+            yield out
+        finally:
+            for f in (sys.stdout, sys.stderr):
+                f.flush()
+            for fd, old in zip((1, 2), saved):
+                os.dup2(old, fd)
+                os.close(old)
+            tmp.seek(0)
+            raw = tmp.read()
+            os.write(1, raw)
+            out.append(raw.decode(errors="replace"))
+
+
 def _slave_refs(execution, index):
     return {v.name.decode(): v.reference for v in execution.slave_variables(index)}
 
@@ -206,9 +248,14 @@ def record(execution, n, h):
         for r in refs[inst]:
             observer.start_time_series(index[inst], r, CosimVariableType.REAL)
     ok = execution.simulate_until(target_time=round(n * h * 1e9))
+    done = n
     if not ok:
         from libcosimpy._internal import get_last_error_message
-        raise RuntimeError(f"libcosim stopped: {get_last_error_message()}")
+        error = get_last_error_message()
+        # the steps libcosim completed: plant samples 0..m give the rows 0..m-1
+        _, steps, _ = observer.time_series_real_samples(index["plant"], refs["plant"][0],
+                                                        from_step=1, sample_count=n)
+        done = len(steps)
     cols = {}
     for inst, _ in wanted:
         series = []
@@ -219,19 +266,24 @@ def record(execution, n, h):
             t0, s0, v0 = observer.time_series_real_samples(index[inst], r, from_step=0,
                                                            sample_count=2)
             ts, steps, values = observer.time_series_real_samples(index[inst], r, from_step=1,
-                                                                  sample_count=n)
+                                                                  sample_count=done)
             first = [i for i, s in enumerate(s0) if s == 0]
-            if not first or list(steps) != list(range(1, n + 1)):
+            if not first or list(steps) != list(range(1, done + 1)):
                 raise RuntimeError(f"libcosim recorded steps {list(s0)} + {list(steps)[:3]}... "
-                                   f"of {inst}, expected 0..{n}")
+                                   f"of {inst}, expected 0..{done}")
             series.append([v0[first[0]], *values])
             times = [t0[first[0]], *ts]
         cols[inst] = np.array(series, dtype=float).T
         if inst == "plant":
             t_ns = np.asarray(times, dtype=np.int64)
     # rows: plant/trajectory at step k (t_k), controller at step k + 1 (its doStep(t_k))
-    t = t_ns[:n] / 1e9
-    return np.column_stack([t, cols["plant"][:n], cols["trajectory"][:n], cols["controller"][1:]])
+    m = min(n, done)
+    t = t_ns[:m] / 1e9
+    data = np.column_stack([t, cols["plant"][:m], cols["trajectory"][:m], cols["controller"][1:]])
+    if not ok:
+        stop = t_ns[-1] / 1e9
+        raise LibcosimStopped(f"libcosim stopped at t = {stop:.6g} s: {error}", data, stop)
+    return data
 
 
 def run_libcosim(spec, fmu_dir="build"):
@@ -239,12 +291,16 @@ def run_libcosim(spec, fmu_dir="build"):
     generated ``OspSystemStructure.xml`` (Jacobi stepping; ``spec.scheme`` must be
     ``jacobi``, the scheme libcosim implements). Returns a
     :class:`harness.cosim.master.RunResult`; a run is marked diverged at the first
-    point the harness's master would have stopped it (libcosim itself runs to
-    the end). Parameters an FMU rejects raise :class:`harness.cosim.fmu.FMUError`:
+    point the harness's master would have stopped it, or where libcosim stopped
+    because an FMU's step failed (the plant at the pitch singularity: libcosim
+    ends the run with "Step not complete"; the message is the plant's reason from
+    its log line, and the step that failed has no row, one row fewer than the
+    harness's master keeps). Parameters an FMU rejects raise :class:`harness.cosim.fmu.FMUError`:
     the harness's master initialises the system first, because libcosim ends
     the process when an FMU fails its initialization."""
     from libcosimpy.CosimExecution import CosimExecution
-    from .master import COLUMNS, MAX_PITCH, MAX_POSITION_ERROR, PLANT_NAMES, CoSimulation, RunResult
+    from .master import (COLUMNS, MAX_PITCH, MAX_POSITION_ERROR, PLANT_NAMES, CoSimulation,
+                         RunResult, stop_reason)
     if spec.scheme != "jacobi":
         raise ValueError(f"libcosim steps Jacobi-style: scheme = {spec.scheme!r} is not available "
                          "there; use --scheme jacobi")
@@ -270,9 +326,18 @@ def run_libcosim(spec, fmu_dir="build"):
                                                   for i, m in LOOP.items()},
                                          _types(fmu_dir), spec.h, end_time=spec.end_time))
         execution = CosimExecution.from_osp_config_file(str(cfg))
-        data = record(execution, n, spec.h)
+        status, message = "ok", ""
+        try:
+            with _console_copy() as log:
+                data = record(execution, n, spec.h)
+        except LibcosimStopped as e:
+            # an FMU's doStep failed: the plant's terminal discard names its reason in
+            # its log line (libcosim's log, on the console)
+            line = next((x for x in log[0].splitlines()[::-1] if "cannot continue: " in x), "")
+            data, status = e.data, "diverged"
+            message = (stop_reason(line, "plant", e.time) if line
+                       else f"{e} (see the FMU log lines libcosim printed)")
         del execution
-    status, message = "ok", ""
     for k, row in enumerate(data):      # the harness master's stopping rules
         err = math.dist(row[1:4], row[1 + len(PLANT_NAMES):][:3])
         if not abs(row[4]) < MAX_PITCH:
