@@ -52,7 +52,8 @@ def variable_row(causality, v):
     range, description."""
     variability = v.variability if causality == "parameter" else "continuous"
     kind = "Integer" if v.kind == "integer" else "Real"
-    rng = "" if v.min is None and v.max is None else f"{v.min}..{v.max}"
+    rng = ("" if v.min is None and v.max is None
+           else f"{'' if v.min is None else v.min}..{'' if v.max is None else v.max}")
     return (f"`{v.name}`", causality, variability, kind, v.unit or "1", _start(v), rng,
             _cell(v.description))
 

@@ -9,7 +9,11 @@ first-order lag ``T_thruster``, evaluated exactly at every Runge-Kutta stage);
 ``X_applied M_applied N_applied`` are the mean force it applied over the step
 (the impulse / h). In initialization mode they are the force applied at ``t0``:
 the saturated command input without lag; with a lag, its state at ``t0``, 0
-(thrusters at rest). The lag's state ``a(t_k)`` is part of the FMU state. A non-finite input, a Runge-Kutta
+(thrusters at rest). The lag's state ``a(t_k)`` is part of the FMU state. An ocean current
+(``V_c``, ``beta_c``, ``alpha_c``, Gauss-Markov ``T_c``, ``sigma_c``, ``seed_c``;
+:mod:`auvplant.current`) enters the hydrodynamics through the relative velocity
+(:func:`auvmodel.vehicle.derivatives_in_current`); the outputs stay ground-referenced and
+the Gauss-Markov state ``(k, V_k)`` is part of the FMU state. A non-finite input, a Runge-Kutta
 step above :data:`H_MAX_SUBSTEP` or a non-finite state after the step makes
 ``doStep`` return ``fmi2Discard`` with an error log line naming it (state
 kept); invalid parameters fail ``fmi2ExitInitializationMode`` (``fmi2Error``)
@@ -20,7 +24,8 @@ import math
 
 from fmislave import Model, StepRejected, TableSlave
 from auvplant.interface import (PLANT_INPUTS, PLANT_OUTPUTS, PLANT_PARAMETERS, STATE_NAMES,
-                                PlantParams, actuator_of, validate_plant_params, vehicle_of)
+                                PlantParams, actuator_of, current_of, validate_plant_params,
+                                vehicle_of)
 from auvplant.plant import Plant
 
 #: Largest Runge-Kutta step h / n_substeps [s] (well inside RK4's stability
@@ -28,8 +33,9 @@ from auvplant.plant import Plant
 H_MAX_SUBSTEP = 1.0
 
 
-def _plant(p, state, t, applied=(0.0, 0.0, 0.0)):
-    return Plant(vehicle_of(p), state, p.scenario, p.n_substeps, t, actuator_of(p, applied))
+def _plant(p, state, t, applied=(0.0, 0.0, 0.0), current=None):
+    return Plant(vehicle_of(p), state, p.scenario, p.n_substeps, t, actuator_of(p, applied),
+                 current_of(p, current))
 
 
 def initial_outputs(inputs, params, t0=0.0):
@@ -63,6 +69,8 @@ class _Stepper:
                                f"use a smaller step or more n_substeps (now {plant.n_substeps})")
         act = plant.actuator
         old = plant.t, plant.state, act.applied, act.mean
+        cur = plant.current
+        old_current = None if cur is None else (cur.k, cur.V)
         try:
             plant.t = t
             state = plant.step(X, M, N, h, (e1, e2, e3, e4, e5))
@@ -71,6 +79,8 @@ class _Stepper:
             finite = False
         if not finite:
             plant.t, plant.state, act.applied, act.mean = old
+            if cur is not None:
+                cur.k, cur.V = old_current
             raise StepRejected(f"the vehicle state became non-finite (inputs X = {X!r}, "
                                f"M = {M!r}, N = {N!r})")
         d = plant.disturbance()
@@ -81,8 +91,10 @@ class _Stepper:
         self.params = params     # every plant parameter is fixed: nothing else changes
 
     def state(self):
+        cur = self.plant.current
         return {"params": asdict(self.params), "t": self.plant.t, "state": list(self.plant.state),
-                "applied": list(self.plant.actuator.applied)}
+                "applied": list(self.plant.actuator.applied),
+                "current": None if cur is None else cur.state()}
 
 
 def _make(params, t0):
@@ -102,7 +114,12 @@ def _restore(state, t0):
     if not (isinstance(applied, list) and len(applied) == 3
             and all(isinstance(a, float) and math.isfinite(a) for a in applied)):
         raise ValueError("the actuator state (applied force) is not 3 finite floats")
-    return _Stepper(params, _plant(params, x, t, applied))
+    current = state.get("current")
+    if current is not None and not (
+            isinstance(current, list) and len(current) == 2 and isinstance(current[0], int)
+            and current[0] >= 0 and isinstance(current[1], float) and math.isfinite(current[1])):
+        raise ValueError("the current state is not [k >= 0, finite speed]")
+    return _Stepper(params, _plant(params, x, t, applied, current))
 
 
 MODEL = Model("AUVPlant", PLANT_INPUTS, PLANT_OUTPUTS, PLANT_PARAMETERS, PlantParams,

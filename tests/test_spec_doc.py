@@ -70,7 +70,8 @@ def test_spec_tables_equal_the_interface_tables(key):
         assert r["type"] == ("Integer" if v.kind == "integer" else "Real"), v.name
         assert r["unit"] == (v.unit or "1"), v.name
         assert _number(r["start"]) == (None if v.start is None else float(v.start)), v.name
-        want = "" if v.min is None and v.max is None else f"{v.min}..{v.max}"
+        want = ("" if v.min is None and v.max is None      # an open side is empty
+                else f"{'' if v.min is None else v.min}..{'' if v.max is None else v.max}")
         assert r["range"] == want, v.name
         assert r["description"] == v.description, v.name
 
@@ -95,8 +96,12 @@ def test_spec_tables_equal_the_built_model_description(fmus, key):
         else:
             assert float(v.start) == start, name
         if r["range"]:
-            lo, hi = r["range"].split("..")
-            assert (float(v.min), float(v.max)) == (float(lo), float(hi)), name
+            lo, hi = r["range"].split("..")      # an open side is empty: no bound
+            assert (_bound(v.min), _bound(v.max)) == (_bound(lo), _bound(hi)), name
+
+
+def _bound(text):
+    return None if text in (None, "") else float(text)
 
 
 def test_spec_presets_and_cases_tables():

@@ -111,61 +111,77 @@ def run_grid(points, fmu_dir=None, T=None, progress=True):
     return rows
 
 
-def feasibility(preset, case, n=3001, vehicle=None):
-    """The steady actuator effort the reference path and the case's disturbance need,
-    against the preset's :data:`REALISTIC_LIMITS`.
+def feasibility(preset, case=None, n=3001, vehicle=None, ref=None, T=None, scenario=None,
+                limits=None, current=(0.0, 0.0, 0.0)):
+    """The steady actuator effort a reference path, a disturbance scenario and an ocean
+    current need, against actuator limits (by default the preset's
+    :data:`REALISTIC_LIMITS`).
 
-    Along the reference (speed ``U``, body rates ``q_r = theta_r'`` and
-    ``r_r = psi_r' cos(theta_r)``), the unactuated sway and heave of (3) settle at
-    ``v = -(m1/d2) U r_r`` and ``w = (m1/d3) U q_r``
-    (:func:`auvctl.kinematic.steady_flow_angles`), and (3) needs
-    ``X = m1 U' + d1 U - m2 v r_r + m3 w q_r - tau_du``,
-    ``M = m4 q_r' + d4 q_r + (m1 - m3) U w + W_GML sin(theta_r) - tau_dq`` and
-    ``N = m5 r_r' + d5 r_r - (m1 - m2) U v - tau_dr``: the Munk moments of the settled
-    sway and heave are most of what a turn at cruise needs (benchmark, case 2: 21.5 of
-    24 N.m in yaw). Returns the peaks over the case's run of ``|X|, |M|, |N|`` (with and
-    without the disturbance) and the limits.
+    The physics is the model's: :func:`auvctl.kinematic.path_need` (the speed, pitch and
+    rates of the motion through the water along the path, the settled sway
+    ``v = -(m1/d2) U r_r`` and heave ``w = (m1/d3) U q_r`` and the force and moments of
+    :func:`auvmodel.vehicle.steady_need`, ``X = m1 U' + d1 U - m2 v r_r + m3 w q_r``,
+    ``M = m4 q_r' + d4 q_r + (m1 - m3) U w + W_GML sin(theta_r)``,
+    ``N = m5 r_r' + d5 r_r - (m1 - m2) U v``); the Munk moments of the settled sway and
+    heave are most of what a turn at cruise needs (benchmark, case 2: 21.5 of 24 N.m in
+    yaw). The scenario's disturbance ``tau_d`` (:mod:`auvplant.disturbances`) is then
+    subtracted: the need is ``X - tau_du``, ``M - tau_dq``, ``N - tau_dr``. Returns the
+    peaks over ``[0, T]`` of ``|X|, |M|, |N|`` with (``need_*``) and without (``path_*``)
+    the disturbance, the limits, the channels whose peak need reaches its limit
+    (``exceeded``; a limit of 0 is no limit) and ``feasible`` (none exceeded).
 
     Parameters
     ----------
     preset : str
         Vehicle preset (its limits; its model unless ``vehicle`` is given).
-    case : int
+    case : int, optional
+        A case of :data:`harness.cases.CASES`: its path, length and scenario unless
+        ``ref``, ``T``, ``scenario`` are given.
     n : int
-        Samples of the run.
+        Samples of ``[0, T]``.
     vehicle : dict, optional
         Vehicle parameters overriding the preset's (a Monte Carlo draw's plant).
+    ref : callable, optional
+        ``ref(t) -> (x, y, z, xd, yd, zd, xdd, ydd, zdd)`` (earth frame, z down).
+    T : float, optional
+        Length [s].
+    scenario : int, optional
+        Disturbance scenario (default: the case's, 0 without case).
+    limits : dict, optional
+        ``{"X_max": .., "M_max": .., "N_max": ..}`` [N, N.m, N.m].
+    current : tuple of 3 float
+        ``(V_c, beta_c, alpha_c)`` [m/s, rad, rad] of the plant's current
+        (:func:`auvmodel.vehicle.current_earth`).
     """
+    from auvctl.kinematic import path_need
+    from auvmodel.vehicle import VehicleParams, coefficients, current_earth
     from auvplant.disturbances import SCENARIOS
     from auvplant.trajectories import SHAPES
-    p = {**PRESETS[preset],
-         **(vehicle or {})}
-    c = CASES[case]
-    t = np.linspace(0.0, c.T, n)
-    ref = np.array([SHAPES[c.shape](ti) for ti in t])       # (x, y, z, xd, yd, zd, xdd, ...)
-    xd, yd, zd = ref[:, 3], ref[:, 4], ref[:, 5]
-    U = np.sqrt(xd ** 2 + yd ** 2 + zd ** 2)
-    course = np.unwrap(np.arctan2(yd, xd))
-    theta = np.arctan2(-zd, np.hypot(xd, yd))
-    dt = t[1] - t[0]
-    r_r = np.gradient(course, dt) * np.cos(theta)       # psi' = r / cos(theta)
-    q_r = np.gradient(theta, dt)
-    v = -p["m1"] / p["d2"] * U * r_r if p["d2"] > 0 else np.zeros_like(U)
-    w = p["m1"] / p["d3"] * U * q_r if p["d3"] > 0 else np.zeros_like(U)
-    sc = SCENARIOS[c.scenario]
+    c = CASES[case] if case is not None else None
+    if ref is None:
+        if c is None:
+            raise ValueError("feasibility: give a case or a reference trajectory ref")
+        ref = SHAPES[c.shape]
+    T = c.T if T is None else float(T)
+    if T is None or not (T > 0.0 and math.isfinite(T)):
+        raise ValueError(f"feasibility: T = {T!r} must be a finite length > 0 [s]")
+    scenario = (c.scenario if c is not None else 0) if scenario is None else scenario
+    p = {**PRESETS[preset], **(vehicle or {})}
+    t = np.linspace(0.0, T, n)
+    path = path_need(coefficients(VehicleParams(**p)), ref, list(t), current_earth(*current))
+    sc = SCENARIOS[scenario]
     d = np.array([sc.value(ti, sc.segment(ti)) for ti in t])
-    X0 = p["m1"] * np.gradient(U, dt) + p["d1"] * U - p["m2"] * v * r_r + p["m3"] * w * q_r
-    M0 = (p["m4"] * np.gradient(q_r, dt) + p["d4"] * q_r + (p["m1"] - p["m3"]) * U * w
-          + p["W_GML"] * np.sin(theta))
-    N0 = p["m5"] * np.gradient(r_r, dt) + p["d5"] * r_r - (p["m1"] - p["m2"]) * U * v
-    need = {"X": X0 - d[:, 0], "M": M0 - d[:, 3], "N": N0 - d[:, 4]}
-    path = {"X": X0, "M": M0, "N": N0}
-    lim = REALISTIC_LIMITS[preset]
-    return {"preset": preset, "case": case, "U_max": float(U.max()),
-            **{f"path_{k}": float(np.max(np.abs(v_))) for k, v_ in path.items()},
-            **{f"need_{k}": float(np.max(np.abs(v_))) for k, v_ in need.items()},
+    path = {k: np.asarray(path[k]) for k in ("U", "X", "M", "N")}
+    need = {"X": path["X"] - d[:, 0], "M": path["M"] - d[:, 3], "N": path["N"] - d[:, 4]}
+    lim = dict(REALISTIC_LIMITS[preset] if limits is None else limits)
+    peak = {k: float(np.max(np.abs(v_))) for k, v_ in need.items()}
+    exceeded = [k for k in need if lim[f"{k}_max"] > 0.0 and not peak[k] < lim[f"{k}_max"]]
+    return {"preset": preset, "case": case, "U_max": float(path["U"].max()),
+            **{f"path_{k}": float(np.max(np.abs(path[k]))) for k in need},
+            **{f"need_{k}": peak[k] for k in need},
             **{f"{k}_max": lim[f"{k}_max"] for k in ("X", "M", "N")},
-            "feasible": all(np.max(np.abs(need[k])) < lim[f"{k}_max"] for k in need)}
+            "current": [float(x) for x in current], "exceeded": exceeded,
+            "feasible": not exceeded}
 
 
 def mc_summary(store, scheme, samples, note=""):

@@ -15,6 +15,7 @@ from auvmodel.vehicle import (LIMIT_SOURCES, REALISTIC_LIMITS,  # noqa: F401
                              VEHICLE_PARAMETER_NAMES, VehicleParams, validate_vehicle,
                              vehicle_problem)
 
+from .current import DEFAULT_T_C, OceanCurrent
 from .disturbances import SCENARIOS
 from .plant import Actuator
 from .trajectories import SHAPES
@@ -25,7 +26,7 @@ __all__ = ["Variable", "SCENARIO_CHOICES", "MAX_SUBSTEPS", "ACTUATOR_PARAMETERS"
            "TRAJECTORY_OUTPUTS", "STATE_NAMES", "VEHICLE_DOC", "CASE_INITIAL_STATES",
            "params_class", "PlantParams", "TrajectoryParams", "plant_parameter_problem",
            "trajectory_parameter_problem", "validate_plant_params", "validate_trajectory_params",
-           "vehicle_of", "actuator_of"]
+           "vehicle_of", "actuator_of", "CURRENT_PARAMETERS", "CURRENT_NAMES", "current_of"]
 
 #: Initial states of SPEC section 5 (case -> state in STATE_NAMES order).
 CASE_INITIAL_STATES = {
@@ -55,6 +56,24 @@ ACTUATOR_NAMES = tuple(v.name for v in ACTUATOR_PARAMETERS)
 #: The plant's applied-force outputs (the mean over the last step, after the actuator).
 APPLIED_NAMES = ("X_applied", "M_applied", "N_applied")
 
+#: The ocean current's parameters (:mod:`auvplant.current`, SPEC section 6.2); the defaults
+#: (``V_c = sigma_c = 0``) are no current, the plant of (2)-(3) bit for bit.
+CURRENT_PARAMETERS = (
+    Variable("V_c", 0.0, "m/s", "ocean current speed (its mean with sigma_c > 0); 0 = no current",
+             "fixed", "real", 0.0),
+    Variable("beta_c", 0.0, "rad", "current direction in the horizontal plane (Fossen: "
+             "v_c^n = V_c (cos alpha_c cos beta_c, sin beta_c, sin alpha_c cos beta_c))", "fixed"),
+    Variable("alpha_c", 0.0, "rad", "current vertical angle (positive: downwards, z down)",
+             "fixed", "real", -0.5 * math.pi, 0.5 * math.pi),
+    Variable("T_c", DEFAULT_T_C, "s", "time constant of the Gauss-Markov current speed (> 0)",
+             "fixed", "real", 0.0),
+    Variable("sigma_c", 0.0, "m/s", "stationary standard deviation of the Gauss-Markov current "
+             "speed; 0 = constant speed V_c", "fixed", "real", 0.0),
+    Variable("seed_c", 0, "", "seed of the current speed's noise (same seed, same sequence)",
+             "fixed", "integer", 0, 2147483647),
+)
+CURRENT_NAMES = tuple(v.name for v in CURRENT_PARAMETERS)
+
 PLANT_PARAMETERS = (
     *(Variable(n, float(getattr(VehicleParams(), n)), unit, what, "fixed")
       for n, (unit, what) in VEHICLE_DOC.items()),
@@ -65,6 +84,7 @@ PLANT_PARAMETERS = (
     Variable("n_substeps", 1, "", "Runge-Kutta-4 steps per communication step", "fixed",
              "integer", 1, MAX_SUBSTEPS),
     *ACTUATOR_PARAMETERS,
+    *CURRENT_PARAMETERS,
 )
 
 PLANT_INPUTS = (
@@ -128,7 +148,8 @@ def plant_parameter_problem(name, value):
     initial state is finite, with ``|theta0| < pi/2`` (eq. (2)); ``scenario`` is
     one of :data:`SCENARIO_CHOICES`; ``1 <= n_substeps <=`` :data:`MAX_SUBSTEPS`;
     the actuator's ``X_max M_max N_max T_thruster`` are finite and ``>= 0`` (0 = no limit,
-    no lag).
+    no lag); the current's ``V_c``, ``sigma_c`` are finite and ``>= 0``, ``beta_c`` finite,
+    ``|alpha_c| <= pi/2``, ``T_c`` finite and ``> 0``, ``0 <= seed_c <= 2^31 - 1``.
     """
     if name in VEHICLE_PARAMETER_NAMES:
         return vehicle_problem(name, value)
@@ -150,6 +171,19 @@ def plant_parameter_problem(name, value):
         if value < 0.0:
             what = "no lag" if name == "T_thruster" else "no limit"
             return f"{name} = {value!r} must be >= 0 (0 = {what})"
+    elif name in CURRENT_NAMES:
+        if name == "seed_c":
+            if not 0 <= value <= 2147483647:
+                return f"seed_c = {value!r} must lie in 0..2147483647"
+            return None
+        if not math.isfinite(value):
+            return f"{name} = {value!r} is not a finite number"
+        if name in ("V_c", "sigma_c") and value < 0.0:
+            return f"{name} = {value!r} must be >= 0 (m/s)"
+        if name == "T_c" and not value > 0.0:
+            return f"T_c = {value!r} must be > 0 (s)"
+        if name == "alpha_c" and not abs(value) <= 0.5 * math.pi:
+            return f"alpha_c = {value!r} must satisfy |alpha_c| <= pi/2"
     return None
 
 
@@ -162,6 +196,16 @@ def actuator_of(p, applied=(0.0, 0.0, 0.0)):
     """The plant's actuator model (:class:`auvplant.plant.Actuator`) from parameters ``p``,
     with the applied force ``applied`` now (the lag's state; thrusters at rest by default)."""
     return Actuator((p.X_max, p.M_max, p.N_max), p.T_thruster, applied)
+
+
+def current_of(p, state=None):
+    """The plant's ocean current (:class:`auvplant.current.OceanCurrent`) from parameters
+    ``p``, or None when there is none (``V_c = 0`` and ``sigma_c = 0``: the plant is then
+    exactly (2)-(3)); ``state`` = ``[k, V]`` continues a saved one."""
+    if p.V_c == 0.0 and p.sigma_c == 0.0:
+        return None
+    k, V = (0, None) if state is None else state
+    return OceanCurrent(p.V_c, p.beta_c, p.alpha_c, p.T_c, p.sigma_c, p.seed_c, k, V)
 
 
 def validate_plant_params(p):

@@ -18,6 +18,11 @@ exactly; each Runge-Kutta stage takes ``a`` at its own time from this closed for
 actuator state. The force reported as applied over the step is its mean, the
 impulse over ``h``: ``s + (a_k - s) (T / h) (1 - exp(-h / T))`` (``s`` for ``T = 0``).
 
+Ocean current (:class:`auvplant.current.OceanCurrent`, optional): its earth-frame velocity
+is held over the step (the Runge-Kutta steps integrate Fossen's relative-velocity equations,
+:func:`~auvmodel.vehicle.derivatives_in_current`), and its speed then advances to the next
+sample. Without a current (``current=None``, the default) the step is the plain (2)-(3).
+
 The vehicle equations and the Runge-Kutta step are those of
 :mod:`auvmodel.vehicle` (:func:`~auvmodel.vehicle.rk4_step` of
 :func:`~auvmodel.vehicle.derivatives`); this module only cuts the step, holds the
@@ -123,6 +128,8 @@ class Plant:
         Initial time [s].
     actuator : Actuator, optional
         Default: no limit, no lag (the command is applied as it is).
+    current : auvplant.current.OceanCurrent, optional
+        Default None: no current.
 
     Attributes
     ----------
@@ -131,16 +138,18 @@ class Plant:
     state : tuple of float
         Current 10-element state.
     actuator : Actuator
+    current : OceanCurrent or None
     """
 
     def __init__(self, vehicle=None, x0=(0.0,) * 10, scenario=0, n_substeps=1, t0=0.0,
-                 actuator=None):
+                 actuator=None, current=None):
         self.vehicle = VehicleParams() if vehicle is None else vehicle
         self.scenario = SCENARIOS[scenario]
         self.n_substeps = int(n_substeps)
         self.t = float(t0)
         self.state = tuple(float(a) for a in x0)
         self.actuator = Actuator() if actuator is None else actuator
+        self.current = current
         self._coeff_of = self._coeff = None
         self._last_value = None   # (t, segment, tau_d, scenario) of the last RK4 stage
 
@@ -156,8 +165,9 @@ class Plant:
 
     def step(self, X, M, N, h, tau_ext=(0.0, 0.0, 0.0, 0.0, 0.0)):
         """Advance by ``h`` [s] with the command ``X`` [N], ``M``, ``N`` [N.m] and the
-        additive ``tau_ext`` (5 values) held, through the actuator model. Returns the
-        new state; ``actuator.mean`` is the force applied over the step."""
+        additive ``tau_ext`` (5 values) held, through the actuator model, in the current
+        (held over the step, then advanced). Returns the new state; ``actuator.mean`` is
+        the force applied over the step."""
         t0 = self.t
         t1 = t0 + h
         eps = 1e-9 * h
@@ -171,10 +181,12 @@ class Plant:
         n = self.n_substeps
         act = self.actuator
         act.begin(X, M, N, t0)
+        cur = self.current
+        vc = None if cur is None else cur.velocity()
         a = t0
         for b in sc.breakpoints:   # a switching instant inside the step ends a piece there
             if lo < b < hi:
-                y = _piece(c, act, tau_ext, sc, n, a, b, y)[0]
+                y = _piece(c, act, tau_ext, sc, n, a, b, y, vc)[0]
                 a = b
         # the last (mostly the only) piece [a, t1], as in _piece
         seg = sc.segment(0.5 * (a + t1))
@@ -183,23 +195,27 @@ class Plant:
         if act.T <= 0.0:     # held force: the same triple at every stage
             F = act.at(a)
             for j in range(n):
-                y, t_end, d_end = rk4_step(c, F, F, F, tau_ext, value, seg, a + j * hs, y, hs)
+                y, t_end, d_end = rk4_step(c, F, F, F, tau_ext, value, seg, a + j * hs, y, hs,
+                                           vc)
         else:
             at = act.at
             for j in range(n):
                 tj = a + j * hs
                 y, t_end, d_end = rk4_step(c, at(tj), at(tj + 0.5 * hs), at(tj + hs), tau_ext,
-                                           value, seg, tj, y, hs)
+                                           value, seg, tj, y, hs, vc)
         act.end(t1)
+        if cur is not None:
+            cur.advance(h)
         self._last_value = (t_end, seg, d_end, sc)
         self.state = y
         self.t = t1
         return y
 
 
-def _piece(c, act, tau_ext, scenario, n, a, b, y):
+def _piece(c, act, tau_ext, scenario, n, a, b, y, vc=None):
     """Integrate ``[a, b]`` (no switching instant inside) with ``n`` RK4 steps using the
-    formula of the segment at the midpoint and the actuator's force at each stage;
+    formula of the segment at the midpoint and the actuator's force at each stage (in the
+    earth-frame current ``vc``, None: none);
     returns the state, ``b`` as reached, the disturbance there and the segment."""
     seg = scenario.segment(0.5 * (a + b))
     value = scenario.value
@@ -208,5 +224,5 @@ def _piece(c, act, tau_ext, scenario, n, a, b, y):
     for j in range(n):
         tj = a + j * hs
         y, t_end, d_end = rk4_step(c, at(tj), at(tj + 0.5 * hs), at(tj + hs), tau_ext, value,
-                                   seg, tj, y, hs)
+                                   seg, tj, y, hs, vc)
     return y, t_end, d_end, seg

@@ -10,8 +10,10 @@ FMU). ``sign`` is written out as ``1.0 if x > 0.0 else (-1.0 if x < 0.0 else
 """
 import math
 
+from auvmodel.vehicle import steady_need
+
 __all__ = ["reference_angles", "kinematic_law", "kinematic_law_bounded", "soft_clip", "flow_angles",
-           "steady_flow_angles", "feasible_rate_bounds", "position_feedback"]
+           "steady_flow_angles", "feasible_rate_bounds", "position_feedback", "path_need"]
 
 _sin, _cos, _sqrt, _atan2, _remainder = math.sin, math.cos, math.sqrt, math.atan2, math.remainder
 _tanh, _copysign, _atan = math.tanh, math.copysign, math.atan
@@ -260,6 +262,68 @@ def steady_flow_angles(m1_d2, m1_d3, theta_r, theta_r_dot, psi_r_dot):
         [rad].
     """
     return (_atan(-m1_d2 * psi_r_dot * _cos(theta_r)), _atan(m1_d3 * theta_r_dot))
+
+
+def path_need(c, ref, times, current=(0.0, 0.0, 0.0)):
+    """The steady surge force and pitch and yaw moments a reference path needs, from the
+    model (3), in a constant irrotational current.
+
+    Along the path the vehicle moves through the water with the relative velocity
+    ``P_r' - v_c^n`` (earth frame; ``v_c^n = 0`` without current), and its body follows
+    the direction of that velocity: :func:`reference_angles` of it give the speed through
+    the water ``U`` (its rate ``U' = (P_r' - v_c^n) . P_r'' / U``), the pitch ``theta`` and
+    the rates ``q = theta'``, ``r = psi' cos(theta)`` (kinematics (2)). The unactuated sway
+    and heave settle and (3), in Fossen's relative-velocity form, needs the force and
+    moments of :func:`auvmodel.vehicle.steady_need`; ``q'`` and ``r'`` are differences of
+    ``q``, ``r`` over ``times`` (central inside, one-sided at the ends). Without current,
+    the path's own speed and angles.
+
+    Parameters
+    ----------
+    c : tuple of float
+        :func:`auvmodel.vehicle.coefficients` of the vehicle.
+    ref : callable
+        ``ref(t) -> (x_r, y_r, z_r, xd_r, yd_r, zd_r, xdd_r, ydd_r, zdd_r)`` [m, m/s, m/s^2]
+        (e.g. :data:`auvplant.trajectories.SHAPES`).
+    times : sequence of float
+        Equally spaced sample times [s], at least 2.
+    current : tuple of 3 float
+        Earth-frame current ``v_c^n`` [m/s] (:func:`auvmodel.vehicle.current_earth`).
+
+    Returns
+    -------
+    dict of list of float
+        Per sample: ``U`` [m/s] (through the water), ``theta`` [rad], ``q``, ``r`` [rad/s],
+        ``v``, ``w`` (settled sway and heave, relative) [m/s], ``X`` [N], ``M``, ``N`` [N.m].
+    """
+    vx, vy, vz = current
+    n = len(times)
+    dt = (times[-1] - times[0]) / (n - 1)
+    U, U_dot, theta, q, r = [], [], [], [], []
+    for t in times:
+        _, _, _, xd, yd, zd, xdd, ydd, zdd = ref(t)
+        xd, yd, zd = xd - vx, yd - vy, zd - vz
+        v_p, th, _, th_dot, ps_dot = reference_angles(xd, yd, zd, xdd, ydd, zdd)
+        U.append(v_p)
+        U_dot.append((xd * xdd + yd * ydd + zd * zdd) / v_p if v_p > 0.0 else 0.0)
+        theta.append(th)
+        q.append(th_dot)
+        r.append(ps_dot * _cos(th))
+    q_dot, r_dot = _differences(q, dt), _differences(r, dt)
+    out = {k: [] for k in ("U", "theta", "q", "r", "v", "w", "X", "M", "N")}
+    for i in range(n):
+        X, M, N, v, w = steady_need(c, U[i], theta[i], q[i], r[i], U_dot[i], q_dot[i], r_dot[i])
+        for k, x in zip(out, (U[i], theta[i], q[i], r[i], v, w, X, M, N)):
+            out[k].append(x)
+    return out
+
+
+def _differences(f, dt):
+    """Rate of the samples ``f`` (spacing ``dt``): central differences inside, one-sided
+    at the two ends (as numpy.gradient)."""
+    n = len(f)
+    return ([(f[1] - f[0]) / dt] + [(f[i + 1] - f[i - 1]) / (2.0 * dt) for i in range(1, n - 1)]
+            + [(f[-1] - f[-2]) / dt])
 
 
 def feasible_rate_bounds(c_q, c_r, limits, margin, u, q_d_max, r_d_max):

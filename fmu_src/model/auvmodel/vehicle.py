@@ -13,8 +13,10 @@ are the ones the FMUs execute: the plant FMU advances the state with
 from :func:`drift`, the model drift ``f0`` of (3) on the actuated channels,
 which is also the controller's nominal model (the ``C(v)v + D(v)v + g(eta)``
 of (33), divided by ``-M``). The constants they need are computed once per
-parameter set by :func:`coefficients`. Standard library only, because it runs inside FMUs
-(see the FMU documentation).
+parameter set by :func:`coefficients`. An ocean current (Fossen 2021, section 10.3)
+enters through :func:`derivatives_in_current`, the relative-velocity form of (2)-(3);
+:func:`steady_need` is the steady force and moments a reference path needs (in a current).
+Standard library only, because it runs inside FMUs (see the FMU documentation).
 """
 from dataclasses import dataclass, fields
 import math
@@ -23,7 +25,8 @@ _cos, _sin = math.cos, math.sin
 
 __all__ = ["VehicleParams", "PRESETS", "VEHICLE_PARAMETER_NAMES", "VEHICLE_DOC", "STATE_NAMES",
            "STATE_UNITS", "STATE_DOC", "REALISTIC_LIMITS", "LIMIT_SOURCES", "coefficients",
-           "drift", "derivatives", "rk4_step", "validate_vehicle", "vehicle_problem"]
+           "drift", "derivatives", "current_earth", "current_body", "derivatives_in_current",
+           "rk4_step", "steady_need", "validate_vehicle", "vehicle_problem"]
 
 
 @dataclass(frozen=True)
@@ -238,8 +241,152 @@ def derivatives(c, theta, psi, u, v, w, q, r, X, Y, Z, M, N):
             f_r + N / m5)
 
 
-def rk4_step(c, F0, F_mid, F1, tau_ext, disturbance, segment, t, state, h):
-    """One classic fourth-order Runge-Kutta step of :func:`derivatives`.
+def current_earth(V_c, beta_c, alpha_c):
+    """Earth-frame velocity of an irrotational ocean current, Fossen's notation.
+
+    Fossen (2021), Handbook of Marine Craft Hydrodynamics and Motion Control, 2nd ed.,
+    section 10.3 (3-D irrotational current; the same flow-axes form as the body velocity
+    in terms of angle of attack and sideslip):
+
+    ``v_c^n = V_c (cos(alpha_c) cos(beta_c), sin(beta_c), sin(alpha_c) cos(beta_c))``.
+
+    With ``alpha_c = 0`` the current is horizontal, flowing towards the direction
+    ``beta_c`` (from the x axis towards y); ``alpha_c > 0`` tilts it downwards (z down).
+
+    Parameters
+    ----------
+    V_c : float
+        Current speed [m/s].
+    beta_c, alpha_c : float
+        Horizontal direction and vertical angle [rad].
+
+    Returns
+    -------
+    tuple of 3 float
+        ``(x_c', y_c', z_c')`` [m/s] in the earth frame.
+    """
+    cb = _cos(beta_c)
+    return (V_c * _cos(alpha_c) * cb, V_c * _sin(beta_c), V_c * _sin(alpha_c) * cb)
+
+
+def current_body(theta, psi, vc):
+    """Body-frame components ``(u_c, v_c, w_c)`` [m/s] of the earth-frame current ``vc``:
+    ``nu_c = R(theta, psi)^T v_c^n`` with ``R`` the rotation of the kinematics (2) (no roll),
+    whose columns are the body axes in the earth frame."""
+    vx, vy, vz = vc
+    ct, st, cp, sp = _cos(theta), _sin(theta), _cos(psi), _sin(psi)
+    a = cp * vx + sp * vy                 # horizontal current along the heading
+    return (ct * a - st * vz, cp * vy - sp * vx, st * a + ct * vz)
+
+
+def derivatives_in_current(cc, theta, psi, u, v, w, q, r, X, Y, Z, M, N):
+    """Right-hand side of (2)-(3) in an irrotational ocean current, Fossen's
+    relative-velocity equations of motion (Fossen 2021, section 10.3, Property 10.1).
+
+    The state keeps the ground (earth-referenced) velocity ``nu = (u, v, w, q, r)``. With
+    the current ``v_c^n`` constant in the earth frame, its body components
+    ``nu_c = R(theta, psi)^T v_c^n`` (:func:`current_body`, no angular part: the current is
+    irrotational) give the relative velocity ``nu_r = nu - nu_c``, and
+
+    ``M nu_r' + C(nu_r) nu_r + D nu_r + g(eta) = tau`` (relative-velocity form of (1)),
+    ``eta' = J(eta) nu = J(eta) nu_r + (v_c^n, 0, 0)`` (kinematics (2)),
+    ``nu' = nu_r' + d(nu_c)/dt``.
+
+    The whole ``C`` (rigid-body and added-mass Coriolis and the Munk moments, lumped in
+    the masses ``m1..m5`` of (3)) and the damping ``D`` take the relative velocity; this is
+    exact for the rigid-body part too because the paper's ``C_RB`` does not depend on the
+    linear velocity (Property 10.1: ``M_RB nu' + C_RB(nu) nu = M_RB nu_r' + C_RB(nu_r) nu_r``
+    when ``v_c^n`` is constant). The restoring moment ``g(eta)`` and the kinematics take
+    the attitude and the ground velocity. ``d(nu_c)/dt`` is the exact derivative of
+    ``R(theta, psi)^T v_c^n`` along (2) (``theta' = q``, ``psi' = r / cos(theta)``):
+
+    ``u_c' = r v_c - q w_c``, ``v_c' = -r (cos(psi) x_c' + sin(psi) y_c') / cos(theta)``,
+    ``w_c' = q u_c + r tan(theta) v_c``,
+
+    so that ``nu - nu_c`` obeys the relative-velocity equations exactly (it is
+    ``-omega x nu_c`` with the roll rate ``p = -r tan(theta)`` that (2) implies with no
+    roll; at ``theta = 0`` it is Fossen's ``(r v_c, -r u_c, 0)`` of the REMUS 100 model).
+
+    Parameters
+    ----------
+    cc : tuple
+        ``(c, (x_c', y_c', z_c'))``: :func:`coefficients` of the vehicle and the
+        earth-frame current [m/s] (:func:`current_earth`), held.
+    theta, psi, u, v, w, q, r, X, Y, Z, M, N : float
+        As in :func:`derivatives` (``u, v, w`` ground-referenced).
+
+    Returns
+    -------
+    tuple of float
+        ``(x', y', z', theta', psi', u', v', w', q', r')`` as in :func:`derivatives`.
+    """
+    c, vc = cc
+    vx, vy, vz = vc
+    ct, st, cp, sp = _cos(theta), _sin(theta), _cos(psi), _sin(psi)
+    a = cp * vx + sp * vy
+    u_c = ct * a - st * vz
+    v_c = cp * vy - sp * vx
+    w_c = st * a + ct * vz
+    d0, d1, d2, d3, d4, d5, d6, d7, d8, d9 = derivatives(
+        c, theta, psi, u - u_c, v - v_c, w - w_c, q, r, X, Y, Z, M, N)
+    return (d0 + vx, d1 + vy, d2 + vz, d3, d4,
+            d5 + (r * v_c - q * w_c),
+            d6 - r * a / ct,
+            d7 + (q * u_c + r * (st / ct) * v_c),
+            d8, d9)
+
+
+def steady_need(c, u, theta, q, r, u_dot=0.0, q_dot=0.0, r_dot=0.0):
+    """The surge force and the pitch and yaw moments that hold a motion with surge ``u``,
+    pitch ``theta`` and rates ``q``, ``r`` (their rates of change ``u_dot``, ``q_dot``,
+    ``r_dot``) once the unactuated sway and heave of (3) have settled, from (3).
+
+    Settled sway and heave (``v' = w' = 0`` in (3) with no sway/heave force):
+    ``v = -(m1/d2) u r``, ``w = (m1/d3) u q`` (0 where ``d2`` or ``d3`` is 0); then (3)
+    needs
+
+    ``X = m1 u' + d1 u - m2 v r + m3 w q``,
+    ``M = m4 q' + d4 q + (m1 - m3) u w + W_GML sin(theta)``,
+    ``N = m5 r' + d5 r - (m1 - m2) u v``.
+
+    The Munk moments ``(m1 - m3) u w`` and ``-(m1 - m2) u v`` of the settled sway and heave
+    are most of what a turn at cruise needs. In a current the velocities are the relative
+    ones (Fossen's relative-velocity form, :func:`derivatives_in_current`). The flow angles
+    of the settled motion are ``atan(v/u)``, ``atan(w/u)``
+    (:func:`auvctl.kinematic.steady_flow_angles`).
+
+    Parameters
+    ----------
+    c : tuple of float
+        :func:`coefficients` of the vehicle.
+    u : float
+        Surge speed (relative to the water) [m/s].
+    theta : float
+        Pitch [rad].
+    q, r : float
+        Pitch and yaw rates [rad/s].
+    u_dot, q_dot, r_dot : float
+        Their rates of change [m/s^2, rad/s^2, rad/s^2].
+
+    Returns
+    -------
+    X, M, N : float
+        [N, N.m, N.m].
+    v, w : float
+        Settled sway and heave [m/s].
+    """
+    m1, m2, m3, m4, m5, d1, d2, d3, d4, d5, W_GML, m1_neg, m13_neg, m12 = c
+    v = -m1 * u * r / d2 if d2 > 0.0 else 0.0
+    w = m1 * u * q / d3 if d3 > 0.0 else 0.0
+    return (m1 * u_dot + d1 * u - m2 * v * r + m3 * w * q,
+            m4 * q_dot + d4 * q - m13_neg * u * w + W_GML * _sin(theta),
+            m5 * r_dot + d5 * r - m12 * u * v,
+            v, w)
+
+
+def rk4_step(c, F0, F_mid, F1, tau_ext, disturbance, segment, t, state, h, current=None):
+    """One classic fourth-order Runge-Kutta step of :func:`derivatives` (in a current:
+    of :func:`derivatives_in_current`).
 
     ``k1 = F(t, y)``, ``k2 = F(t + h/2, y + h/2 k1)``, ``k3 = F(t + h/2, y + h/2 k2)``,
     ``k4 = F(t + h, y + h k3)``, ``y(t + h) = y + h/6 (k1 + 2 (k2 + k3) + k4)``, with
@@ -268,6 +415,9 @@ def rk4_step(c, F0, F_mid, F1, tau_ext, disturbance, segment, t, state, h):
         ``(x, y, z, theta, psi, u, v, w, q, r)`` at ``t``.
     h : float
         Step [s].
+    current : tuple of 3 float, optional
+        Earth-frame current ``v_c^n`` [m/s] held over the step (:func:`current_earth`);
+        None (the default): no current, :func:`derivatives` itself.
 
     Returns
     -------
@@ -278,12 +428,16 @@ def rk4_step(c, F0, F_mid, F1, tau_ext, disturbance, segment, t, state, h):
     tau_d_end : tuple of 5 float
         ``disturbance(t + h, segment)``, evaluated by the last stage.
     """
+    if current is None:
+        f = derivatives
+    else:
+        f, c = derivatives_in_current, (c, current)
     e0, e1, e2, e3, e4 = tau_ext
     X, M, N = F0
     h2 = 0.5 * h
     x0, y0, z0, th0, ps0, u0, v0, w0, q0, r0 = state
     d0, d1, d2, d3, d4 = disturbance(t, segment)
-    a0, a1, a2, a3, a4, a5, a6, a7, a8, a9 = derivatives(
+    a0, a1, a2, a3, a4, a5, a6, a7, a8, a9 = f(
         c, th0, ps0, u0, v0, w0, q0, r0,
         X + (d0 + e0), d1 + e1, d2 + e2, M + (d3 + e3), N + (d4 + e4))
     d0, d1, d2, d3, d4 = disturbance(t + h2, segment)
@@ -294,11 +448,11 @@ def rk4_step(c, F0, F_mid, F1, tau_ext, disturbance, segment, t, state, h):
     M_q = M + (d3 + e3)
     N_r = N + (d4 + e4)
     th, ps = th0 + h2 * a3, ps0 + h2 * a4
-    b0, b1, b2, b3, b4, b5, b6, b7, b8, b9 = derivatives(
+    b0, b1, b2, b3, b4, b5, b6, b7, b8, b9 = f(
         c, th, ps, u0 + h2 * a5, v0 + h2 * a6, w0 + h2 * a7,
         q0 + h2 * a8, r0 + h2 * a9, X_u, Y_v, Z_w, M_q, N_r)
     th, ps = th0 + h2 * b3, ps0 + h2 * b4
-    c0, c1, c2, c3, c4, c5, c6, c7, c8, c9 = derivatives(
+    c0, c1, c2, c3, c4, c5, c6, c7, c8, c9 = f(
         c, th, ps, u0 + h2 * b5, v0 + h2 * b6, w0 + h2 * b7,
         q0 + h2 * b8, r0 + h2 * b9, X_u, Y_v, Z_w, M_q, N_r)
     t_end = t + h
@@ -306,7 +460,7 @@ def rk4_step(c, F0, F_mid, F1, tau_ext, disturbance, segment, t, state, h):
     d0, d1, d2, d3, d4 = tau_d_end
     X, M, N = F1
     th, ps = th0 + h * c3, ps0 + h * c4
-    k0, k1, k2, k3, k4, k5, k6, k7, k8, k9 = derivatives(
+    k0, k1, k2, k3, k4, k5, k6, k7, k8, k9 = f(
         c, th, ps, u0 + h * c5, v0 + h * c6, w0 + h * c7,
         q0 + h * c8, r0 + h * c9,
         X + (d0 + e0), d1 + e1, d2 + e2, M + (d3 + e3), N + (d4 + e4))
