@@ -1,10 +1,12 @@
-"""Command line: ``auv-harness {run,paper,plot,bench}`` (or ``python -m harness ...``).
+"""Command line: ``auv-harness {run,paper,plot,bench,feasibility}`` (or ``python -m harness ...``).
 
     auv-harness run --case 1 --method Proposed [--set NAME=VALUE ...] [--h 0.01] [--T 150]
     auv-harness run --master libcosim ...      (OSP's libcosim, Jacobi; harness/cosim/osp.py)
     auv-harness paper [--jobs N] [--quick]
     auv-harness plot RUN.csv [--out DIR]
     auv-harness bench
+    auv-harness feasibility --preset benchmark --case 2 [--current V_c,beta_c,alpha_c]
+                            [--limits X_max,M_max,N_max] [--shape N] [--T 150]
 
 ``--set`` takes FMU parameter names: controller parameters as they are
 (``Proposed_k1_u=4``, ``method=NTSMC``, ``sto_discretization=explicit``), the
@@ -21,7 +23,8 @@ The FMUs: ``--fmus DIR`` (before or after the subcommand), else ``$AUV_FMUS``,
 ``./build`` or ``build/`` of the installed source tree (:func:`harness.cosim.master.find_fmus`),
 found before anything else happens. Bad input ends with one line on stderr and exit
 status 2, checked before the run starts (output folders included; ``--json``'s folder
-must exist); a run that diverges exits with status 1.
+must exist); a run that diverges exits with status 1, and so does ``feasibility`` when
+the path needs more than a limit.
 
 Subcommands are registered by the ``add_*`` functions listed in
 :data:`SUBCOMMANDS`; each adds its parser and sets ``func``.
@@ -390,8 +393,87 @@ def add_bench(sub):
     b.set_defaults(func=cmd_bench)
 
 
+# -- feasibility -------------------------------------------------------------
+def _triple(text, option, names):
+    """``"a,b,c"`` -> three floats, each checked by the plant's rule of ``names``
+    (:func:`auvplant.interface.plant_parameter_problem`)."""
+    from auvplant.interface import plant_parameter_problem
+    parts = [x.strip() for x in text.split(",")]
+    if len(parts) != 3:
+        raise CLIError(f"{option} expects {','.join(names)}, got {text!r}")
+    values = []
+    for name, part in zip(names, parts):
+        try:
+            value = float(part)
+        except ValueError:
+            raise CLIError(f"{option}: {name} = {part!r} is not a number") from None
+        problem = plant_parameter_problem(name, value)
+        if problem:
+            raise CLIError(f"{option}: {problem}")
+        values.append(value)
+    return tuple(values)
+
+
+def cmd_feasibility(args):
+    from auvmodel.vehicle import REALISTIC_LIMITS
+    from auvplant.trajectories import SHAPES
+    from .studies.extensions import feasibility
+    current = _triple(args.current, "--current", ("V_c", "beta_c", "alpha_c"))
+    if args.limits is None:
+        limits = dict(REALISTIC_LIMITS[args.preset])
+    else:
+        limits = dict(zip(("X_max", "M_max", "N_max"),
+                          _triple(args.limits, "--limits", ("X_max", "M_max", "N_max"))))
+    if args.shape is not None and args.shape not in SHAPES:
+        raise CLIError(f"--shape {args.shape!r} is not one of {', '.join(map(str, sorted(SHAPES)))}")
+    if args.T is not None and not (args.T > 0.0 and args.T < float("inf")):
+        raise CLIError(f"--T {args.T!r} must be a finite length > 0 [s]")
+    if args.n < 2:
+        raise CLIError(f"--n {args.n!r} must be >= 2")
+    ref = None if args.shape is None else SHAPES[args.shape]
+    f = feasibility(args.preset, args.case, n=args.n, ref=ref, T=args.T, limits=limits,
+                    current=current)
+    units = {"X": "N", "M": "N.m", "N": "N.m"}
+    print(f"preset {args.preset}, case {args.case}"
+          + (f", shape {args.shape}" if args.shape is not None else "")
+          + f", current V_c = {current[0]:g} m/s, beta_c = {current[1]:g} rad, "
+            f"alpha_c = {current[2]:g} rad; peak speed through the water {f['U_max']:.3f} m/s")
+    print(f"{'':3}{'path':>10}{'need':>10}{'limit':>10}")
+    for k in ("X", "M", "N"):
+        lim = f[f"{k}_max"]
+        print(f"{k:3}{f['path_' + k]:10.2f}{f['need_' + k]:10.2f}"
+              f"{(f'{lim:g}' if lim > 0 else 'none'):>10} {units[k]:4}"
+              f"{'exceeded' if k in f['exceeded'] else 'ok'}")
+    if f["feasible"]:
+        print("feasible: the steady need stays below every limit")
+        return 0
+    print("not feasible: " + ", ".join(f"{k} needs {f['need_' + k]:.2f} {units[k]} >= {k}_max = "
+                                       f"{f[k + '_max']:g}" for k in f["exceeded"]))
+    return 1
+
+
+def add_feasibility(sub):
+    fe = sub.add_parser("feasibility", help="the steady force and moments a path needs (model (3), "
+                                            "in a current) against actuator limits; exit 1 if "
+                                            "a limit is exceeded")
+    fe.add_argument("--preset", default="benchmark", choices=list(PRESETS),
+                    help="vehicle model and its realistic limits (default benchmark)")
+    fe.add_argument("--case", type=int, default=1, choices=sorted(CASES),
+                    help="path, length and disturbance scenario of the case (default 1)")
+    fe.add_argument("--shape", type=int, default=None,
+                    help="trajectory shape instead of the case's (auvplant.trajectories.SHAPES)")
+    fe.add_argument("--T", type=float, default=None, help="length [s] (default: the case's)")
+    fe.add_argument("--current", default="0,0,0", metavar="V_c,beta_c,alpha_c",
+                    help="ocean current [m/s, rad, rad] (default 0,0,0: none)")
+    fe.add_argument("--limits", default=None, metavar="X_max,M_max,N_max",
+                    help="actuator limits [N, N.m, N.m], 0 = none (default: the preset's "
+                         "realistic limits)")
+    fe.add_argument("--n", type=int, default=3001, help="samples of the path (default 3001)")
+    fe.set_defaults(func=cmd_feasibility)
+
+
 #: One registration function per subcommand; append to add one.
-SUBCOMMANDS = [add_run, add_paper, add_plot, add_build, add_bench]
+SUBCOMMANDS = [add_run, add_paper, add_plot, add_build, add_bench, add_feasibility]
 
 
 FMUS_HELP = ("folder with the built FMUs (default: $AUV_FMUS, else ./build, else build/ of the "
