@@ -56,7 +56,7 @@ ACTUATOR_NAMES = tuple(v.name for v in ACTUATOR_PARAMETERS)
 #: The plant's applied-force outputs (the mean over the last step, after the actuator).
 APPLIED_NAMES = ("X_applied", "M_applied", "N_applied")
 
-#: The ocean current's parameters (:mod:`auvplant.current`, SPEC section 6.2); the defaults
+#: The ocean current's parameters (:mod:`auvplant.current`, SPEC section 6.3); the defaults
 #: (``V_c = sigma_c = 0``) are no current, the plant of (2)-(3) bit for bit.
 CURRENT_PARAMETERS = (
     Variable("V_c", 0.0, "m/s", "ocean current speed (its mean with sigma_c > 0); 0 = no current",
