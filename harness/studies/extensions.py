@@ -15,9 +15,11 @@ the observer methods per channel over 60-99 s (case 1's disturbance is on over
 ``observer_force = 2`` (the controller's defaults for their own parameters).
 "Realistic limits" are :data:`auvmodel.vehicle.REALISTIC_LIMITS` of the preset, set
 on both the plant (its actuator saturates) and the controller (what it clips to and,
-with anti-windup, accounts for). :func:`feasibility` gives, per preset and case, the
-steady force and moments the reference path and the case's disturbance need, against
-those limits.
+with anti-windup, accounts for). :func:`feasibility` gives, per preset and case (or any
+reference trajectory, limits and ocean current), the steady force and moments the path and
+the case's disturbance need, against those limits; the physics is the model's
+(:func:`auvctl.kinematic.path_need`, :func:`auvmodel.vehicle.steady_need`), and
+``auv-harness feasibility`` is its command line.
 """
 import argparse
 import json
