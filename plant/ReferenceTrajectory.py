@@ -1,6 +1,7 @@
-"""ReferenceTrajectory.fmu: the reference trajectories (44) and (46) with analytic
-velocity and acceleration (:mod:`auvplant.trajectories`), adapted to the
-project's FMI layer (:mod:`fmislave`).
+"""ReferenceTrajectory.fmu: the reference trajectories (44) and (46), the helix and
+the waypoint survey path, with analytic velocity and acceleration
+(:mod:`auvplant.trajectories`, :func:`~auvplant.trajectories.reference_of`), adapted
+to the project's FMI layer (:mod:`fmislave`).
 
 Outputs at a communication point ``t`` are the reference at ``t``; after
 ``doStep(t, h)``, the reference at ``t + h``.
@@ -10,18 +11,18 @@ from dataclasses import asdict
 from fmislave import Model, TableSlave
 from auvplant.interface import (TRAJECTORY_OUTPUTS, TRAJECTORY_PARAMETERS, TrajectoryParams,
                                 validate_trajectory_params)
-from auvplant.trajectories import SHAPES
+from auvplant.trajectories import reference_of
 
 
 def initial_outputs(inputs, params, t0=0.0):
     """Outputs in initialization mode: the reference at the start time."""
-    return SHAPES[params.shape](t0)
+    return reference_of(params)(t0)
 
 
 class _Stepper:
     def __init__(self, params):
         self.params = params
-        self.fun = SHAPES[params.shape]
+        self.fun = reference_of(params)
 
     def step(self, u, t, h):
         return self.fun(t + h)

@@ -24,7 +24,7 @@ from auvctl import params as ctl
 from auvmodel import vehicle
 from auvplant import interface as plant_if
 from auvplant.disturbances import SCENARIOS
-from auvplant.trajectories import SHAPES
+from auvplant.trajectories import PATH_SHAPES, SHAPES
 from fmislave.variables import choices_text
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -63,7 +63,7 @@ def test_selector_tables_match_what_the_models_implement():
     """The named values of the plant's and trajectory's selectors are the scenarios and
     shapes the models have; every selector's start is one of its values."""
     assert sorted(v for v, _, _ in plant_if.SCENARIO_CHOICES) == sorted(SCENARIOS)
-    assert sorted(v for v, _, _ in plant_if.SHAPE_CHOICES) == sorted(SHAPES)
+    assert sorted(v for v, _, _ in plant_if.SHAPE_CHOICES) == sorted([*SHAPES, *PATH_SHAPES])
     assert set(plant_if.CASE_INITIAL_STATES) == {v for v, n, _ in plant_if.SCENARIO_CHOICES
                                                  if n.startswith("case")}
     for _, _, v in _selectors():

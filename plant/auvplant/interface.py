@@ -17,11 +17,12 @@ from auvmodel.vehicle import (LIMIT_SOURCES, REALISTIC_LIMITS,  # noqa: F401
 
 from .disturbances import SCENARIOS
 from .plant import Actuator
-from .trajectories import SHAPES
+from .trajectories import PATH_SHAPES, SHAPES, parse_waypoints, path_problem
 
 __all__ = ["Variable", "SCENARIO_CHOICES", "MAX_SUBSTEPS", "ACTUATOR_PARAMETERS", "ACTUATOR_NAMES",
            "APPLIED_NAMES", "REALISTIC_LIMITS", "LIMIT_SOURCES", "PLANT_PARAMETERS", "PLANT_INPUTS",
-           "PLANT_OUTPUTS", "SHAPE_CHOICES", "TRAJECTORY_PARAMETERS",
+           "PLANT_OUTPUTS", "SHAPE_CHOICES", "LAWNMOWER", "PATH_PARAMETERS", "PATH_NAMES",
+           "TRAJECTORY_PARAMETERS",
            "TRAJECTORY_OUTPUTS", "STATE_NAMES", "VEHICLE_DOC", "CASE_INITIAL_STATES",
            "params_class", "PlantParams", "TrajectoryParams", "plant_parameter_problem",
            "trajectory_parameter_problem", "validate_plant_params", "validate_trajectory_params",
@@ -93,10 +94,31 @@ PLANT_OUTPUTS = (
 
 #: Values of the trajectory's ``shape`` selector (an FMI Integer).
 SHAPE_CHOICES = ((1, "spiral_44", "variable-pitch spiral, eq. (44)"),
-                 (2, "helix_46", "helix, eq. (46)"))
+                 (2, "helix_46", "helix, eq. (46)"),
+                 (3, "helix", "helix of R_path, U_path, vz_path, z0_path"),
+                 (4, "waypoints", "survey path through waypoints at U_path, turns of R_turn"))
+
+#: Default ``waypoints``: a lawnmower survey, 4 lines of 200 m, 40 m apart, at 20 m depth.
+LAWNMOWER = ("0,0,20; 200,0,20; 200,40,20; 0,40,20; "
+             "0,80,20; 200,80,20; 200,120,20; 0,120,20")
+
+#: The path parameters (shapes 3 and 4, :func:`auvplant.trajectories.reference_of`).
+PATH_PARAMETERS = (
+    Variable("R_path", 40.0, "m", "helix radius (shape 3)", "fixed"),
+    Variable("U_path", 2.0, "m/s", "speed along the path: 3-D for the helix (shape 3), "
+             "horizontal for the waypoints (shape 4)", "fixed"),
+    Variable("vz_path", -0.2, "m/s", "vertical speed of the helix, z down (shape 3), "
+             "|vz_path| < U_path", "fixed"),
+    Variable("z0_path", -2.0, "m", "depth of the helix at t = 0 (shape 3)", "fixed"),
+    Variable("waypoints", LAWNMOWER, "", "waypoints \"x,y,z; x,y,z; ...\" [m], earth frame, "
+             "at least 2 (shape 4)", "fixed", "string"),
+    Variable("R_turn", 10.0, "m", "radius of the turns at the waypoints (shape 4)", "fixed"),
+)
+PATH_NAMES = tuple(v.name for v in PATH_PARAMETERS)
 
 TRAJECTORY_PARAMETERS = (
     selector("shape", 1, "reference trajectory", SHAPE_CHOICES),
+    *PATH_PARAMETERS,
 )
 
 TRAJECTORY_OUTPUTS = (
@@ -176,17 +198,47 @@ def validate_plant_params(p):
     return problems
 
 
+_POSITIVE = {"R_path": "helix radius, m", "U_path": "speed along the path, m/s",
+             "R_turn": "turn radius, m"}
+
+
 def trajectory_parameter_problem(name, value):
-    """The problem with one trajectory parameter (None if valid or not a parameter):
-    ``shape`` is one of :data:`SHAPE_CHOICES`."""
-    if name == "shape" and value not in SHAPES:
-        allowed = ", ".join(f"{v}={n}" for v, n, _ in SHAPE_CHOICES)
-        return f"shape = {value!r} is not one of {allowed}"
+    """The problem with one trajectory parameter (None if valid or not a parameter).
+
+    Rules: ``shape`` is one of :data:`SHAPE_CHOICES`; ``R_path U_path R_turn`` are
+    finite and > 0, ``vz_path z0_path`` finite; ``waypoints`` is ``"x,y,z; ..."``
+    with at least 2 points of finite numbers
+    (:func:`auvplant.trajectories.parse_waypoints`). These hold whatever the shape;
+    :func:`validate_trajectory_params` adds the rules between parameters of the
+    selected path.
+    """
+    if name == "shape":
+        if value not in SHAPES and value not in PATH_SHAPES:
+            allowed = ", ".join(f"{v}={n}" for v, n, _ in SHAPE_CHOICES)
+            return f"shape = {value!r} is not one of {allowed}"
+    elif name == "waypoints":
+        try:
+            parse_waypoints(value)
+        except ValueError as e:
+            return str(e)
+    elif name in PATH_NAMES:
+        if not (isinstance(value, (int, float)) and math.isfinite(value)):
+            return f"{name} = {value!r} is not a finite number"
+        if name in _POSITIVE and not value > 0.0:
+            return f"{name} = {value!r} must be > 0 ({_POSITIVE[name]})"
     return None
 
 
 def validate_trajectory_params(p):
-    """Readable problems with the trajectory parameters (empty list if valid)."""
-    problems = (trajectory_parameter_problem(v.name, getattr(p, v.name))
-                for v in TRAJECTORY_PARAMETERS)
-    return [m for m in problems if m]
+    """Readable problems with the trajectory parameters (empty list if valid):
+    :func:`trajectory_parameter_problem` of each, then, for shapes 3 and 4, the
+    path's own (:func:`auvplant.trajectories.path_problem`: ``|vz_path| < U_path``;
+    legs with a horizontal length, no turn back, turns of ``R_turn`` that fit on
+    the legs)."""
+    problems = [m for m in (trajectory_parameter_problem(v.name, getattr(p, v.name))
+                            for v in TRAJECTORY_PARAMETERS) if m]
+    if not problems and p.shape in PATH_SHAPES:
+        m = path_problem(p)
+        if m:
+            problems.append(m)
+    return problems

@@ -12,7 +12,8 @@ __all__ = ["Variable", "params_class", "choices_text", "selector"]
 
 #: One interface variable.
 #:
-#: ``kind`` is ``"real"`` or ``"integer"``; ``variability`` applies to
+#: ``kind`` is ``"real"``, ``"integer"`` or ``"string"`` (a parameter only: FMI
+#: String, held by the slave, not in the value buffer); ``variability`` applies to
 #: parameters (``"fixed"`` or ``"tunable"``); ``min``/``max`` bound a
 #: parameter (checked by the model at initialisation, written to the XML);
 #: ``choices`` names the values of a selector, ``((value, name, meaning), ...)``.
@@ -42,7 +43,8 @@ def selector(name, start, what, choices, variability="fixed"):
 def params_class(name, parameters, doc="", namespace=None):
     """A dataclass with one field per parameter of a :data:`Variable` table,
     defaulted to its start value."""
-    return make_dataclass(name, [(v.name, float if v.kind == "real" else int,
+    kinds = {"real": float, "integer": int, "string": str}
+    return make_dataclass(name, [(v.name, kinds[v.kind],
                                   field(default=v.start)) for v in parameters],
                           namespace={"__doc__": doc or f"Parameters of {name}.",
                                      **(namespace or {})})

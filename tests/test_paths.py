@@ -1,0 +1,234 @@
+"""Survey paths of the trajectory FMU (SPEC section 6): shape 3 (helix) and shape 4
+(waypoints with clothoid-arc-clothoid turns), checked numerically: continuity of
+position, velocity and acceleration at every join, the analytic derivatives against
+finite differences, the turn radius, the speed along the path, the helix against the
+paper's eq. (46), the clothoid against scipy's Fresnel integrals, and the refusals."""
+import math
+
+import numpy as np
+import pytest
+from scipy.special import fresnel
+
+from auvplant.interface import (LAWNMOWER, TrajectoryParams, trajectory_parameter_problem,
+                                validate_trajectory_params)
+from auvplant.trajectories import (WaypointPath, _segment_point, helix, helix_46,
+                                   parse_waypoints, reference_of)
+
+U, R = 1.5, 10.0
+
+
+def lawnmower():
+    return WaypointPath(LAWNMOWER, U, R)
+
+
+def joins(path):
+    """The times of every join of two pieces (line, clothoid, arc) of ``path``."""
+    return [g[0] / path.U for g in path._segs[1:]] + [path.duration]
+
+
+def jumps(f, t, eps=1e-6):
+    """``|f(t + eps) - f(t - eps)|`` of position, velocity and acceleration (3 norms)."""
+    a, b = np.array(f(t - eps)), np.array(f(t + eps))
+    d = np.abs(b - a)
+    return np.linalg.norm(d[0:3]), np.linalg.norm(d[3:6]), np.linalg.norm(d[6:9])
+
+
+def line_then_arc(t):
+    """A control: a line joined to a circle of radius R at t = 0 (velocity continuous,
+    acceleration jumps from 0 to U^2 / R), which the join check must flag."""
+    if t < 0.0:
+        return (U * t, 0.0, 0.0, U, 0.0, 0.0, 0.0, 0.0, 0.0)
+    w = U / R
+    return (R * math.sin(w * t), R - R * math.cos(w * t), 0.0,
+            U * math.cos(w * t), U * math.sin(w * t), 0.0,
+            -U * w * math.sin(w * t), U * w * math.cos(w * t), 0.0)
+
+
+def test_join_check_can_fail():
+    _, dv, da = jumps(line_then_arc, 0.0)
+    assert dv < 1e-5 and da == pytest.approx(U * U / R, rel=1e-4)
+
+
+@pytest.mark.parametrize("path", [
+    lawnmower(),
+    WaypointPath("0,0,5; 100,0,25; 100,100,10; 30,160,10; 60,230,40", 2.0, 15.0),
+    WaypointPath("0,0,0; 80,10,3; 160,-10,3; 240,0,0", 1.0, 40.0),      # gentle turns
+    WaypointPath("0,0,10; 50,0,10; 50,50,10", 1.0, 50.0 / (2 * 1.4164)),   # no straight left
+], ids=["lawnmower", "depth_changes", "gentle", "tight"])
+def test_position_velocity_acceleration_continuous_at_every_join(path):
+    ts = joins(path)
+    assert len(ts) >= 2
+    for t in ts:
+        dp, dv, da = jumps(path, t)
+        # 2 eps times the bound of the next derivative: speed, U^2/R, jerk U^3/(R Ls)
+        assert dp < 2e-6 * 1.1 * path.U * 2, t
+        assert dv < 2e-6 * 2 * path.U ** 2 / path.R, t
+        assert da < 1e-5, (t, da)
+
+
+@pytest.mark.parametrize("path", [lawnmower(), WaypointPath(
+    "0,0,5; 100,0,25; 100,100,10; 30,160,10; 60,230,40", 2.0, 15.0)], ids=["lawnmower", "depth"])
+def test_derivatives_are_the_finite_differences(path):
+    """Velocity and acceleration are the derivatives of position and velocity, also
+    across joins: central differences with h = 1e-3 s."""
+    h = 1e-3
+    ts = np.concatenate([np.linspace(-5.0, path.duration + 5.0, 1500),
+                         np.array(joins(path)) + 1e-4])
+    for t in ts:
+        a, b, m = np.array(path(t - h)), np.array(path(t + h)), np.array(path(t))
+        assert np.allclose((b[0:3] - a[0:3]) / (2 * h), m[3:6], atol=2e-6), t
+        assert np.allclose((b[3:6] - a[3:6]) / (2 * h), m[6:9], atol=5e-5), t
+
+
+def test_lawnmower_geometry_turn_radius_and_speed():
+    path = lawnmower()
+    pts = parse_waypoints(LAWNMOWER)
+    assert len(pts) == 8 and all(p[2] == 20.0 for p in pts)
+    # starts at the first waypoint, ends at the last, at depth 20 all the way
+    assert path(0.0)[:3] == pytest.approx(pts[0], abs=1e-12)
+    assert path(path.duration)[:3] == pytest.approx(pts[-1], abs=1e-9)
+    # 6 turns of 90 degrees, alternating sides in pairs (a lawnmower)
+    assert [round(math.degrees(d)) for _, d, _ in path.turns] == [90, 90, -90, -90, 90, 90]
+    t = np.linspace(-10.0, path.duration + 10.0, 4000)
+    ref = np.array([path(ti) for ti in t])
+    assert np.allclose(np.hypot(ref[:, 3], ref[:, 4]), U, rtol=0, atol=1e-12)
+    assert np.all(ref[:, 2] == 20.0) and np.all(ref[:, 5] == 0.0) and np.all(ref[:, 8] == 0.0)
+    # on the middle of each arc the curvature |v x a| / |v|^3 is 1 / R_turn
+    arcs = [g for g in path._segs if g[6] == 0.0 and g[5] != 0.0]
+    assert len(arcs) == 6
+    for g in arcs:
+        for f in (0.1, 0.5, 0.9):
+            y = np.array(path((g[0] + f * g[1]) / U))
+            v, a = y[3:6], y[6:9]
+            assert np.linalg.norm(np.cross(v, a)) / np.linalg.norm(v) ** 3 == pytest.approx(1 / R)
+    # the curvature never exceeds 1 / R_turn, and the straight parts lie on the legs
+    kappa = np.abs(ref[:, 3] * ref[:, 7] - ref[:, 4] * ref[:, 6]) / U ** 3
+    assert kappa.max() == pytest.approx(1 / R, rel=1e-12)
+    lines = [g for g in path._segs if g[5] == 0.0 and g[6] == 0.0]
+    for g in lines:
+        x, y = path((g[0] + 0.5 * g[1]) / U)[:2]
+        assert min(abs(y - yy) for yy in (0, 40, 80, 120)) < 1e-9 or min(
+            abs(x - xx) for xx in (0, 200)) < 1e-9
+
+
+def test_depth_changes_are_smooth_and_reach_each_waypoint():
+    text = "0,0,5; 100,0,25; 100,100,10; 30,160,10; 60,230,40"
+    path = WaypointPath(text, 2.0, 15.0)
+    pts = parse_waypoints(text)
+    # the waypoint's depth at its station (start, middle of each turn, end)
+    for s, p in zip(path._stations, pts):
+        x, y, z = path(s / path.U)[:3]
+        assert z == pytest.approx(p[2], abs=1e-12)
+        assert math.hypot(x - p[0], y - p[1]) < 15.0      # the turn passes inside the corner
+    # z' and z'' zero at the stations, and the steepest slope 15/8 dz/ds
+    for s in path._stations:
+        z, z1, z2 = path.depth(s)
+        assert abs(z1) < 1e-12 and abs(z2) < 1e-12
+    S = path._stations
+    slope = max(abs(path.depth(S[0] + 0.5 * (S[1] - S[0]))[1]), 0)
+    assert slope == pytest.approx(15 / 8 * 20 / (S[1] - S[0]))
+    # the horizontal speed is U_path, the vertical one U dz/ds
+    y = path(0.5 * (S[0] + S[1]) / path.U)
+    assert math.hypot(y[3], y[4]) == pytest.approx(2.0) and y[5] == pytest.approx(2.0 * slope)
+
+
+def test_before_the_start_and_after_the_end_straight_on():
+    path = lawnmower()
+    y = path(-10.0)
+    assert y == pytest.approx((-15.0, 0.0, 20.0, 1.5, 0.0, 0.0, 0.0, 0.0, 0.0), abs=1e-12)
+    y = path(path.duration + 10.0)
+    assert y == pytest.approx((-15.0, 120.0, 20.0, -1.5, 0.0, 0.0, 0.0, 0.0, 0.0), abs=1e-9)
+
+
+def test_clothoid_is_the_fresnel_integral():
+    """The 16-point Gauss-Legendre clothoid against scipy's Fresnel integrals:
+    ``x = a C(s / a)``, ``y = a S(s / a)`` with ``a = sqrt(pi R Ls)``."""
+    Rc, Ls = 12.0, 9.0
+    a = math.sqrt(math.pi * Rc * Ls)
+    for s in np.linspace(0.0, Ls, 17):
+        S, C = fresnel(s / a)
+        x, y = _segment_point((0.0, Ls, 0.0, 0.0, 0.0, 0.0, 1.0 / (Rc * Ls)), s)
+        assert x == pytest.approx(a * C, abs=1e-12) and y == pytest.approx(a * S, abs=1e-12)
+
+
+def test_helix_shape3_is_eq46():
+    """Shape 3 with R = 40, U = |(2, 0.2)|, vz = -0.2, z0 = -2 is eq. (46)."""
+    f = reference_of(TrajectoryParams(shape=3, R_path=40.0, U_path=math.hypot(2.0, 0.2),
+                                      vz_path=-0.2, z0_path=-2.0))
+    for t in np.linspace(0.0, 300.0, 301):
+        assert f(t) == pytest.approx(helix_46(t), abs=1e-12)
+
+
+@pytest.mark.parametrize("R_path, U_path, vz", [(40.0, 2.0, -0.2), (7.5, 1.2, 0.5)])
+def test_helix_speed_radius_and_derivatives(R_path, U_path, vz):
+    f = helix(R_path, U_path, vz, 3.0)
+    h = 1e-4
+    for t in np.linspace(0.0, 200.0, 41):
+        y = np.array(f(t))
+        v, a = y[3:6], y[6:9]
+        assert np.linalg.norm(v) == pytest.approx(U_path)
+        assert math.hypot(y[0], y[1]) == pytest.approx(R_path) and y[5] == vz
+        assert math.hypot(a[0], a[1]) == pytest.approx((U_path ** 2 - vz ** 2) / R_path)
+        d = (np.array(f(t + h)) - np.array(f(t - h))) / (2 * h)
+        assert np.allclose(d[0:6], y[3:9], atol=1e-7)
+    assert f(0.0)[:3] == (R_path, 0.0, 3.0)
+
+
+@pytest.mark.parametrize("changes, words", [
+    ({"R_path": 0.0}, "R_path = 0.0 must be > 0"),
+    ({"U_path": -1.0}, "U_path = -1.0 must be > 0"),
+    ({"vz_path": 2.0}, "vz_path = 2.0 must satisfy |vz_path| < U_path = 2.0"),
+    ({"vz_path": float("nan")}, "vz_path = nan is not a finite number"),
+])
+def test_helix_refused(changes, words):
+    p = TrajectoryParams(shape=3, **changes)
+    problems = validate_trajectory_params(p)
+    assert len(problems) == 1 and words in problems[0], problems
+
+
+@pytest.mark.parametrize("text, words", [
+    ("", "0 point(s), a path needs at least 2"),
+    ("0,0,20", "1 point(s), a path needs at least 2"),
+    ("0,0,20; 200,0", "point 2 ('200,0') is not three numbers"),
+    ("0,0,20; a,b,c", "point 2 ('a,b,c') is not three numbers"),
+    ("0,0,20;; 10,0,20", "point 2 ('') is not three numbers"),
+    ("0,0,20; 1,2,3,4", "point 2 ('1,2,3,4') is not three numbers"),
+    ("nan,0,20; 100,0,20", "point 1 ('nan,0,20') is not finite"),
+    ("0,0,20; inf,0,20", "point 2 ('inf,0,20') is not finite"),
+])
+def test_bad_strings_refused(text, words):
+    m = trajectory_parameter_problem("waypoints", text)
+    assert m and m.startswith(f"waypoints = {text!r}") and words in m, m
+    # whatever the shape: a bad string is refused at initialisation
+    assert validate_trajectory_params(TrajectoryParams(shape=1, waypoints=text)) == [m]
+
+
+@pytest.mark.parametrize("text, R_turn, words", [
+    (LAWNMOWER, 15.0, "the turns at waypoints 2 and 3 with R_turn = 15.0 m need 42.4"),
+    ("0,0,0; 100,0,0; 110,10,0", 30.0, "the turn at waypoint 2 with R_turn = 30.0 m needs"),
+    ("0,0,0; 0,0,5; 100,0,5", 5.0, "waypoints 1 and 2 have the same x, y"),
+    ("0,0,0; 100,0,0; 0,0,0", 5.0, "turns back on itself at waypoint 2"),
+])
+def test_impossible_paths_refused(text, R_turn, words):
+    problems = validate_trajectory_params(TrajectoryParams(shape=4, waypoints=text, R_turn=R_turn))
+    assert len(problems) == 1 and words in problems[0], problems
+
+
+def test_tightest_turn_that_fits_is_accepted():
+    """The message's largest R_turn fits (the leg is used up to its end), 1 % more does not."""
+    m = validate_trajectory_params(TrajectoryParams(shape=4, R_turn=15.0))[0]
+    fits = float(m.split("R_turn <= ")[1].split(" m")[0])
+    assert fits == pytest.approx(14.1218, abs=1e-4)
+    path = WaypointPath(LAWNMOWER, U, fits * (1 - 1e-7))
+    for t in joins(path):
+        assert jumps(path, t)[2] < 1e-5
+    assert validate_trajectory_params(TrajectoryParams(shape=4, R_turn=fits * 1.01))
+
+
+def test_defaults_valid_and_shapes_1_2_unchanged():
+    assert validate_trajectory_params(TrajectoryParams()) == []
+    for shape in (1, 2, 3, 4):
+        assert validate_trajectory_params(TrajectoryParams(shape=shape)) == []
+    from auvplant.trajectories import SHAPES, spiral_44
+    assert reference_of(TrajectoryParams(shape=1)) is spiral_44 is SHAPES[1]
+    assert reference_of(TrajectoryParams(shape=2)) is helix_46 is SHAPES[2]
