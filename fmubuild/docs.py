@@ -137,15 +137,16 @@ def interface_table(spec, fmi=2):
                              ("parameter", spec.parameters)):
         for v in table:
             start = "" if v.start is None else v.start
-            kind = (("Integer" if v.kind == "integer" else "Real") if fmi == 2 else
-                    ("Int32" if v.kind == "integer" else "Float64"))
+            kind = ({"integer": "Integer", "string": "String"}.get(v.kind, "Real") if fmi == 2
+                    else {"integer": "Int32", "string": "String"}.get(v.kind, "Float64"))
             var = v.variability if causality == "parameter" else "continuous"
             disp = UNITS.get(v.unit, (None, None))[1] if v.unit else None
             unit = v.unit + (f" (display {disp})" if disp else "")
             bounds = "" if v.min is None and v.max is None else f" [{v.min}, {v.max}]"
             desc = v.description + (f"; values: {choices_text(v)}" if v.choices else "")
             rows.append(f"<tr><td><code>{v.name}</code></td><td>{causality}</td><td>{kind}</td>"
-                        f"<td>{var}</td><td>{html.escape(unit)}</td><td>{start}{bounds}</td>"
+                        f"<td>{var}</td><td>{html.escape(unit)}</td>"
+                        f"<td>{html.escape(str(start))}{bounds}</td>"
                         f"<td>{html.escape(desc)}</td></tr>")
     itype = "FMI Integer" if fmi == 2 else "FMI 3.0 Int32"
     selectors = "".join(f"<li><code>{v.name}</code> ({itype}): {html.escape(choices_text(v))}</li>"

@@ -5,7 +5,8 @@ Outputs change only in ``doStep``, so ``ModelStructure/Outputs`` lists
 ``dependencies=""``. The outputs of initialization mode do depend on inputs and
 parameters; ``InitialUnknowns`` lists, per output, every known found to change it by
 perturbing each input and parameter of the adapter's ``initial_outputs`` function
-around random points, for every combination of selector values.
+around random points, for every combination of selector values; a String parameter
+(which has no small perturbation) is listed for every output, conservatively.
 """
 import itertools
 import random
@@ -33,7 +34,8 @@ def _variable(spec, vr, v):
             attrs["initial"] = "calculated"
     typed = {}
     if causality != "output":
-        typed["start"] = _num(float(v.start) if v.kind == "real" else int(v.start))
+        typed["start"] = (str(v.start) if v.kind == "string" else
+                          _num(float(v.start) if v.kind == "real" else int(v.start)))
     if v.min is not None:
         typed["min"] = _num(v.min)
     if v.max is not None:
@@ -73,8 +75,15 @@ def initial_dependencies(spec, initial_outputs, params_cls, samples=2, seed=1):
         for name, value in zip(selectors, combo):
             setattr(p, name, value)
         u = [_random_input(v, rng) for v in spec.inputs]
-        y0 = initial_outputs(u, p)
+        try:
+            y0 = initial_outputs(u, p)
+        except (ValueError, KeyError):     # a point the model refuses (e.g. a path too tight)
+            continue
         for j, v in enumerate(knowns):
+            if v.kind == "string":
+                for i in range(n_out):
+                    deps[i].add(j + n_out)
+                continue
             if j < n_in:
                 trials = [(u[:j] + [u[j] + 1e-3 * max(1.0, abs(u[j]))] + u[j + 1:], p)]
             else:
@@ -111,6 +120,10 @@ def _bump(x):
 # ---------------------------------------------------------------------------
 # modelDescription.xml
 # ---------------------------------------------------------------------------
+_TYPE2 = {"real": "Real", "integer": "Integer", "string": "String"}
+_TYPE3 = {"real": "Float64", "integer": "Int32", "string": "String"}
+
+
 def _num(x):
     return repr(float(x)) if isinstance(x, float) else str(x)
 
@@ -137,7 +150,7 @@ def model_description(spec, deps, guid, fmi=2):
     for vr, v in enumerate(table):
         attrs, typed = _variable(spec, vr, v)
         sv = ET.SubElement(variables, "ScalarVariable", attrs)
-        ET.SubElement(sv, "Real" if v.kind == "real" else "Integer", typed)
+        ET.SubElement(sv, _TYPE2[v.kind], typed)
     ms = ET.SubElement(root, "ModelStructure")
     first_out = len(spec.inputs) + 1
     if spec.outputs:
@@ -170,7 +183,8 @@ def _units(root, spec, extra=()):
 def model_description3(spec, deps, token):
     """FMI 3.0 ``modelDescription.xml`` of ``spec`` as bytes: the same variables (value
     references, names, descriptions, units, start values, bounds) as the FMI 2.0 one,
-    Real as ``Float64`` and Integer (the selectors) as ``Int32``, plus the independent
+    Real as ``Float64``, Integer (the selectors) as ``Int32`` and String as ``String``
+    (its start value a ``Start`` element), plus the independent
     variable ``time`` (value reference after the last variable), which FMI 3.0 requires.
     ``ModelStructure`` lists the same dependencies, by value reference.
 
@@ -200,7 +214,12 @@ def model_description3(spec, deps, token):
         "causality": "independent", "variability": "continuous", "unit": "s"})
     for vr, v in enumerate(table):
         attrs, typed = _variable(spec, vr, v)
-        ET.SubElement(variables, "Float64" if v.kind == "real" else "Int32", {**attrs, **typed})
+        if v.kind == "string":     # FMI 3.0: the start value is a child element
+            start = typed.pop("start")
+            ET.SubElement(ET.SubElement(variables, "String", {**attrs, **typed}), "Start",
+                          value=start)
+        else:
+            ET.SubElement(variables, _TYPE3[v.kind], {**attrs, **typed})
     ms = ET.SubElement(root, "ModelStructure")
     first_out = len(spec.inputs)
     for i, _ in enumerate(spec.outputs):

@@ -40,6 +40,8 @@ def interfaces():
 def _start(v):
     if v.start is None:
         return "(calculated)"
+    if isinstance(v.start, str):
+        return f'"{v.start}"'
     return repr(v.start) if isinstance(v.start, float) else str(v.start)
 
 
@@ -51,7 +53,7 @@ def variable_row(causality, v):
     """The cells of one variable: name, causality, variability, type, unit, start,
     range, description."""
     variability = v.variability if causality == "parameter" else "continuous"
-    kind = "Integer" if v.kind == "integer" else "Real"
+    kind = {"integer": "Integer", "string": "String"}.get(v.kind, "Real")
     rng = "" if v.min is None and v.max is None else f"{v.min}..{v.max}"
     return (f"`{v.name}`", causality, variability, kind, v.unit or "1", _start(v), rng,
             _cell(v.description))

@@ -23,7 +23,7 @@
 
 #include <stddef.h>
 
-#define BRIDGE_ABI_VERSION 3
+#define BRIDGE_ABI_VERSION 4
 
 /* statuses returned by bridge calls (same numbers as fmi2Status and fmi3Status) */
 enum { BRIDGE_OK = 0, BRIDGE_WARNING = 1, BRIDGE_DISCARD = 2, BRIDGE_ERROR = 3 };
@@ -57,7 +57,8 @@ typedef struct {
     /* Import the bundle in `bundle_dir` as package `package` (once per process),
      * create the slave and its value buffer. On success returns the slave and
      * sets *values (n doubles, owned by the bridge) and *table (3 n bytes:
-     * type, causality, variability of each value reference). NULL on failure,
+     * type r/i/s, causality, variability of each value reference; a String's
+     * slot in values is unused). NULL on failure,
      * with the reason logged. fmi_version (2 or 3) names the FMI functions in
      * messages. */
     BridgeSlave *(*create)(const char *bundle_dir, const char *package, const char *instance_name,
@@ -68,6 +69,11 @@ typedef struct {
     /* Python part of an FMU state: a malloc'd copy in *data, *size bytes. */
     int (*get_state)(BridgeSlave *s, char **data, size_t *size);
     int (*set_state)(BridgeSlave *s, const char *data, size_t size);
+    /* String parameter `vr` (type 's' in the table): set it to the UTF-8 text
+     * `value` (bytes that are not UTF-8 reach Python as surrogate escapes and come
+     * back as they were), or get a malloc'd NUL-terminated copy of it in *value. */
+    int (*set_string)(BridgeSlave *s, size_t vr, const char *value);
+    int (*get_string)(BridgeSlave *s, size_t vr, char **value);
     /* Release the slave, its Python objects and its value buffer. */
     void (*destroy)(BridgeSlave *s);
 } Bridge;

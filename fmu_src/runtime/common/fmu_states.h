@@ -9,6 +9,8 @@
  * Header-only (static functions), included by each layer after it has defined
  *   Instance     with the fields n, values, state, inputs_dirty, params_dirty,
  *                stop_defined, time, start_time, stop_time, slave and bridge;
+ *   the String-parameter helpers (fmu_strings.h: the Python part of a state holds the
+ *                strings, the layer's copies are taken again after a set state);
  *   LOG_ERROR(c, ...), FMU_GUID, ANY_STATE, STATE_MAGIC, and
  *   GUID_NAME    what FMU_GUID is called in messages ("GUID", "instantiation token"),
  *   STATE_ARG    and the FMU-state argument ("FMUstate", "FMUState").
@@ -129,6 +131,7 @@ static int states_set(Instance *c, const char *fn, void *FMUstate)
         return -1;
     }
     free(saved);
+    if (strings_sync(c)) return -1;   /* the String parameters the slave now holds */
     c->state = h->state;
     c->inputs_dirty = h->inputs_dirty;
     c->params_dirty = h->params_dirty;

@@ -452,6 +452,49 @@ static int bridge_set_state(BridgeSlave *s, const char *data, size_t size)
     return st;
 }
 
+static const char *FMI_SET_STRING[2] = {"fmi2SetString", "fmi3SetString"};
+static const char *FMI_GET_STRING[2] = {"fmi2GetString", "fmi3GetString"};
+
+static int bridge_set_string(BridgeSlave *s, size_t vr, const char *value)
+{
+    PyGILState_STATE g = PyGILState_Ensure();
+    PyObject *text = PyUnicode_DecodeUTF8(value, (Py_ssize_t)strlen(value), "surrogateescape");
+    PyObject *r = text ? PyObject_CallMethod(s->obj, "set_string", "nO", (Py_ssize_t)vr, text)
+                       : NULL;
+    int st = status_of(s, r, FMI_SET_STRING[s->fmi]);
+    Py_XDECREF(text);
+    drain(s);
+    PyGILState_Release(g);
+    return st;
+}
+
+static int bridge_get_string(BridgeSlave *s, size_t vr, char **value)
+{
+    PyGILState_STATE g = PyGILState_Ensure();
+    int st = BRIDGE_ERROR;
+    PyObject *r = PyObject_CallMethod(s->obj, "get_string", "n", (Py_ssize_t)vr);
+    PyObject *b = (r && PyUnicode_Check(r))
+                  ? PyUnicode_AsEncodedString(r, "utf-8", "surrogateescape") : NULL;
+    if (!b) {
+        if (PyErr_Occurred()) log_exception(s->log, s->env, FMI_GET_STRING[s->fmi]);
+        else log_to(s->log, s->env, BRIDGE_ERROR, "logStatusError", "get_string must return str");
+    } else {
+        const char *text = PyBytes_AsString(b);
+        size_t len = text ? strlen(text) : 0;
+        *value = text ? malloc(len + 1) : NULL;
+        if (*value) {
+            memcpy(*value, text, len + 1);
+            st = BRIDGE_OK;
+        }
+        PyErr_Clear();
+    }
+    Py_XDECREF(b);
+    Py_XDECREF(r);
+    drain(s);
+    PyGILState_Release(g);
+    return st;
+}
+
 static void bridge_destroy(BridgeSlave *s)
 {
     if (!s) return;
@@ -481,7 +524,7 @@ static void bridge_destroy(BridgeSlave *s)
 
 static const Bridge BRIDGE = {
     BRIDGE_ABI_VERSION, bridge_start, bridge_init, bridge_create, bridge_call, bridge_get_state,
-    bridge_set_state, bridge_destroy};
+    bridge_set_state, bridge_set_string, bridge_get_string, bridge_destroy};
 
 EXPORT const Bridge *BRIDGE_SYMBOL(void)
 {

@@ -92,6 +92,7 @@ enum {
 #define MASK_Get (InitializationMode | StepComplete | StepFailed | Terminated | ErrorState)
 #define MASK_SetReal (Instantiated | InitializationMode | StepComplete)
 #define MASK_SetInteger (Instantiated | InitializationMode | StepComplete)
+#define MASK_SetString (Instantiated | InitializationMode | StepComplete)
 #define MASK_FMUstate ANY_STATE
 #define MASK_DoStep StepComplete
 #define MASK_GetStatus (StepComplete | StepFailed | Terminated)
@@ -133,7 +134,8 @@ typedef struct {
     int inputs_dirty, params_dirty;
     size_t n;
     double *values;             /* owned by the bridge slave */
-    const unsigned char *table; /* 3 n bytes: type r/i, causality i/o/p, variability c/f/t */
+    const unsigned char *table; /* 3 n bytes: type r/i/s, causality i/o/p, variability c/f/t */
+    char **strings;             /* copies of the String parameters (fmu_strings.h) */
     BridgeSlave *slave;
     const Bridge *bridge;       /* this binary's bridge (runtime.h) */
 } Instance;
@@ -244,8 +246,10 @@ static int check_vr(Instance *c, const char *fn, fmi2ValueReference vr, char typ
         return 0;
     }
     if (type_of(c, vr) != type) {
+        char t = type_of(c, vr);
         LOG_ERROR(c, "%s: value reference %u is %s, not %s", fn, vr,
-                  type_of(c, vr) == 'r' ? "a Real" : "an Integer", type == 'r' ? "Real" : "Integer");
+                  t == 'r' ? "a Real" : t == 'i' ? "an Integer" : "a String",
+                  type == 'r' ? "Real" : type == 'i' ? "Integer" : "String");
         return 0;
     }
     return 1;
@@ -327,6 +331,8 @@ static char *uri_to_path(const char *uri, const char **why)
     return out;
 }
 
+#include "fmu_strings.h"
+
 static void free_instance(Instance *c)
 {
     if (!c) return;
@@ -334,6 +340,7 @@ static void free_instance(Instance *c)
         c->bridge->destroy(c->slave);
         runtime_instance_freed();
     }
+    strings_free(c);
     c->magic = 0;
     free(c->name);
     free(c);
@@ -402,6 +409,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
                                  &c->values, &c->n, &c->table);
     if (!c->slave) goto fail;
     runtime_instance_created();
+    if (strings_init(c)) goto fail;
     c->inputs_dirty = c->params_dirty = 1;
     free(res);
     free(bundle);
@@ -509,6 +517,7 @@ fmi2Status fmi2Reset(fmi2Component comp)
     ENTER("fmi2Reset", MASK_Reset)
     int st = c->bridge->call(c->slave, CALL_RESET, 0.0, 0.0, 0);
     if (st >= BRIDGE_ERROR) return model_status(c, st);
+    if (strings_sync(c)) return model_status(c, BRIDGE_ERROR);
     c->state = Instantiated;
     c->time = c->start_time = 0.0;
     c->stop_defined = 0;
@@ -572,11 +581,17 @@ fmi2Status fmi2GetBoolean(fmi2Component comp, const fmi2ValueReference vr[], siz
     return no_such_type(c, "fmi2GetBoolean", nvr, vr, value);
 }
 
+/* the instance's copies (fmu_strings.h): valid until the variable is set again, fmi2Reset,
+ * fmi2SetFMUstate or fmi2FreeInstance */
 fmi2Status fmi2GetString(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
                          fmi2String value[])
 {
     ENTER("fmi2GetString", MASK_Get)
-    return no_such_type(c, "fmi2GetString", nvr, vr, value);
+    if (null_args(c, "fmi2GetString", nvr, vr, value)) return fmi2Error;
+    for (size_t i = 0; i < nvr; i++)
+        if (!check_vr(c, "fmi2GetString", vr[i], 's')) return fmi2Error;
+    for (size_t i = 0; i < nvr; i++) value[i] = string_of(c, vr[i]);
+    return fmi2OK;
 }
 
 fmi2Status fmi2SetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
@@ -619,8 +634,21 @@ fmi2Status fmi2SetBoolean(fmi2Component comp, const fmi2ValueReference vr[], siz
 fmi2Status fmi2SetString(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
                          const fmi2String value[])
 {
-    ENTER("fmi2SetString", MASK_SetInteger)
-    return no_such_type(c, "fmi2SetString", nvr, vr, value);
+    ENTER("fmi2SetString", MASK_SetString)
+    if (null_args(c, "fmi2SetString", nvr, vr, value)) return fmi2Error;
+    for (size_t i = 0; i < nvr; i++) {   /* all checked before any is set */
+        if (!check_vr(c, "fmi2SetString", vr[i], 's') || !check_settable(c, "fmi2SetString", vr[i]))
+            return fmi2Error;
+        if (!value[i]) {
+            LOG_ERROR(c, "fmi2SetString: value[%zu] (value reference %u) is NULL", i, vr[i]);
+            return fmi2Error;
+        }
+    }
+    for (size_t i = 0; i < nvr; i++) {
+        if (strings_set(c, "fmi2SetString", vr[i], value[i])) return fmi2Error;
+        mark_dirty(c, vr[i]);
+    }
+    return fmi2OK;
 }
 
 /* ------------------------------------------------------------------------ */

@@ -113,7 +113,8 @@ typedef struct {
     int inputs_dirty, params_dirty;
     size_t n;                   /* variables in the buffer; "time" has value reference n */
     double *values;             /* owned by the bridge slave */
-    const unsigned char *table; /* 3 n bytes: type r/i, causality i/o/p, variability c/f/t */
+    const unsigned char *table; /* 3 n bytes: type r/i/s, causality i/o/p, variability c/f/t */
+    char **strings;             /* copies of the String parameters (fmu_strings.h) */
     BridgeSlave *slave;
     const Bridge *bridge;
 } Instance;
@@ -226,8 +227,10 @@ static int check_vr(Instance *c, const char *fn, fmi3ValueReference vr, char typ
         return 0;
     }
     if (type_of(c, vr) != type) {
+        char t = type_of(c, vr);
         LOG_ERROR(c, "%s: value reference %u is %s, not %s", fn, vr,
-                  type_of(c, vr) == 'r' ? "a Float64" : "an Int32", type == 'r' ? "Float64" : "Int32");
+                  t == 'r' ? "a Float64" : t == 'i' ? "an Int32" : "a String",
+                  type == 'r' ? "Float64" : type == 'i' ? "Int32" : "String");
         return 0;
     }
     return 1;
@@ -268,6 +271,8 @@ static fmi3Status model_status(Instance *c, int st)
     return (fmi3Status)st;
 }
 
+#include "fmu_strings.h"
+
 static void free_instance(Instance *c)
 {
     if (!c) return;
@@ -275,6 +280,7 @@ static void free_instance(Instance *c)
         c->bridge->destroy(c->slave);
         runtime_instance_freed();
     }
+    strings_free(c);
     c->magic = 0;
     free(c->name);
     free(c);
@@ -429,6 +435,7 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
                                  &c->values, &c->n, &c->table);
     if (!c->slave) goto fail;
     runtime_instance_created();
+    if (strings_init(c)) goto fail;
     c->inputs_dirty = c->params_dirty = 1;
     free(res);
     free(bundle);
@@ -505,6 +512,7 @@ fmi3Status fmi3Reset(fmi3Instance instance)
     ENTER("fmi3Reset", MASK_Reset)
     int st = c->bridge->call(c->slave, CALL_RESET, 0.0, 0.0, 0);
     if (st >= BRIDGE_ERROR) return model_status(c, st);
+    if (strings_sync(c)) return model_status(c, BRIDGE_ERROR);
     c->state = Instantiated;
     c->time = c->start_time = 0.0;
     c->stop_defined = 0;
@@ -623,7 +631,6 @@ NO_GET(UInt32, fmi3UInt32)
 NO_GET(Int64, fmi3Int64)
 NO_GET(UInt64, fmi3UInt64)
 NO_GET(Boolean, fmi3Boolean)
-NO_GET(String, fmi3String)
 NO_SET(Float32, fmi3Float32)
 NO_SET(Int8, fmi3Int8)
 NO_SET(UInt8, fmi3UInt8)
@@ -633,7 +640,39 @@ NO_SET(UInt32, fmi3UInt32)
 NO_SET(Int64, fmi3Int64)
 NO_SET(UInt64, fmi3UInt64)
 NO_SET(Boolean, fmi3Boolean)
-NO_SET(String, fmi3String)
+
+/* the instance's copies (fmu_strings.h): valid until the variable is set again, fmi3Reset,
+ * fmi3SetFMUState or fmi3FreeInstance */
+fmi3Status fmi3GetString(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
+                         fmi3String values[], size_t nValues)
+{
+    ENTER("fmi3GetString", MASK_Get)
+    if (null_args(c, "fmi3GetString", nvr, vr, values, nValues)) return fmi3Error;
+    for (size_t i = 0; i < nvr; i++)
+        if (!check_vr(c, "fmi3GetString", vr[i], 's')) return fmi3Error;
+    for (size_t i = 0; i < nvr; i++) values[i] = string_of(c, vr[i]);
+    return fmi3OK;
+}
+
+fmi3Status fmi3SetString(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
+                         const fmi3String values[], size_t nValues)
+{
+    ENTER("fmi3SetString", MASK_Set)
+    if (null_args(c, "fmi3SetString", nvr, vr, values, nValues)) return fmi3Error;
+    for (size_t i = 0; i < nvr; i++) {   /* all checked before any is set */
+        if (!check_vr(c, "fmi3SetString", vr[i], 's') || !check_settable(c, "fmi3SetString", vr[i]))
+            return fmi3Error;
+        if (!values[i]) {
+            LOG_ERROR(c, "fmi3SetString: values[%zu] (value reference %u) is NULL", i, vr[i]);
+            return fmi3Error;
+        }
+    }
+    for (size_t i = 0; i < nvr; i++) {
+        if (strings_set(c, "fmi3SetString", vr[i], values[i])) return fmi3Error;
+        mark_dirty(c, vr[i]);
+    }
+    return fmi3OK;
+}
 
 fmi3Status fmi3GetBinary(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
                          size_t valueSizes[], fmi3Binary values[], size_t nValues)

@@ -17,8 +17,15 @@ fmi2ExitInitializationMode        :meth:`TableSlave.exit_initialization_mode`
 fmi2DoStep                        :meth:`TableSlave.do_step`
 fmi2Reset                         :meth:`TableSlave.reset`
 fmi2Get/SetFMUstate               :meth:`TableSlave.get_state` / ``set_state``
+fmi2SetString                     :meth:`TableSlave.set_string`
+fmi2GetString (its copy)          :meth:`TableSlave.get_string` (after
+                                  instantiation, reset and set_state)
 fmi2FreeInstance                  :meth:`TableSlave.close`
 ================================  ==========================================
+
+String parameters (kind ``"string"``) are not in the value buffer (their slot there
+is unused): the slave holds their values, the C layer keeps a copy of each for
+fmi2GetString, and the FMU state (:meth:`TableSlave.get_state`) carries them.
 
 The FMI 3.0 front-end makes the same calls (``fmi3EnterInitializationMode``
 both ``setup_experiment`` and ``enter_initialization_mode``); its statuses
@@ -43,7 +50,7 @@ OK, WARNING, DISCARD, ERROR = 0, 1, 2, 3
 STATE_FORMAT = "auvfmu-model-state"
 STATE_VERSION = 1
 
-_TYPE = {"real": "r", "integer": "i"}
+_TYPE = {"real": "r", "integer": "i", "string": "s"}
 
 
 class ModelError(ValueError):
@@ -128,10 +135,16 @@ class TableSlave:
         self.table = _table(model)
         self._n_in = len(model.inputs)
         self._n_io = self._n_in + len(model.outputs)
-        self._slots = tuple((self._n_io + j, v.name, v.kind != "real")
+        self._slots = tuple((self._n_io + j, v.name, v.kind)
                             for j, v in enumerate(model.parameters))
         self._start = ([float(v.start) for v in model.inputs] + [0.0] * len(model.outputs)
-                       + [float(v.start) for v in model.parameters])
+                       + [0.0 if v.kind == "string" else float(v.start)
+                          for v in model.parameters])
+        self._string_start = {vr: str(v.start) for vr, (_, _, kind), v
+                              in zip(range(self._n_io, self._n_io + len(model.parameters)),
+                                     self._slots, model.parameters) if kind == "string"}
+        self._string_names = {vr: name for vr, name, kind in self._slots if kind == "string"}
+        self._strings = dict(self._string_start)
         self._values = None
         self._raw = None
         self._inputs = struct.Struct(f"{self._n_in}d")
@@ -164,9 +177,22 @@ class TableSlave:
 
     def params(self):
         """The parameter values now in the buffer, as the model's dataclass."""
-        v = self._values
-        return self.model.params_cls(**{name: (int(v[vr]) if integer else v[vr])
-                                        for vr, name, integer in self._slots})
+        v, strings = self._values, self._strings
+        return self.model.params_cls(**{name: (v[vr] if kind == "real" else int(v[vr])
+                                               if kind == "integer" else strings[vr])
+                                        for vr, name, kind in self._slots})
+
+    def set_string(self, vr, value):
+        """fmi2SetString of String parameter ``vr`` (the C layer has checked it)."""
+        if vr not in self._strings or not isinstance(value, str):
+            raise ModelError(f"{self.model.name}: value reference {vr!r} is not a String "
+                             "parameter")
+        self._strings[vr] = value
+        return OK
+
+    def get_string(self, vr):
+        """The value of String parameter ``vr`` (the C layer copies it)."""
+        return self._strings[vr]
 
     def inputs(self):
         return self._inputs.unpack_from(self._raw, 0)
@@ -239,6 +265,7 @@ class TableSlave:
 
     def reset(self):
         self._values[:] = array("d", self._start)
+        self._strings = dict(self._string_start)
         self._t0 = 0.0
         self._stepper = None
         return OK
@@ -250,6 +277,7 @@ class TableSlave:
     def get_state(self):
         doc = {"format": STATE_FORMAT, "version": STATE_VERSION, "model": self.model.name,
                "guid": self.guid, "t0": self._t0,
+               "strings": {self._string_names[vr]: v for vr, v in self._strings.items()},
                "stepper": None if self._stepper is None else self._stepper.state()}
         return json.dumps(doc, separators=(",", ":"), allow_nan=True).encode()
 
@@ -269,6 +297,11 @@ class TableSlave:
         t0 = doc.get("t0")
         if not (isinstance(t0, (int, float)) and math.isfinite(t0)):
             raise ModelError(f"{self.model.name}: the FMU state is corrupted (t0 = {t0!r})")
+        strings = doc.get("strings", {})
+        if not (isinstance(strings, dict) and set(strings) == set(self._string_names.values())
+                and all(isinstance(x, str) for x in strings.values())):
+            raise ModelError(f"{self.model.name}: the FMU state is corrupted (its String "
+                             "parameters)")
         stepper = None
         if doc.get("stepper") is not None:
             try:
@@ -278,4 +311,5 @@ class TableSlave:
                                  f"({type(e).__name__}: {e})") from None
         self._t0 = float(t0)
         self._stepper = stepper
+        self._strings = {vr: strings[name] for vr, name in self._string_names.items()}
         return OK
