@@ -91,6 +91,8 @@ def _parse_value(fmu, var, text):
             return selector_value(fmu, var.name, text)
         except ValueError as e:
             raise CLIError(str(e)) from None
+    if var.type == "String":
+        return text       # checked by the FMU at initialisation (its message names the value)
     try:
         value = int(text) if var.type == "Integer" else float(text)
     except ValueError:

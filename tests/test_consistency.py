@@ -108,10 +108,12 @@ def test_model_description_is_the_tables(fmus, fmu):
         where = f"{fmu}.{v.name}"
         assert sv.get("valueReference") == str(vr) and sv.get("causality") == causality, where
         (typ,) = list(sv)
-        assert typ.tag == ("Integer" if v.kind == "integer" else "Real"), where
+        assert typ.tag == {"integer": "Integer", "string": "String"}.get(v.kind, "Real"), where
         if causality == "parameter":
             assert sv.get("variability") == v.variability, where
-        if causality != "output":
+        if v.kind == "string":
+            assert typ.get("start") == v.start, where
+        elif causality != "output":
             assert _num(typ.get("start")) == float(v.start), where
         assert _num(typ.get("min")) == (None if v.min is None else float(v.min)), where
         assert _num(typ.get("max")) == (None if v.max is None else float(v.max)), where
@@ -120,7 +122,8 @@ def test_model_description_is_the_tables(fmus, fmu):
         if v.choices:
             assert _pairs(v.description) == [(x, n) for x, n, _ in v.choices], where
     # the start values are the benchmark preset and case 1
-    starts = {sv.get("name"): _num(list(sv)[0].get("start")) for sv in svs}
+    starts = {sv.get("name"): _num(list(sv)[0].get("start")) for sv in svs
+              if list(sv)[0].tag != "String"}
     if fmu != "ReferenceTrajectory":
         for name, value in asdict(vehicle.PRESETS["benchmark"]).items():
             assert starts[name] == value, (fmu, name)
@@ -140,7 +143,8 @@ def test_fmu_documentation_is_the_tables(fmus, fmu):
                 + [(v, "parameter") for v in params])
     assert [r[0] for r in interface] == [v.name for v, _ in expected]
     for row, (v, causality) in zip(interface, expected):
-        assert row[1] == causality and row[2] == ("Integer" if v.kind == "integer" else "Real")
+        assert row[1] == causality and row[2] == {"integer": "Integer", "string": "String"}.get(
+            v.kind, "Real")
         start = "" if v.start is None else str(v.start)
         bounds = "" if v.min is None and v.max is None else f" [{v.min}, {v.max}]"
         assert row[5] == start + bounds, (fmu, v.name, row)
@@ -304,7 +308,7 @@ def test_study_files_accept_the_tables_names(fmus):
             if v.name == "method":
                 continue
             key = v.name if who == "controller" else f"{who}.{v.name}"
-            value = v.start if v.kind == "integer" else float(v.start)
+            value = v.start if v.kind in ("integer", "string") else float(v.start)
             assert parse_study({"fixed": {key: value}}, BUILD).fixed == {key: value}, key
     # the plant's additive disturbance inputs may be held constant; other inputs and outputs not
     for v in plant_if.PLANT_INPUTS:

@@ -54,7 +54,12 @@ def _rows(key):
 
 
 def _number(cell):
-    return None if cell == "(calculated)" else float(cell)
+    """A start value: None (calculated), a String's text (in double quotes) or a number."""
+    if cell == "(calculated)":
+        return None
+    if cell.startswith('"') and cell.endswith('"'):
+        return cell[1:-1]
+    return float(cell)
 
 
 @pytest.mark.parametrize("key", list(BLOCKS))
@@ -67,9 +72,10 @@ def test_spec_tables_equal_the_interface_tables(key):
         assert r["causality"] == causality, v.name
         if causality == "parameter":
             assert r["variability"] == v.variability, v.name
-        assert r["type"] == ("Integer" if v.kind == "integer" else "Real"), v.name
+        assert r["type"] == {"integer": "Integer", "string": "String"}.get(v.kind, "Real"), v.name
         assert r["unit"] == (v.unit or "1"), v.name
-        assert _number(r["start"]) == (None if v.start is None else float(v.start)), v.name
+        assert _number(r["start"]) == (None if v.start is None else v.start if v.kind == "string"
+                                       else float(v.start)), v.name
         want = "" if v.min is None and v.max is None else f"{v.min}..{v.max}"
         assert r["range"] == want, v.name
         assert r["description"] == v.description, v.name
@@ -93,7 +99,7 @@ def test_spec_tables_equal_the_built_model_description(fmus, key):
         if start is None:
             assert v.start is None and v.initial == "calculated", name
         else:
-            assert float(v.start) == start, name
+            assert (v.start if v.type == "String" else float(v.start)) == start, name
         if r["range"]:
             lo, hi = r["range"].split("..")
             assert (float(v.min), float(v.max)) == (float(lo), float(hi)), name

@@ -2,7 +2,8 @@
 
 :class:`Slave` loads an FMU once (extracted to a temporary folder), FMI 2.0 or
 FMI 3.0 (as its model description says), keeps the value references by name, sets
-variables by name with the right FMI type (Real or Integer; Float64 or Int32),
+variables by name with the right FMI type (Real, Integer or String; Float64, Int32 or
+String),
 collects the FMU's log messages, and can be reset and reused across runs.
 
 This module imports fmpy only, never the project's ``auvctl``/``auvplant``
@@ -32,9 +33,11 @@ _OPEN = weakref.WeakSet()
 #: FMI function names (in messages) per version
 _NAMES = {
     2: {"instantiate": "fmi2Instantiate", "exit_init": "fmi2ExitInitializationMode",
-        "set_real": "fmi2SetReal", "set_int": "fmi2SetInteger", "get": "fmi2Get"},
+        "set_real": "fmi2SetReal", "set_int": "fmi2SetInteger", "set_str": "fmi2SetString",
+        "get": "fmi2Get"},
     3: {"instantiate": "fmi3InstantiateCoSimulation", "exit_init": "fmi3ExitInitializationMode",
-        "set_real": "fmi3SetFloat64", "set_int": "fmi3SetInt32", "get": "fmi3Get"},
+        "set_real": "fmi3SetFloat64", "set_int": "fmi3SetInt32", "set_str": "fmi3SetString",
+        "get": "fmi3Get"},
 }
 
 
@@ -88,6 +91,7 @@ class Slave:
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
         self.vars = {v.name: v for v in self.md.modelVariables}
         self._int = {v.name for v in self.md.modelVariables if v.type in ("Integer", "Int32")}
+        self._str = {v.name for v in self.md.modelVariables if v.type == "String"}
         self.messages = []
         self._freed = False
         self._fn = _NAMES[self.fmi]
@@ -155,21 +159,29 @@ class Slave:
         self._call(self._fn["exit_init"], self.fmu.exitInitializationMode)
 
     def set(self, values):
-        """Set variables by name: ``{name: value}``."""
-        reals = [(self.vr[n], float(v)) for n, v in values.items() if n not in self._int]
-        ints = [(self.vr[n], int(v)) for n, v in values.items() if n in self._int]
+        """Set variables by name: ``{name: value}`` (a String variable takes a str)."""
         unknown = [n for n in values if n not in self.vr]
         if unknown:
             raise KeyError(f"{self.name} has no variable named {', '.join(unknown)}")
+        reals = [(self.vr[n], float(v)) for n, v in values.items()
+                 if n not in self._int and n not in self._str]
+        ints = [(self.vr[n], int(v)) for n, v in values.items() if n in self._int]
+        strs = [(self.vr[n], str(v)) for n, v in values.items() if n in self._str]
         if reals:
             self._call(self._fn["set_real"], self.set_real, *map(list, zip(*reals)))
         if ints:
             self._call(self._fn["set_int"], self._set_int, *map(list, zip(*ints)))
+        if strs:
+            self._call(self._fn["set_str"], self.fmu.setString, *map(list, zip(*strs)))
 
     def get(self, names):
         """Values of ``names`` (a list), in that order."""
         out = []
         for n in names:
+            if n in self._str:
+                value = self._call(self._fn["get"], self.fmu.getString, [self.vr[n]])[0]
+                out.append(value.decode() if isinstance(value, bytes) else value)
+                continue
             fn = self._get_int if n in self._int else self.get_real
             out.append(self._call(self._fn["get"], fn, [self.vr[n]])[0])
         return out

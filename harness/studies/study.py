@@ -180,7 +180,11 @@ def resolve_name(name, fmu_dir, key="parameter"):
 
 
 def _value(which, short, var, value, key):
-    """Check and convert one value for ``var`` (numbers; selector names)."""
+    """Check and convert one value for ``var`` (numbers; selector names; strings)."""
+    if var.type == "String":
+        if not isinstance(value, str):
+            raise StudyError(f"{key}: bad value {value!r} for {short}; a string expected")
+        return value
     if var.type == "Integer":
         names = SELECTOR_NAMES.get((which, short), {})
         if isinstance(value, str):
@@ -423,7 +427,7 @@ def nominal_value(name, case, preset, fmu_dir="build"):
             return float(pp[short])
     if which == "trajectory" and short == "shape":
         return CASES[case].shape
-    return float(var.start)
+    return var.start if var.type == "String" else float(var.start)
 
 
 def _draw_table(study):
