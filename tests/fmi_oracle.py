@@ -138,8 +138,8 @@ MODELS = {
                  "X_max": (0.0, 100.0, -1.0, NAN), "T_thruster": (0.0, 0.2, -0.1, INF)},
         input_domain=lambda name: (0.0, 10.0, -5.0, 50.0, 1.0, NAN, INF)),
     "ReferenceTrajectory": ModelFacts(
-        valid=lambda p: p["shape"] in (1, 2), warns=lambda p: False,
-        rejects=lambda u, p, h: False, domains={"shape": (1, 2, 0, 3)}),
+        valid=lambda p: p["shape"] in (1, 2, 3, 4), warns=lambda p: False,
+        rejects=lambda u, p, h: False, domains={"shape": (1, 2, 0, 3, 4, 5)}),
 }
 
 
@@ -150,7 +150,7 @@ MODELS = {
 class Var:
     name: str
     vr: int
-    type: str            # "r" or "i"
+    type: str            # "r", "i" or "s" (String: start is its text)
     causality: str       # "input", "output", "parameter"
     variability: str     # "fixed", "tunable", "continuous"
     start: float
@@ -188,8 +188,8 @@ def read_spec(fmu_path):
     for v in md.modelVariables:
         if v.causality == "independent":
             continue
-        t = "r" if v.type in ("Real", "Float64") else "i"
-        start = float(v.start) if v.start is not None else 0.0
+        t = "r" if v.type in ("Real", "Float64") else "s" if v.type == "String" else "i"
+        start = v.start if t == "s" else float(v.start) if v.start is not None else 0.0
         vs.append(Var(v.name, v.valueReference, t, v.causality, v.variability, start))
     vs.sort(key=lambda v: v.vr)
     assert [v.vr for v in vs] == list(range(len(vs))), "value references are not 0..n-1"

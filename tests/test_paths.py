@@ -189,12 +189,12 @@ def test_helix_refused(changes, words):
 @pytest.mark.parametrize("text, words", [
     ("", "0 point(s), a path needs at least 2"),
     ("0,0,20", "1 point(s), a path needs at least 2"),
-    ("0,0,20; 200,0", "point 2 ('200,0') is not three numbers"),
-    ("0,0,20; a,b,c", "point 2 ('a,b,c') is not three numbers"),
-    ("0,0,20;; 10,0,20", "point 2 ('') is not three numbers"),
-    ("0,0,20; 1,2,3,4", "point 2 ('1,2,3,4') is not three numbers"),
-    ("nan,0,20; 100,0,20", "point 1 ('nan,0,20') is not finite"),
-    ("0,0,20; inf,0,20", "point 2 ('inf,0,20') is not finite"),
+    ("0,0,20; 200,0", "point 2 = '200,0' is not three numbers"),
+    ("0,0,20; a,b,c", "point 2 = 'a,b,c' is not three numbers"),
+    ("0,0,20;; 10,0,20", "point 2 = '' is not three numbers"),
+    ("0,0,20; 1,2,3,4", "point 2 = '1,2,3,4' is not three numbers"),
+    ("nan,0,20; 100,0,20", "point 1 = 'nan,0,20' is not finite"),
+    ("0,0,20; inf,0,20", "point 2 = 'inf,0,20' is not finite"),
 ])
 def test_bad_strings_refused(text, words):
     m = trajectory_parameter_problem("waypoints", text)

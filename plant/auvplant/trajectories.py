@@ -145,11 +145,11 @@ def parse_waypoints(text):
                 raise ValueError
             p = tuple(float(x) for x in parts)
         except ValueError:
-            raise ValueError(f"waypoints = {text!r}: point {k} ({item.strip()!r}) is not three "
+            raise ValueError(f"waypoints = {text!r}: point {k} = {item.strip()!r} is not three "
                              "numbers x,y,z (points are separated by ';', coordinates by ',')"
                              ) from None
         if not all(math.isfinite(x) for x in p):
-            raise ValueError(f"waypoints = {text!r}: point {k} ({item.strip()!r}) is not finite")
+            raise ValueError(f"waypoints = {text!r}: point {k} = {item.strip()!r} is not finite")
         points.append(p)
     if len(points) < 2:
         raise ValueError(f"waypoints = {text!r}: {len(points)} point(s), a path needs at least 2")
