@@ -232,3 +232,124 @@ def test_defaults_valid_and_shapes_1_2_unchanged():
     from auvplant.trajectories import SHAPES, spiral_44
     assert reference_of(TrajectoryParams(shape=1)) is spiral_44 is SHAPES[1]
     assert reference_of(TrajectoryParams(shape=2)) is helix_46 is SHAPES[2]
+
+
+# -- through the FMUs (FMI 2.0 and 3.0) ------------------------------------------------------
+SURVEY = "0,0,5; 100,0,25; 100,100,10; 30,160,10"
+OUTS = ["x_r", "y_r", "z_r", "xd_r", "yd_r", "zd_r", "xdd_r", "ydd_r", "zdd_r"]
+
+
+@pytest.fixture(params=[2, 3], ids=["fmi2", "fmi3"])
+def trajectory_fmu(request, fmus, fmus3):
+    from harness.cosim.fmu import Slave
+    path = (fmus if request.param == 2 else fmus3)["ReferenceTrajectory"]
+    s = Slave(path)
+    yield s
+    s.free()
+
+
+def _state(s, what, *args):
+    """fmpy's FMU-state call ``what`` (get, set, free, serialize, deserialize), FMI 2 or 3."""
+    return getattr(s.fmu, f"{what}FMUState")(*args)
+
+
+@pytest.mark.parametrize("params", [
+    {"shape": 4, "waypoints": SURVEY, "U_path": 2.0, "R_turn": 15.0},
+    {"shape": 4},                                   # the default lawnmower
+    {"shape": 3, "R_path": 25.0, "U_path": 1.2, "vz_path": 0.1, "z0_path": 4.0},
+], ids=["survey", "lawnmower", "helix"])
+def test_fmu_outputs_are_the_path(trajectory_fmu, params):
+    """The FMU's outputs at every communication point are reference_of(params) there."""
+    s = trajectory_fmu
+    s.setup(0.0, params)
+    s.initialize()
+    f = reference_of(TrajectoryParams(**params))
+    h, t = 0.5, 0.0
+    assert s.get(OUTS) == list(f(0.0))
+    for _ in range(400):
+        s.do_step(t, h)
+        t += h
+        assert s.get(OUTS) == list(f(t)), t
+
+
+@pytest.mark.parametrize("params", [
+    {"shape": 4, "waypoints": "0,0,20; 200,0"},
+    {"shape": 1, "waypoints": "0,0,20"},
+    {"shape": 4, "waypoints": "0,0,20; nan,0,20"},
+    {"shape": 4, "R_turn": 15.0},
+    {"shape": 4, "waypoints": "0,0,0; 100,0,0; 0,0,0"},
+    {"shape": 3, "vz_path": -2.5},
+], ids=["syntax", "one_point", "nan", "too_tight", "turn_back", "helix_vz"])
+def test_fmu_refuses_bad_paths_at_initialisation(trajectory_fmu, params):
+    from harness.cosim.fmu import FMUError
+    s = trajectory_fmu
+    (problem,) = validate_trajectory_params(TrajectoryParams(**params))
+    s.setup(0.0, params)
+    with pytest.raises(FMUError):
+        s.initialize()
+    errors = [m for status, _, m in s.messages if status == "error"]
+    fn = f"fmi{s.fmi}ExitInitializationMode"
+    assert any(fn in m and problem in m for m in errors), (problem, errors)
+    # the instance is usable again after a reset
+    s.reset()
+    s.setup(0.0, {"shape": 4})
+    s.initialize()
+
+
+def test_fmu_string_round_trip_reset_and_states(trajectory_fmu):
+    from harness.cosim.fmu import FMUError
+    s = trajectory_fmu
+    s.setup(0.0, {"shape": 4, "waypoints": SURVEY, "R_turn": 15.0})
+    assert s.get(["waypoints"]) == [SURVEY]
+    s.initialize()
+    s.do_step(0.0, 10.0)
+    y10 = s.get(OUTS)
+    state = _state(s, "get")
+    blob = _state(s, "serialize", state)
+    # a fixed parameter: refused after initialisation, the value kept
+    with pytest.raises(FMUError):
+        s.set({"waypoints": LAWNMOWER})
+    assert s.get(["waypoints"]) == [SURVEY]
+    # reset: the start value (the lawnmower)
+    s.reset()
+    s.setup(0.0, {})
+    assert s.get(["waypoints"]) == [LAWNMOWER]
+    # the FMU state brings the string back, and with it the path
+    _state(s, "set", state)
+    assert s.get(["waypoints"]) == [SURVEY]
+    s.do_step(10.0, 10.0)
+    y20 = s.get(OUTS)
+    f = WaypointPath(SURVEY, 2.0, 15.0)
+    assert y10 == list(f(10.0)) and y20 == list(f(20.0))
+    # and so does its serialised copy, in a fresh instance's state machine
+    s.reset()
+    s.setup(0.0, {"waypoints": "0,0,0; 1,0,0"})
+    restored = _state(s, "deserialize", blob)
+    _state(s, "set", restored)
+    assert s.get(["waypoints"]) == [SURVEY]
+    for st in (state, restored):
+        _state(s, "free", st)
+
+
+def test_fmi2_set_string_null_and_bytes_as_given(fmus):
+    """fmi2SetString with a NULL string is an error with a log line, nothing set; bytes
+    that are not UTF-8 come back as they were and are refused at initialisation."""
+    from ctypes import c_char_p, c_uint
+    from harness.cosim.fmu import Slave
+    s = Slave(fmus["ReferenceTrajectory"])
+    try:
+        s.setup(0.0, {"shape": 4})
+        vr = (c_uint * 1)(s.vr["waypoints"])
+        raw = s.fmu.dll.fmi2SetString
+        assert raw(s.fmu.component, vr, 1, (c_char_p * 1)(None)) == 3
+        assert any("fmi2SetString: value[0]" in m and "is NULL" in m for _, _, m in s.messages)
+        assert s.get(["waypoints"]) == [LAWNMOWER]
+        assert raw(s.fmu.component, vr, 1, (c_char_p * 1)(b"0,0,\xff; 1,2,3")) == 0
+        out = (c_char_p * 1)()
+        assert s.fmu.dll.fmi2GetString(s.fmu.component, vr, 1, out) == 0
+        assert out[0] == b"0,0,\xff; 1,2,3"
+        with pytest.raises(Exception):
+            s.initialize()
+        assert any("waypoints = '0,0,\\udcff; 1,2,3': point 1" in m for _, _, m in s.messages)
+    finally:
+        s.free()
