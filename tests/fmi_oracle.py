@@ -113,6 +113,16 @@ def _plant_rejects(u, p, h):
     return not all(math.isfinite(x) for x in u) or not h <= 1.0 * p["n_substeps"]
 
 
+#: ``waypoints`` strings the fuzzer sets (SPEC section 6): the default lawnmower, a short
+#: path, one whose 90-degree turn (tangent length 1.416 R_turn = 14.2 m at the default
+#: R_turn = 10 m) does not fit its 10 m legs (refused with shape 4 only), a string with a
+#: non-ASCII character, and strings that are not points (refused whatever the shape)
+WAYPOINTS_FIT = ("0,0,20; 200,0,20; 200,40,20; 0,40,20; 0,80,20; 200,80,20; 200,120,20; "
+                 "0,120,20", " 0, 0, 5 ; 100, 0, 25; ")
+WAYPOINTS_PARSE = WAYPOINTS_FIT + ("0,0,0; 10,0,0; 10,10,0",)
+WAYPOINTS = WAYPOINTS_PARSE + ("0,0,0; 1,0,0 \u00b0", "0,0,20", "", "0,0,0; nan,1,1")
+
+
 @dataclass
 class ModelFacts:
     valid: object                        # params dict -> bool
@@ -138,8 +148,10 @@ MODELS = {
                  "X_max": (0.0, 100.0, -1.0, NAN), "T_thruster": (0.0, 0.2, -0.1, INF)},
         input_domain=lambda name: (0.0, 10.0, -5.0, 50.0, 1.0, NAN, INF)),
     "ReferenceTrajectory": ModelFacts(
-        valid=lambda p: p["shape"] in (1, 2, 3, 4), warns=lambda p: False,
-        rejects=lambda u, p, h: False, domains={"shape": (1, 2, 0, 3, 4, 5)}),
+        valid=lambda p: (p["shape"] in (1, 2, 3, 4) and p["waypoints"] in WAYPOINTS_PARSE
+                         and (p["shape"] != 4 or p["waypoints"] in WAYPOINTS_FIT)),
+        warns=lambda p: False, rejects=lambda u, p, h: False,
+        domains={"shape": (1, 2, 0, 3, 4, 5), "waypoints": WAYPOINTS}),
 }
 
 
@@ -169,6 +181,7 @@ class Spec:
     fmi: int = 2
     real_set: list = field(default_factory=list)   # (vr, domain)
     int_set: list = field(default_factory=list)
+    str_set: list = field(default_factory=list)
     get_vrs: list = field(default_factory=list)
 
     @property
@@ -205,13 +218,16 @@ def read_spec(fmu_path):
         spec.real_set.append((v.vr, tuple(facts.input_domain(v.name))))
     for pname, dom in facts.domains.items():
         v = by_name[pname]
-        (spec.real_set if v.type == "r" else spec.int_set).append((v.vr, dom))
+        {"r": spec.real_set, "i": spec.int_set, "s": spec.str_set}[v.type].append((v.vr, dom))
     bad = (len(vs),) + ((len(vs) + 1,) if fmi == 3 else ()) + BAD_VRS   # FMI 3.0: n is time
     # error candidates: outputs, the other type, value references that do not exist
     for vr in ([v.vr for v in outputs[:2]] + [v.vr for v in ints[:1]] + list(bad)):
         spec.real_set.append((vr, (1.0,)))
     for vr in ([v.vr for v in reals[:1]] + [v.vr for v in outputs[:1]] + list(bad)):
         spec.int_set.append((vr, (1,)))
+    for vr in ([v.vr for v in reals[:1]] + [v.vr for v in outputs[:1]] + [v.vr for v in ints[:1]]
+               + list(bad)):
+        spec.str_set.append((vr, ("0,0,0; 1,0,0",)))
     spec.get_vrs = [v.vr for v in vs] + list(bad)
     return spec
 
@@ -340,8 +356,10 @@ class Oracle:
         return Expect(OK)
 
     def set(self, kind, vrs, values, null, n_values_ok=True):
-        """fmi2SetReal (kind "r") / fmi2SetInteger (kind "i"); FMI 3.0: fmi3SetFloat64 /
-        fmi3SetInt32, whose ``nValues`` must equal the number of value references."""
+        """fmi2SetReal (kind "r") / fmi2SetInteger (kind "i") / fmi2SetString (kind "s");
+        FMI 3.0: fmi3SetFloat64 / fmi3SetInt32 / fmi3SetString, whose ``nValues`` must equal
+        the number of value references. ``null``: the arrays (or, for strings, one of
+        them) NULL."""
         if not self._allowed(MASK["set"]):
             return self._err()
         if (null and vrs) or not n_values_ok:
@@ -355,7 +373,7 @@ class Oracle:
                     and not self.m.state & (INSTANTIATED | INIT)):
                 return self._err()
         for vr, x in zip(vrs, values):
-            self.m.values[vr] = float(x)
+            self.m.values[vr] = x if kind == "s" else float(x)
             if by_vr[vr].causality == "parameter":
                 self.m.params_dirty = True
             else:
@@ -375,7 +393,7 @@ class Oracle:
                 continue
             if v is None or v.type != kind:
                 return self._err()
-        if vrs and self.m.state == INIT:
+        if vrs and self.m.state == INIT and kind != "s":    # GetString reads no output
             self.m.inputs_dirty = self.m.params_dirty = False
         expected = [self.m.time if vr == time_vr else self.m.values.get(vr) for vr in vrs]
         if kind == "i":

@@ -151,6 +151,20 @@ def plan_op(spec, o, op, add):
         null = op[2] % (4 if fmi3 else 3)
         add([name, vrs, null], o.get("r" if name == "getReal" else "i", vrs, null in (1, 2),
                                      null != 3))
+    elif name == "setString":
+        vrs, vals = [], []
+        for ci, vi in op[1]:
+            vr, dom = spec.str_set[ci % len(spec.str_set)] if spec.str_set else (0, ("",))
+            vrs.append(vr)
+            vals.append(dom[vi % len(dom)])
+        # 0: arrays given, 1: vr NULL, 2: value NULL, 3: the last string NULL; FMI 3.0 also
+        # 4: nValues one too many
+        null = op[2] % (5 if fmi3 else 4)
+        add([name, vrs, vals, null], o.set("s", vrs, vals, null in (1, 2, 3), null != 4))
+    elif name == "getString":
+        vrs = [spec.get_vrs[i % len(spec.get_vrs)] for i in op[1]]
+        null = op[2] % (4 if fmi3 else 3)
+        add([name, vrs, null], o.get("s", vrs, null in (1, 2), null != 3))
     elif name == "noType":
         fns = NO_TYPE_FNS3 if fmi3 else NO_TYPE_FNS
         fn = fns[op[1] % len(fns)]
@@ -175,10 +189,14 @@ def plan_op(spec, o, op, add):
         pname = list(spec.facts.domains)[op[1] % len(spec.facts.domains)]
         dom = spec.facts.domains[pname]
         v = by_name[pname]
-        ci = next(i for i, (vr, _) in enumerate(spec.real_set if v.type == "r" else spec.int_set)
-                  if vr == v.vr)
-        plan_op(spec, o, ("setReal" if v.type == "r" else "setInteger", [(ci, op[2] % len(dom))],
-                          0), add)
+        ci = next((i for i, (vr, _) in enumerate(spec.real_set if v.type == "r" else spec.int_set)
+                   if vr == v.vr), None)
+        if v.type == "s":
+            ci = next(i for i, (vr, _) in enumerate(spec.str_set) if vr == v.vr)
+            plan_op(spec, o, ("setString", [(ci, op[2] % len(dom))], 0), add)
+        else:
+            plan_op(spec, o, ("setReal" if v.type == "r" else "setInteger",
+                              [(ci, op[2] % len(dom))], 0), add)
     elif name == "tuneStep":
         # a parameter change during the run, then a valid step
         plan_op(spec, o, ("tune", op[1], op[2]), add)
@@ -274,6 +292,8 @@ def case_strategy():
         st.tuples(st.just("unsupported"), small),
         st.tuples(st.just("nullcomp"), small),
         st.tuples(st.just("setup"), small, small, small),
+        st.tuples(st.just("setString"), pairs, st.integers(0, 8)),
+        st.tuples(st.just("getString"), idx, st.integers(0, 8)),
     )
     # the lifecycle prefix is mostly the whole of it, so most cases reach StepComplete
     return st.tuples(st.sampled_from(INSTANTIATE_KINDS), st.sampled_from((4, 4, 4, 4, 0, 1, 2, 3)),
@@ -396,6 +416,20 @@ def worker_main():
                 v = None if null == 1 else arr(c_uint, vrs)
                 x = None if null == 2 else arr(ct, vals)
                 emit(ci, op, F["fmi2" + op[0].upper() + op[1:]](comp, v, len(vrs), x))
+            elif op == "setString":
+                _, vrs, vals, null = call
+                v = None if null == 1 else arr(c_uint, vrs)
+                x = None if null == 2 else arr(c_char_p, [s.encode() for s in vals])
+                if null == 3 and vrs:
+                    x[len(vrs) - 1] = None
+                emit(ci, op, F["fmi2SetString"](comp, v, len(vrs), x))
+            elif op == "getString":
+                _, vrs, null = call
+                v = None if null == 1 else arr(c_uint, vrs)
+                x = None if null == 2 else arr(c_char_p, [None] * len(vrs))
+                st = F["fmi2GetString"](comp, v, len(vrs), x)
+                emit(ci, op, st, [b.decode() for b in list(x)[:len(vrs)]]
+                     if st == 0 and x is not None else None)
             elif op in ("getReal", "getInteger"):
                 _, vrs, null = call
                 ct = c_double if op == "getReal" else c_int
@@ -594,6 +628,20 @@ def worker3_main():
                 x = None if null == 2 else arr(ct, vals)
                 fn = "fmi3SetFloat64" if op == "setReal" else "fmi3SetInt32"
                 emit(ci, op, F[fn](comp, v, len(vrs), x, len(vrs) + (null == 3)))
+            elif op == "setString":
+                _, vrs, vals, null = call
+                v = None if null == 1 else arr(c_uint, vrs)
+                x = None if null == 2 else arr(c_char_p, [s.encode() for s in vals])
+                if null == 3 and vrs:
+                    x[len(vrs) - 1] = None
+                emit(ci, op, F["fmi3SetString"](comp, v, len(vrs), x, len(vrs) + (null == 4)))
+            elif op == "getString":
+                _, vrs, null = call
+                v = None if null == 1 else arr(c_uint, vrs)
+                x = None if null == 2 else arr(c_char_p, [None] * (len(vrs) + 1))
+                st = F["fmi3GetString"](comp, v, len(vrs), x, len(vrs) + (null == 3))
+                emit(ci, op, st, [b.decode() for b in list(x)[:len(vrs)]]
+                     if st == 0 and x is not None else None)
             elif op in ("getReal", "getInteger"):
                 _, vrs, null = call
                 ct = c_double if op == "getReal" else ctypes.c_int32
@@ -795,7 +843,11 @@ def judge(calls, expect, got):
             return "missing_log", f"call {k} {call!r}: status {status!r} without a log message"
         if e.value is not None and values is not None:
             for want, have in zip(e.value, values):
-                if want is not None and not same(float(want), float(have)):
+                if isinstance(want, str) or isinstance(have, str):
+                    if want != have:
+                        return "value_mismatch", (f"call {k} {call!r}: returned {values!r}, "
+                                                  f"oracle {e.value!r}")
+                elif want is not None and not same(float(want), float(have)):
                     return "value_mismatch", f"call {k} {call!r}: returned {values!r}, oracle {e.value!r}"
     return "pass", ""
 

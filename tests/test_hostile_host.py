@@ -37,7 +37,7 @@ def test_hostile_host(name, fmi, fmus, fmus3, specs):
     spec = specs[name, fmi]
     assert spec.fmi == fmi
     fmus = fmus if fmi == 2 else fmus3
-    seen = set()
+    seen, calls = set(), set()
 
     @settings(max_examples=EXAMPLES, derandomize=True, database=None, deadline=None,
               suppress_health_check=list(HealthCheck))
@@ -46,6 +46,7 @@ def test_hostile_host(name, fmi, fmus, fmus3, specs):
         results = hh.run_batch(fmus, name, cases, spec)
         for case, (outcome, msg, statuses) in zip(cases, results):
             seen.update(s for _, s in statuses)
+            calls.update(statuses)
             assert outcome == "pass", f"{name}: {outcome}: {msg}\ncase: {case!r}"
 
     check()
@@ -56,5 +57,10 @@ def test_hostile_host(name, fmi, fmus, fmus3, specs):
         # the trajectory takes every step (no inputs; its one parameter is fixed)
         required.discard(fo.DISCARD)
     assert required <= seen, seen
+    # String calls reach the model: the waypoints string set and read back, and refused
+    # (tests/test_paths.py checks the refusals of bad strings at initialisation)
+    if name == "ReferenceTrajectory":
+        assert {("setString", fo.OK), ("getString", fo.OK), ("setString", fo.ERROR),
+                ("getString", fo.ERROR)} <= calls, sorted(calls, key=str)
     if name == "AUVController":         # Levant's condition (24) after a tunable change
         assert fo.WARNING in seen, seen
