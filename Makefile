@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
-FMUS   := build/AUVController.fmu build/AUVPlant.fmu build/ReferenceTrajectory.fmu
+FMUS   := build/AUVController.fmu build/AUVPlant.fmu build/ReferenceTrajectory.fmu build/NavigationSensors.fmu
 # the build (build_fmu.py, fmubuild/) reads only these; the step after it (reference
 # results, OSP/SSP packages) is the harness's and does not rebuild the FMUs
 FMU_SOURCES := build_fmu.py LICENSE $(wildcard fmubuild/*.py) $(shell find fmu_src plant -name '*.py' -o -name '*.html' -o -name '*.c' -o -name '*.h' -o -name '*.md')

@@ -203,6 +203,12 @@ def documentation(spec, fmi=2):
     if fmi == 3:
         body = fmi3_text(body)
         host = FMI3_HTML.format(name=spec.name) + fmi3_text(host)
+        if not spec.variable_step:
+            host = host.replace("The communication step may\nchange from step to step (<code>"
+                                "canHandleVariableCommunicationStepSize</code>);",
+                                "The communication step is fixed by the first <code>fmi3DoStep"
+                                "</code>\n(<code>canHandleVariableCommunicationStepSize</code> "
+                                "false);")
     return ("<!DOCTYPE html><html><head><meta charset='utf-8'>"
             f"<title>{spec.name}</title></head><body>"
             f"{body}{interface_table(spec, fmi)}{presets_table(spec)}{host}</body></html>")
@@ -218,7 +224,8 @@ def icon_png(spec):
     ax.set_xlim(0, 1)
     ax.set_ylim(0, 1)
     ax.add_patch(plt.Rectangle((0.08, 0.08), 0.84, 0.84, fc="#e8f0fa", ec="#1f4e79", lw=3))
-    ax.text(0.5, 0.56, spec.name.replace("Reference", "Reference\n"), ha="center",
+    label = spec.name.replace("Reference", "Reference\n").replace("Navigation", "Navigation\n")
+    ax.text(0.5, 0.56, label, ha="center",
             va="center", fontsize=13, weight="bold", color="#1f4e79")
     ax.text(0.5, 0.3, f"{len(spec.inputs)} in / {len(spec.outputs)} out", ha="center",
             fontsize=10, color="#1f4e79")
@@ -270,6 +277,18 @@ OSP_GROUPS = {
         ("Torque", "disturbance_torque", ("tau_dq", "tau_dr")),
         ("Force", "applied_force", ("X_applied",)),
         ("Torque", "applied_torque", ("M_applied", "N_applied")),
+    ),
+    # the sensors' inputs share the plant's output group names (connected group by group);
+    # their outputs are the measured groups the controller's inputs connect to by variable
+    "NavigationSensors": (
+        ("LinearDisplacement", "position", ("x", "y", "z")),
+        ("AngularDisplacement", "attitude", ("theta", "psi")),
+        ("LinearVelocity", "linear_velocity", ("u", "v", "w")),
+        ("AngularVelocity", "angular_velocity", ("q", "r")),
+        ("LinearDisplacement", "measured_position", ("x_m", "y_m", "z_m")),
+        ("AngularDisplacement", "measured_attitude", ("theta_m", "psi_m")),
+        ("LinearVelocity", "measured_linear_velocity", ("u_m", "v_m", "w_m")),
+        ("AngularVelocity", "measured_angular_velocity", ("q_m", "r_m")),
     ),
     "ReferenceTrajectory": (
         ("LinearDisplacement", "reference_position", ("x_r", "y_r", "z_r")),

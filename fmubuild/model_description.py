@@ -56,7 +56,9 @@ def _categories_experiment_variables(root):
 
 def initial_dependencies(spec, initial_outputs, params_cls, samples=2, seed=1):
     """For each output, the sorted 0-based positions (inputs, outputs,
-    parameters) of the knowns that change it in initialization mode."""
+    parameters) of the knowns that change it in initialization mode: each known bumped
+    in turn at random points around the start values and, when ``spec.probe`` gives
+    some, around those parameter values too."""
     rng = random.Random(seed)
     knowns = list(spec.inputs) + list(spec.parameters)
     n_in, n_out = len(spec.inputs), len(spec.outputs)
@@ -64,8 +66,9 @@ def initial_dependencies(spec, initial_outputs, params_cls, samples=2, seed=1):
                  for v in spec.parameters if v.choices}
     deps = [set() for _ in range(n_out)]
     combos = list(itertools.product(*selectors.values())) or [()]
-    for combo, _ in itertools.product(combos, range(samples)):
-        p = params_cls()
+    bases = [{}] + ([dict(spec.probe)] if spec.probe else [])
+    for base, combo, _ in itertools.product(bases, combos, range(samples)):
+        p = params_cls(**base)
         for v in spec.parameters:
             if v.kind == "real" and v.start != 0.0:
                 f = rng.uniform(0.9, 1.1) if 0.0 < v.start < 1.0 else rng.uniform(0.5, 1.5)
@@ -126,7 +129,8 @@ def model_description(spec, deps, guid, fmi=2):
         "variableNamingConvention": "flat", "numberOfEventIndicators": "0"})
     ET.SubElement(root, "CoSimulation", {
         "modelIdentifier": spec.name, "needsExecutionTool": "false",
-        "canHandleVariableCommunicationStepSize": "true", "canInterpolateInputs": "false",
+        "canHandleVariableCommunicationStepSize": str(spec.variable_step).lower(),
+        "canInterpolateInputs": "false",
         "maxOutputDerivativeOrder": "0", "canRunAsynchronuously": "false",
         "canBeInstantiatedOnlyOncePerProcess": "false",
         "canNotUseMemoryManagementFunctions": "true", "canGetAndSetFMUstate": "true",
@@ -188,7 +192,8 @@ def model_description3(spec, deps, token):
         "canBeInstantiatedOnlyOncePerProcess": "false", "canGetAndSetFMUState": "true",
         "canSerializeFMUState": "true", "providesDirectionalDerivatives": "false",
         "providesAdjointDerivatives": "false", "providesPerElementDependencies": "false",
-        "canHandleVariableCommunicationStepSize": "true", "maxOutputDerivativeOrder": "0",
+        "canHandleVariableCommunicationStepSize": str(spec.variable_step).lower(),
+        "maxOutputDerivativeOrder": "0",
         "providesIntermediateUpdate": "false", "mightReturnEarlyFromDoStep": "false",
         "canReturnEarlyAfterIntermediateUpdate": "false", "hasEventMode": "false",
         "providesEvaluateDiscreteStates": "false"})

@@ -14,9 +14,11 @@ import sys
 import auvctl
 import auvmodel
 import auvplant
+import auvsensors
 import fmislave
 from auvctl import params as ctl_if
 from auvplant import interface as plant_if
+from auvsensors import interface as sensor_if
 
 __all__ = ["ROOT", "RUNTIME", "LAYER", "FRONT_ENDS", "FMI_VERSIONS", "FMI_FOLDER", "PLATFORM_FOLDER", "FMUS", "FmuSpec", "BuildError", "PLATFORM", "BRIDGE_FILE",
            "LOCK_FILE", "PYTHON_RANGE", "PYTHON_RANGE_TEXT", "VERSION", "UNITS", "DEG",
@@ -35,7 +37,7 @@ FRONT_ENDS = {2: RUNTIME / "fmi2" / "fmi2_layer.c", 3: RUNTIME / "fmi3" / "fmi3_
 FMI_VERSIONS = (2, 3)
 FMI_FOLDER = {2: "", 3: "fmi3"}
 #: The FMU-side packages each FMU bundles, as imported (installed, or editable from a tree).
-PKG = {m.__name__: Path(m.__file__).parent for m in (auvctl, auvmodel, auvplant, fmislave)}
+PKG = {m.__name__: Path(m.__file__).parent for m in (auvctl, auvmodel, auvplant, auvsensors, fmislave)}
 
 
 def _check_packages():
@@ -91,6 +93,12 @@ class FmuSpec:
     outputs: tuple
     params_cls: type
     doc: Path
+    #: canHandleVariableCommunicationStepSize (the sensors count their delay in steps of one h)
+    variable_step: bool = True
+    #: parameter values of a second point of the initial-dependency probe
+    #: (:func:`fmubuild.model_description.initial_dependencies`), for dependencies the start
+    #: values hide (the sensors' ``seed`` matters only with a ``sigma`` > 0)
+    probe: tuple = ()
 
 
 FMUS = (
@@ -113,6 +121,15 @@ FMUS = (
             ROOT / "plant" / "ReferenceTrajectory.py", (PKG["fmislave"], PKG["auvmodel"], PKG["auvplant"]),
             plant_if.TRAJECTORY_PARAMETERS, (), plant_if.TRAJECTORY_OUTPUTS,
             plant_if.TrajectoryParams, ROOT / "plant" / "ReferenceTrajectory.html"),
+    # the sensors bundle no vehicle model: their channel table is their own (auvsensors)
+    FmuSpec("NavigationSensors",
+            "Navigation sensors: the measured vehicle state, white Gaussian noise per channel and "
+            "a transport delay (SPEC section 6, NavigationSensors.fmu)",
+            ROOT / "plant" / "NavigationSensors.py", (PKG["fmislave"], PKG["auvsensors"]),
+            sensor_if.SENSOR_PARAMETERS, sensor_if.SENSOR_INPUTS, sensor_if.SENSOR_OUTPUTS,
+            sensor_if.SensorParams, ROOT / "plant" / "NavigationSensors.html", variable_step=False,
+            probe=(("sigma_position", 0.5), ("sigma_attitude", 0.05), ("sigma_velocity", 0.05),
+                   ("sigma_rate", 0.01), ("seed", 7))),
 )
 
 
@@ -158,6 +175,8 @@ _FLOOR_TABLES = {
                  "PlantParams"),
     "ReferenceTrajectory": ("auvplant.interface", "()", "TRAJECTORY_OUTPUTS",
                             "TRAJECTORY_PARAMETERS", "TrajectoryParams"),
+    "NavigationSensors": ("auvsensors.interface", "SENSOR_INPUTS", "SENSOR_OUTPUTS",
+                          "SENSOR_PARAMETERS", "SensorParams"),
 }
 
 
@@ -176,7 +195,7 @@ def floor_specs(folder):
         script.write_text(text, encoding="utf-8")
         out.append(FmuSpec(f"Floor{spec.name}", f"{spec.name} interface, trivial model (bench floor)",
                            script, spec.packages, spec.parameters, spec.inputs, spec.outputs,
-                           spec.params_cls, spec.doc))
+                           spec.params_cls, spec.doc, spec.variable_step, spec.probe))
     return out
 
 
