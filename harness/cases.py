@@ -19,9 +19,10 @@ from auvctl import params as _ctl
 from auvmodel import vehicle as _vehicle
 from auvplant import interface as _plant
 from auvplant.disturbances import SCENARIOS as _SCENARIOS
+from auvsensors import interface as _sensors
 
 __all__ = ["Case", "CASES", "CHANNELS", "METHODS", "METHOD_LABELS", "PARAMETER_CHECKS", "PRESETS",
-           "SELECTORS", "SWITCH_TIMES", "STATE_NAMES", "method_name", "parameter_problem",
+           "SELECTORS", "SENSOR_PARAMETER_NAMES", "SWITCH_TIMES", "STATE_NAMES", "method_name", "parameter_problem",
            "run_name", "selector_value"]
 
 STATE_NAMES = _vehicle.STATE_NAMES
@@ -44,17 +45,21 @@ SELECTORS = {
     "controller": {name: _names(choices) for name, choices in _ctl.SELECTORS.items()},
     "plant": {"scenario": _names(_plant.SCENARIO_CHOICES)},
     "trajectory": {"shape": _names(_plant.SHAPE_CHOICES)},
+    "sensors": {},
 }
 
 #: The rule an FMU applies to one parameter value: ``check(name, value)`` returns the
 #: FMU's own message for a bad value, None for a good one (or a name it has no rule for).
 PARAMETER_CHECKS = {"controller": _ctl.parameter_problem,
                     "plant": _plant.plant_parameter_problem,
-                    "trajectory": _plant.trajectory_parameter_problem}
+                    "trajectory": _plant.trajectory_parameter_problem,
+                    "sensors": _sensors.sensor_parameter_problem}
+#: The navigation sensors' parameters (``NavigationSensors.fmu``, SPEC section 6).
+SENSOR_PARAMETER_NAMES = tuple(v.name for v in _sensors.SENSOR_PARAMETERS)
 
 
 def parameter_problem(fmu, name, value):
-    """What ``fmu`` (``controller``, ``plant``, ``trajectory``) says about ``name = value``
+    """What ``fmu`` (``controller``, ``plant``, ``trajectory``, ``sensors``) says about ``name = value``
     at initialisation (None if it accepts it); see :data:`PARAMETER_CHECKS`."""
     return PARAMETER_CHECKS[fmu](name, value)
 

@@ -9,7 +9,10 @@
 ``--set`` takes FMU parameter names: controller parameters as they are
 (``Proposed_k1_u=4``, ``method=NTSMC``, ``sto_discretization=explicit``), the
 plant's and the trajectory's with a prefix (``plant.m1=230``,
-``trajectory.shape=2``). Selectors take a name or its number.
+``trajectory.shape=2``). Selectors take a name or its number. The navigation
+sensors' (``sensors.sigma_position=0.2``, ``sensors.delay=0.05``, ``sensors.seed=3``)
+put ``NavigationSensors.fmu`` between plant and controller; ``--sensors`` does so
+with its defaults (a pass-through).
 
 ``run`` writes into ``results/cli/`` by default (never into ``results/runs/``,
 which belongs to ``paper``), under a name that encodes the case, method,
@@ -40,7 +43,8 @@ from .cases import CASES, METHODS, PRESETS, SELECTORS, method_name, run_name, se
 
 __all__ = ["main", "parse_set", "build_parser", "SUBCOMMANDS", "CLIError"]
 
-PREFIXES = {"controller": "AUVController", "plant": "AUVPlant", "trajectory": "ReferenceTrajectory"}
+PREFIXES = {"controller": "AUVController", "plant": "AUVPlant", "trajectory": "ReferenceTrajectory",
+            "sensors": "NavigationSensors"}
 #: Default folder of ``run``'s CSVs (``paper`` writes ``results/runs``).
 RUN_OUT = "results/cli"
 #: Runs with more steps than this show a progress bar (on a terminal).
@@ -58,7 +62,8 @@ class _Parser(argparse.ArgumentParser):
 
 # -- --set -------------------------------------------------------------------
 def parse_set(items, fmu_dir):
-    """``["NAME=VALUE", ...]`` -> ``{"controller": {...}, "plant": {...}, "trajectory": {...}}``,
+    """``["NAME=VALUE", ...]`` -> ``{"controller": {...}, "plant": {...}, "trajectory": {...},
+    "sensors": {...}}``,
     checked against the FMUs' model descriptions. Selectors (``method``, ``shape``, ...)
     take a name from :data:`harness.cases.SELECTORS` or its number (they are FMI Integers)."""
     from fmpy import read_model_description
@@ -71,7 +76,8 @@ def parse_set(items, fmu_dir):
         fmu, _, short = name.rpartition(".")
         fmu = fmu or "controller"
         if fmu not in PREFIXES:
-            raise CLIError(f"unknown prefix {fmu!r} in {name!r}; use controller., plant. or trajectory.")
+            raise CLIError(f"unknown prefix {fmu!r} in {name!r}; use controller., plant., trajectory. "
+                           "or sensors.")
         path = Path(fmu_dir) / f"{PREFIXES[fmu]}.fmu"
         md = mds.get(fmu) or mds.setdefault(fmu, read_model_description(str(path)))
         var = next((v for v in md.modelVariables if v.name == short), None)
@@ -79,7 +85,8 @@ def parse_set(items, fmu_dir):
             kind = ("no variable" if var is None else
                     f"{'an' if var.causality[0] in 'aeiou' else 'a'} {var.causality}, not a parameter,")
             raise CLIError(f"unknown parameter {short!r}: {PREFIXES[fmu]} has {kind} named {short!r}"
-                           + (" (plant and trajectory parameters take the prefix plant. or trajectory.)"
+                           + (" (plant, trajectory and sensor parameters take the prefix plant., "
+                              "trajectory. or sensors.)"
                               if fmu == "controller" else ""))
         out[fmu][short] = _parse_value(fmu, var, text)
     return out
@@ -151,8 +158,12 @@ def run_stem(spec, tag="", master="fmpy", fmi=2):
     ``case1_Proposed_benchmark_libcosim`` (libcosim always steps Jacobi, so its name
     carries the master only)."""
     parts = [run_name(spec.case, spec.method, spec.preset)]
-    for fmu, prefix in (("controller", ""), ("plant", "plant."), ("trajectory", "trajectory.")):
-        for k, v in sorted(getattr(spec, fmu).items()):
+    for fmu, prefix in (("controller", ""), ("plant", "plant."), ("trajectory", "trajectory."),
+                        ("sensors", "sensors.")):
+        values = getattr(spec, fmu)
+        if fmu == "sensors" and values is not None and not values:
+            parts.append("sensors")
+        for k, v in sorted((values or {}).items()):
             if k in SELECTORS[fmu]:
                 names = {number: name for name, number in SELECTORS[fmu][k].items()}
                 v = names.get(v, v)
@@ -208,6 +219,7 @@ def cmd_run(args):
         spec = RunSpec(case=args.case, method=method or "Proposed", preset=args.preset, h=args.h,
                        T=args.T, controller=sets["controller"], plant=sets["plant"],
                        trajectory=sets["trajectory"],
+                       sensors=sets["sensors"] if sets["sensors"] or args.sensors else None,
                        scheme=args.scheme or ("jacobi" if args.master == "libcosim" else "gauss-seidel"))
     except ValueError as e:
         msg = re.sub(r"^communication step h", "--h", str(e))
@@ -279,8 +291,12 @@ def add_run(sub):
     r.add_argument("--preset", default="benchmark", choices=list(PRESETS),
                    help="vehicle model of the controller and the plant (default benchmark)")
     r.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
-                   help="FMU parameter (controller by default; plant.NAME, trajectory.NAME); "
+                   help="FMU parameter (controller by default; plant.NAME, trajectory.NAME, "
+                        "sensors.NAME); "
                         "selectors by name or number")
+    r.add_argument("--sensors", action="store_true",
+                   help="connect NavigationSensors.fmu between plant and controller (implied by "
+                        "--set sensors.NAME=VALUE; its defaults pass the state through)")
     r.add_argument("--h", type=float, default=0.01, help="communication step [s], 0 < h <= 1")
     r.add_argument("--T", type=float, default=None,
                    help="end time [s], a multiple of h (default 150)")

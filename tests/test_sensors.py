@@ -275,3 +275,104 @@ def test_fmu_same_seed_same_noise_after_state_restore(sensor_fmu):
     finally:
         s.free()
         other.free()
+
+
+# ---------------------------------------------------------------------------
+# the harness's master (harness.cosim.master): plant -> sensors -> controller
+# ---------------------------------------------------------------------------
+NOISY = {**SIGMAS, "seed": 11}
+
+
+@pytest.fixture(scope="module")
+def sim(fmus):
+    from harness.cosim.master import CoSimulation
+    with CoSimulation(fmus["AUVController"].parent) as s:
+        yield s
+
+
+def _noise(res, D=0):
+    """The measurement minus the (delayed) true state, per step."""
+    from harness.cosim.master import MEASURED_NAMES
+    x = res.columns(list(STATE_NAMES))
+    xd = np.vstack([np.repeat(x[:1], D, axis=0), x[:len(x) - D]]) if D else x
+    return res.columns(list(MEASURED_NAMES)) - xd, xd
+
+
+@pytest.mark.parametrize("scheme", ["gauss-seidel", "jacobi", "jacobi-zero-start"])
+def test_zero_setting_sensors_leave_the_closed_loop_bit_for_bit(sim, scheme):
+    from harness.cosim.master import COLUMNS, RunSpec
+    spec = RunSpec(case=2, method="NTSMC", T=3, scheme=scheme)
+    bare, sensed = sim.run(spec), sim.run(spec.with_(sensors={}))
+    assert bare.status == sensed.status and len(bare.data) == len(sensed.data) > 100
+    assert bits(bare.data.ravel()) == bits(sensed.data[:, :len(COLUMNS)].ravel())
+    assert bits(sensed.columns([n + "_m" for n in STATE_NAMES]).ravel()) == \
+        bits(sensed.columns(list(STATE_NAMES)).ravel())
+
+
+def test_closed_loop_delay_is_exact_in_steps(sim):
+    from harness.cosim.master import RunSpec
+    D, h = 7, 0.01
+    res = sim.run(RunSpec(case=1, T=2, h=h, sensors={"delay": D * h}))
+    assert res.status == "ok"
+    noise, _ = _noise(res, D)
+    assert np.all(noise == 0.0)          # x_m(t_k) = x(t_{k-D}) exactly, x(t_0) for k < D
+    bare = sim.run(RunSpec(case=1, T=2, h=h))
+    assert not np.array_equal(bare.column("X"), res.column("X"))   # the controller saw it
+
+
+def test_same_seed_same_noise_under_gauss_seidel_and_jacobi(sim):
+    from harness.cosim.master import RunSpec
+    spec = RunSpec(case=1, T=3, sensors={**NOISY, "delay": 0.03})
+    gs, ja = sim.run(spec), sim.run(spec.with_(scheme="jacobi"))
+    assert gs.status == ja.status == "ok"
+    assert not np.array_equal(gs.column("x"), ja.column("x"))     # different loops ...
+    n_gs, _ = _noise(gs, 3)
+    n_ja, _ = _noise(ja, 3)
+    assert np.allclose(n_gs, n_ja, rtol=0, atol=1e-12)            # ... the same noise
+    # the noise is the model's, sample by sample
+    sig = np.array([SIGMAS[s] for s in
+                    ("sigma_position",) * 3 + ("sigma_attitude",) * 2 + ("sigma_velocity",) * 3
+                    + ("sigma_rate",) * 2])
+    expect = np.array([normals(NOISY["seed"], k) for k in range(len(gs.data))]) * sig
+    assert np.allclose(n_gs, expect, rtol=0, atol=1e-12)
+    again = sim.run(spec)
+    assert bits(again.data.ravel()) == bits(gs.data.ravel())
+    other = sim.run(spec.with_(sensors={**NOISY, "delay": 0.03, "seed": 12}))
+    n_other, _ = _noise(other, 3)
+    assert np.all(np.abs(n_other - n_gs).sum(axis=1) > 0)
+
+
+def test_runspec_refuses_bad_sensor_settings():
+    from harness.cosim.master import RunSpec
+    with pytest.raises(ValueError, match=r"delay = 0\.015 s is not a multiple of the "
+                                         r"communication step h = 0\.01 s"):
+        RunSpec(sensors={"delay": 0.015})
+    with pytest.raises(ValueError, match=r"sigma_rate = -1\.0 must be >= 0"):
+        RunSpec(sensors={"sigma_rate": -1.0})
+    with pytest.raises(ValueError, match=r"unknown sensor parameter 'sigma_x'"):
+        RunSpec(sensors={"sigma_x": 1.0})
+
+
+def test_cli_sets_sensor_parameters(fmus, tmp_path, capsys):
+    import json
+    from harness.cli import main
+    folder = str(fmus["AUVController"].parent)
+    out = tmp_path / "runs"
+    assert main(["--fmus", folder, "run", "--case", "1", "--T", "1", "--out", str(out),
+                 "--set", "sensors.sigma_position=0.2", "--set", "sensors.delay=0.02",
+                 "--set", "sensors.seed=4"]) == 0
+    csv = next(out.glob("*.csv"))
+    assert "sensors.sigma_position=0.2" in csv.name and "sensors.delay=0.02" in csv.name
+    from harness.cosim.master import read_csv
+    header = csv.read_text().splitlines()[0]
+    assert '"x_m"' in header and '"r_m"' in header
+    assert json.loads(csv.with_suffix(".json").read_text())["csv"] == str(csv)
+    capsys.readouterr()
+    assert main(["--fmus", folder, "run", "--T", "1", "--out", str(out),
+                 "--set", "sensors.delay=0.015"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "delay = 0.015 s is not a multiple" in err
+    assert main(["--fmus", folder, "run", "--T", "1", "--out", str(out),
+                 "--set", "sensors.sigma_position=-1"]) == 2
+    assert "sigma_position" in capsys.readouterr().err
+    assert read_csv(csv).data.shape[0] == 100

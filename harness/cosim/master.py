@@ -21,6 +21,17 @@ initialization mode on the first step): one communication step of delay.
 step, as ``fmpy.ssp.simulation.simulate_ssp`` runs an SSP (harness/cosim/ssp.py).
 Instances are reset and reused across runs.
 
+With ``RunSpec(sensors={...})`` (a dict, even empty) the navigation sensors
+(``NavigationSensors.fmu``, SPEC section 6) sit between plant and controller: at each
+``t_k``, under every scheme, the plant's state at ``t_k`` is set on the sensors,
+``doStep(t_k)`` of the sensors gives the measurement of ``t_k`` (sampled data, like
+the controller), and the controller gets it in place of the state, before its own
+``doStep(t_k)``. Gauss-Seidel is then trajectory -> sensors -> controller -> plant;
+under Jacobi the controller and the plant still step in parallel from the values at
+``t_k``. With the sensors' defaults (every parameter 0) a run equals the run without
+them bit for bit, under every scheme. ``sensors=None`` (default): no sensor FMU, the
+loop as it was.
+
 Each row of a result is one communication point ``t_k``: the plant outputs
 (state and true disturbance at ``t_k``), the reference at ``t_k``, and the
 controller outputs of ``doStep(t_k)`` (the command held over the step).
@@ -35,14 +46,22 @@ from pathlib import Path
 
 import numpy as np
 
-from ..cases import CASES, METHODS, PRESETS, SELECTORS, STATE_NAMES, method_name, selector_value
+from auvsensors.sensors import delay_steps
+
+from ..cases import (CASES, METHODS, PRESETS, SELECTORS, SENSOR_PARAMETER_NAMES, STATE_NAMES,
+                     method_name, parameter_problem, selector_value)
 from .fmu import FMUError, Slave
 
 __all__ = ["RunSpec", "RunResult", "CoSimulation", "fmu_folder", "FMI_VERSIONS", "COLUMNS",
            "APPLIED_NAMES", "PLANT_NAMES", "applied_connected", "FMU_NAMES", "MAX_H",
-           "MAX_STEPS", "MEMORY_LIMIT_BYTES", "read_csv", "find_fmus", "FMUS_ENV"]
+           "MAX_STEPS", "MEMORY_LIMIT_BYTES", "read_csv", "find_fmus", "FMUS_ENV", "SENSORS_FMU",
+           "MEASURED_NAMES"]
 
 FMU_NAMES = ("AUVController", "AUVPlant", "ReferenceTrajectory")
+#: The navigation-sensor FMU: built with the others, loaded only for a run with sensors.
+SENSORS_FMU = "NavigationSensors"
+#: The sensors' outputs (the measured state), appended to a run's columns when present.
+MEASURED_NAMES = tuple(n + "_m" for n in STATE_NAMES)
 #: The FMI versions the harness runs (``make fmus`` builds both; FMI 3.0 in ``build/fmi3``).
 FMI_VERSIONS = (2, 3)
 #: Environment variable naming the folder of the built FMUs (see :func:`find_fmus`).
@@ -100,6 +119,11 @@ class RunSpec:
         ``controller``), so the run is labelled and scored as what it runs.
     scheme : str
         ``gauss-seidel``, ``jacobi`` or ``jacobi-zero-start`` (:data:`SCHEMES`).
+    sensors : dict or None
+        None (default): no sensors, the plant's state goes to the controller. A dict
+        (``{}`` for the defaults): ``NavigationSensors.fmu`` is connected between plant
+        and controller with these parameter values (``sigma_position``, ...,
+        ``delay``, ``seed``); ``delay`` must be a multiple of ``h``.
     """
     case: int = 1
     method: str = "Proposed"
@@ -110,6 +134,7 @@ class RunSpec:
     plant: dict = field(default_factory=dict)
     trajectory: dict = field(default_factory=dict)
     scheme: str = "gauss-seidel"
+    sensors: dict = None
 
     def __post_init__(self):
         if self.case not in CASES:
@@ -150,6 +175,16 @@ class RunSpec:
                              "or a shorter T")
         if self.scheme not in SCHEMES:
             raise ValueError(f"unknown scheme {self.scheme!r}; choose {', '.join(SCHEMES)}")
+        if self.sensors is not None:
+            values = dict(self.sensors)
+            for name, value in values.items():
+                problem = (f"unknown sensor parameter {name!r}; the sensors have "
+                           + ", ".join(SENSOR_PARAMETER_NAMES) if name not in SENSOR_PARAMETER_NAMES
+                           else parameter_problem("sensors", name, value))
+                if problem:
+                    raise ValueError(problem)
+            delay_steps(float(values.get("delay", 0.0)), self.h)   # a multiple of h
+            object.__setattr__(self, "sensors", values)
 
     @property
     def steps(self):
@@ -181,6 +216,9 @@ class RunResult:
         Seconds of wall-clock time for the run.
     messages : list
         Warnings and errors the FMUs logged.
+    names : tuple
+        The column names of ``data``: :data:`COLUMNS`, and with sensors
+        :data:`MEASURED_NAMES` after them (the measurement the controller got at ``t_k``).
     """
     spec: RunSpec
     data: np.ndarray
@@ -188,12 +226,13 @@ class RunResult:
     message: str = ""
     wall_time: float = 0.0
     messages: list = field(default_factory=list)
+    names: tuple = COLUMNS
 
     def column(self, name):
-        return self.data[:, COLUMNS.index(name)]
+        return self.data[:, self.names.index(name)]
 
     def columns(self, names):
-        return self.data[:, [COLUMNS.index(n) for n in names]]
+        return self.data[:, [self.names.index(n) for n in names]]
 
     @property
     def time(self):
@@ -203,7 +242,7 @@ class RunResult:
         """CSV with quoted headers, time first (the FMI cross-check format)."""
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        header = ",".join(f'"{c}"' for c in COLUMNS)
+        header = ",".join(f'"{c}"' for c in self.names)
         np.savetxt(path, self.data, delimiter=",", header=header, comments="", fmt="%.17g")
         return path
 
@@ -345,10 +384,30 @@ class CoSimulation:
             self._ctl_in_vr[len(STATE_NAMES):], self._ctl_out_vr, self._plant_in_vr,
             self._ctl_app_vr))]
         self._tau0 = (ctypes.c_double * len(CTL_NAMES))()
+        self.sens = None       # NavigationSensors.fmu, loaded by the first run with sensors
+        self._sens_used = False
+
+    def sensors(self):
+        """The sensors' :class:`harness.cosim.fmu.Slave` (``NavigationSensors.fmu`` of
+        the FMU folder), loaded on first use."""
+        if self.sens is None:
+            path = self.fmu_dir / f"{SENSORS_FMU}.fmu"
+            if not path.is_file():
+                raise FileNotFoundError(f"{SENSORS_FMU}.fmu not found in {self.fmu_dir}, needed "
+                                        "by a run with sensors; build it with 'make fmus'")
+            self.sens = Slave(path, "sensors", self.fmi)
+            vin, vout = self.sens.refs(STATE_NAMES), self.sens.refs(MEASURED_NAMES)
+            self._sens_vr = (vin, vout)
+            self._sens_raw = _Raw(self.sens)
+            self._sens_c = [(ctypes.c_uint * len(v))(*v) for v in (vin, vout)]
+            self._sens_arrays = [(ctypes.addressof(a), len(v))
+                                 for a, v in zip(self._sens_c, (vin, vout))]
+        return self.sens
 
     def close(self):
-        for s in (self.ctl, self.plant, self.traj):
-            s.free()
+        for s in (self.ctl, self.plant, self.traj, self.sens):
+            if s is not None:
+                s.free()
 
     def __enter__(self):
         return self
@@ -364,6 +423,11 @@ class CoSimulation:
                 {**vehicle, **case.plant_params(), **spec.plant},
                 {"shape": case.shape, **spec.trajectory})
 
+    @staticmethod
+    def sensor_parameters(spec):
+        """The sensors' parameter values of a run (None: no sensors)."""
+        return None if spec.sensors is None else dict(spec.sensors)
+
     def run(self, spec, progress=None):
         """Simulate ``spec``; returns a :class:`RunResult` (a diverging run is a
         result with ``status='diverged'``, not an exception). Raises
@@ -374,11 +438,14 @@ class CoSimulation:
         for the memory bound)."""
         t0 = time.perf_counter()
         data, n, h = self._start(spec)
+        sensed = spec.sensors is not None
         status, message, k = self._loop(data, n, h, spec.scheme != "gauss-seidel", progress,
-                                        spec.scheme == "jacobi-zero-start")
-        logged = [(s.name, *m) for s in (self.ctl, self.plant, self.traj) for m in s.messages
+                                        spec.scheme == "jacobi-zero-start", sensed)
+        slaves = (self.ctl, self.plant, self.traj) + ((self.sens,) if sensed else ())
+        logged = [(s.name, *m) for s in slaves for m in s.messages
                   if m[0] in ("warning", "error", "fatal")]
-        return RunResult(spec, data[:k], status, message, time.perf_counter() - t0, logged)
+        return RunResult(spec, data[:k], status, message, time.perf_counter() - t0, logged,
+                         COLUMNS + MEASURED_NAMES if sensed else COLUMNS)
 
     def _start(self, spec):
         """Reset, set the parameters, initialise; returns ``(series array, n, h)``."""
@@ -390,16 +457,28 @@ class CoSimulation:
         for s in (ctl, plant, traj):
             s.messages.clear()
         p_ctl, p_plant, p_traj = self.parameters(spec)
-        data = _series(spec.steps)
+        sens = None
+        if spec.sensors is not None:
+            sens = self.sensors()
+            if self._sens_used:
+                sens.reset()
+            self._sens_used = True
+            sens.messages.clear()
+        data = _series(spec.steps, len(MEASURED_NAMES) if sens else 0)
         ctl.setup(0.0, p_ctl)
         plant.setup(0.0, p_plant)
         traj.setup(0.0, p_traj)
         meas, ref = plant.get_real(self._meas_vr), traj.get_real(self._ref_vr)
-        ctl.set_real(self._ctl_in_vr, meas[:10] + ref)
+        state = meas[:10]
+        if sens is not None:       # plant -> sensors -> controller (initialization mode)
+            sens.setup(0.0, self.sensor_parameters(spec))
+            sens.set_real(self._sens_vr[0], state)
+            state = sens.get_real(self._sens_vr[1])
+        ctl.set_real(self._ctl_in_vr, state + ref)
         plant.set_real(self._plant_in_vr, ctl.get_real(self._ctl_out_vr)[:3])
         if self.applied_connected:
             ctl.set_real(self._ctl_app_vr, plant.get_real(self._meas_vr)[-len(APPLIED_NAMES):])
-        for s in (traj, plant, ctl):
+        for s in (traj, plant) + ((sens,) if sens is not None else ()) + (ctl,):
             s.initialize()
         return data, spec.steps, spec.h
 
@@ -430,12 +509,14 @@ class CoSimulation:
         self.overhead_cpu = own_cpu      # CPU time of the null loop (less sensitive to load)
         return loop, own, n
 
-    def _loop(self, data, n, h, jacobi, progress, zero_start=False):
+    def _loop(self, data, n, h, jacobi, progress, zero_start=False, sensed=False):
         """The stepping loop: raw fmpy function pointers on preallocated value-reference
         arrays; every FMI call reads from or writes into the row of ``data`` in place,
-        so a step allocates nothing but the floats of the divergence checks.
-        Returns ``(status, message, rows done)``."""
-        ncol = len(COLUMNS)
+        so a step allocates nothing but the floats of the divergence checks. With
+        ``sensed``, the sensors step first at each ``t_k`` and their measurement (the
+        row's columns after :data:`COLUMNS`) goes to the controller in place of the
+        state. Returns ``(status, message, rows done)``."""
+        ncol = data.shape[1]
         i_ref = 1 + len(PLANT_NAMES)
         i_app = 1 + len(STATE_NAMES + TRUE_NAMES)
         f8 = data.itemsize
@@ -457,8 +538,14 @@ class CoSimulation:
         c_get, c_set, c_step, cc = c.get, c.set, c.step, c.comp
         p_get, p_set, p_step, pc = p.get, p.set, p.step, p.comp
         r_get, r_step, rc = r.get, r.step, r.comp
-        o_meas, o_ref, o_out = f8, i_ref * f8, (ncol - len(CTL_NAMES)) * f8
+        o_meas, o_ref, o_out = f8, i_ref * f8, (len(COLUMNS) - len(CTL_NAMES)) * f8
         o_app = i_app * f8
+        o_x = o_meas      # the controller's state inputs: the plant's, or the sensors' outputs
+        if sensed:
+            s_raw = self._sens_raw
+            s_get, s_set, s_step, sc = s_raw.get, s_raw.set, s_raw.step, s_raw.comp
+            (vr_sin, n_sin), (vr_sout, n_sout) = self._sens_arrays
+            o_x = len(COLUMNS) * f8
         dist, pitch, emax = math.dist, MAX_PITCH, MAX_POSITION_ERROR
         k, t = 0, 0.0
         try:
@@ -484,10 +571,20 @@ class CoSimulation:
                     st = p_set(pc, vr_tau, n_tau, zeros if zero_start and k == 0 else prev)
                     if st > 1:
                         p.fail(SET, st)
+                if sensed:                    # the measurement of t_k (sampled data)
+                    st = s_set(sc, vr_sin, n_sin, a + o_meas)
+                    if st > 1:
+                        s_raw.fail(SET, st)
+                    st = s_step(sc, t, h, 1)
+                    if st > 1:
+                        s_raw.fail(f"{STEP}(t={t!r}, h={h!r})", st)
+                    st = s_get(sc, vr_sout, n_sout, a + o_x)
+                    if st > 1:
+                        s_raw.fail(GET, st)
                 if zero_start and k == 0:     # fmpy.ssp: every connector starts at 0
                     st = c_set(cc, vr_cx, n_cx, zeros) or c_set(cc, vr_cr, n_cr, zeros)
                 else:
-                    st = c_set(cc, vr_cx, n_cx, a + o_meas) or c_set(cc, vr_cr, n_cr, a + o_ref)
+                    st = c_set(cc, vr_cx, n_cx, a + o_x) or c_set(cc, vr_cr, n_cr, a + o_ref)
                 if n_ca and not st:    # the applied force, plant -> controller (SPEC 6.1)
                     st = c_set(cc, vr_ca, n_ca, zeros if zero_start and k == 0 else a + o_app)
                 if st > 1:
@@ -594,13 +691,13 @@ class _Null:
         raise AssertionError(f"null FMU failed in {what} with status {status}")
 
 
-def _series(n):
-    """A preallocated ``(n, len(COLUMNS))`` float array for a run of ``n`` steps:
+def _series(n, extra=0):
+    """A preallocated ``(n, len(COLUMNS) + extra)`` float array for a run of ``n`` steps:
     in memory up to :data:`MEMORY_LIMIT_BYTES`, else disk-backed (a mapped,
     already-deleted temporary file in ``$TMPDIR`` whose space is reserved up front,
     so a full disk is an ``OSError`` here, not a crash later)."""
-    shape = (n, len(COLUMNS))
-    nbytes = n * len(COLUMNS) * 8
+    shape = (n, len(COLUMNS) + extra)
+    nbytes = n * shape[1] * 8
     if nbytes <= MEMORY_LIMIT_BYTES:
         return np.empty(shape)
     f = tempfile.TemporaryFile(prefix="auv_run_")
