@@ -7,12 +7,12 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 BUILD = ROOT / "build"
-FMU_NAMES = ("AUVController", "AUVPlant", "ReferenceTrajectory")
+FMU_NAMES = ("AUVController", "AUVPlant", "ReferenceTrajectory", "NavigationSensors")
 
 
 @pytest.fixture(scope="session")
 def fmus():
-    """Paths of the three FMUs as built from the current sources (``make fmus``: the
+    """Paths of the FMUs as built from the current sources (``make fmus``: the
     build, then the harness's step after it)."""
     r = subprocess.run(["make", "-s", "fmus", f"PY={sys.executable}", "STAMP="], cwd=ROOT,
                        capture_output=True, text=True)
@@ -22,5 +22,5 @@ def fmus():
 
 @pytest.fixture(scope="session")
 def fmus3(fmus):
-    """Paths of the three FMI 3.0 FMUs (``build/fmi3/``, written by the same ``make fmus``)."""
+    """Paths of the FMI 3.0 FMUs (``build/fmi3/``, written by the same ``make fmus``)."""
     return {n: BUILD / "fmi3" / f"{n}.fmu" for n in FMU_NAMES}

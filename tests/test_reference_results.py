@@ -87,7 +87,7 @@ def test_reference_result_replays_in_fmpy(fmus, fmus3, tmp_path, model, fmi):
     assert list(ref.dtype.names) == ["time"] + outputs
     assert len(ref) == round(STOP_TIME / STEP) + 1 and ref["time"][-1] == pytest.approx(STOP_TIME)
     signals = None
-    if model in ("AUVController", "AUVPlant"):
+    if model in ("AUVController", "AUVPlant", "NavigationSensors"):
         assert files["input"].name == f"{model}_in.csv"
         signals = read_csv(str(files["input"]))
         assert list(signals.dtype.names) == ["time"] + inputs
@@ -171,6 +171,20 @@ def test_controller_reference_output_is_the_golden_closed_loop(fmus, tmp_path):
           f"(exact before step {jitter})")
     assert diff.max() <= 1e-8
     assert np.ptp(want[:, 0]) > 100.0                       # the command moves
+
+
+def test_sensor_reference_is_the_golden_state_passed_through(fmus, tmp_path):
+    """``NavigationSensors_in.csv`` is the pinned case-1 Proposed state at the golden's
+    steps, and ``NavigationSensors_out.csv`` (defaults: a pass-through) is that input,
+    bit for bit: row 0 from initialization mode, row k+1 from ``doStep(t_k)``."""
+    files = _manifest(_extract(fmus["NavigationSensors"], tmp_path))
+    signals, ref = read_csv(str(files["input"])), read_csv(str(files["result"]))
+    k, rows, cols = _golden_rows("case1_Proposed", STOP_TIME)
+    for n in ("time",) + STATE_NAMES:
+        assert np.array_equal(signals[n][k], rows[:, cols.index(n)]), n
+    for n in STATE_NAMES:
+        assert np.array_equal(ref[n + "_m"][1:], signals[n]), n
+        assert ref[n + "_m"][0] == signals[n][0], n
 
 
 def test_trajectory_reference_is_eq_44(fmus, tmp_path):

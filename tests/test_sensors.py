@@ -14,6 +14,8 @@ The closed-loop tests (harness schemes, libcosim, SSP, C host) are further down.
 import math
 import random
 import struct
+from pathlib import Path
+from xml.etree import ElementTree as ET
 
 import numpy as np
 import pytest
@@ -23,6 +25,7 @@ from auvsensors.interface import (CHANNELS, CHANNEL_UNITS, GROUPS, MEASURED_NAME
                                   validate_sensor_params)
 from auvsensors.sensors import Sensor, delay_steps, normals, step_index
 
+BUILD_DIR = Path(__file__).resolve().parents[1] / "build"
 SIGMAS = {"sigma_position": 0.3, "sigma_attitude": 0.02, "sigma_velocity": 0.05,
           "sigma_rate": 0.004}
 
@@ -292,7 +295,6 @@ def sim(fmus):
 
 def _noise(res, D=0):
     """The measurement minus the (delayed) true state, per step."""
-    from harness.cosim.master import MEASURED_NAMES
     x = res.columns(list(STATE_NAMES))
     xd = np.vstack([np.repeat(x[:1], D, axis=0), x[:len(x) - D]]) if D else x
     return res.columns(list(MEASURED_NAMES)) - xd, xd
@@ -305,8 +307,9 @@ def test_zero_setting_sensors_leave_the_closed_loop_bit_for_bit(sim, scheme):
     bare, sensed = sim.run(spec), sim.run(spec.with_(sensors={}))
     assert bare.status == sensed.status and len(bare.data) == len(sensed.data) > 100
     assert bits(bare.data.ravel()) == bits(sensed.data[:, :len(COLUMNS)].ravel())
-    assert bits(sensed.columns([n + "_m" for n in STATE_NAMES]).ravel()) == \
-        bits(sensed.columns(list(STATE_NAMES)).ravel())
+    first = 1 if scheme == "jacobi-zero-start" else 0    # there the sensors start from 0 too
+    assert bits(sensed.columns(list(MEASURED_NAMES))[first:].ravel()) == \
+        bits(sensed.columns(list(STATE_NAMES))[first:].ravel())
 
 
 def test_closed_loop_delay_is_exact_in_steps(sim):
@@ -376,3 +379,88 @@ def test_cli_sets_sensor_parameters(fmus, tmp_path, capsys):
                  "--set", "sensors.sigma_position=-1"]) == 2
     assert "sigma_position" in capsys.readouterr().err
     assert read_csv(csv).data.shape[0] == 100
+
+
+# ---------------------------------------------------------------------------
+# libcosim (OSP) and the SSP package: Jacobi importers, one step of delay more
+# ---------------------------------------------------------------------------
+H = 2.0 ** -7          # exact binary communication points (as tests/test_osp_ssp.py)
+
+
+@pytest.mark.parametrize("D", [0, 2])
+def test_libcosim_with_sensors_is_harness_jacobi_with_one_step_more_delay(sim, D):
+    """libcosim cannot give the controller the sensors' output of t_k within the step:
+    it reads the previous doStep's, so sensors with ``delay = D h`` in libcosim are the
+    harness's ``jacobi`` with ``delay = (D + 1) h`` (zero noise), bit for bit."""
+    pytest.importorskip("libcosimpy")
+    from harness.cosim.master import RunSpec
+    from harness.cosim.osp import run_libcosim
+    spec = RunSpec(case=1, T=2, h=H, scheme="jacobi", sensors={"delay": D * H})
+    lc = run_libcosim(spec, BUILD_DIR)
+    assert lc.status == "ok" and lc.names[-10:] == tuple(MEASURED_NAMES)
+    assert bits(lc.data.ravel()) == bits(sim.run(spec.with_(sensors={"delay": (D + 1) * H}))
+                                         .data.ravel())
+    assert not np.array_equal(lc.data, sim.run(spec).data)    # not the harness's own delay
+
+
+def test_libcosim_noise_is_the_seed_s_one_step_late(sim):
+    """With noise, libcosim's controller reads at t_k the measurement of step k - 1:
+    the sensors' noise sample k - 1 (same seed, same samples as every master)."""
+    pytest.importorskip("libcosimpy")
+    from harness.cosim.master import RunSpec
+    from harness.cosim.osp import run_libcosim
+    lc = run_libcosim(RunSpec(case=1, T=1, h=H, scheme="jacobi", sensors=NOISY), BUILD_DIR)
+    assert lc.status == "ok"
+    x, y = lc.columns(list(STATE_NAMES)), lc.columns(list(MEASURED_NAMES))
+    sig = np.array([SIGMAS[n] for n in ("sigma_position",) * 3 + ("sigma_attitude",) * 2
+                    + ("sigma_velocity",) * 3 + ("sigma_rate",) * 2])
+    expect = np.array([normals(NOISY["seed"], k) for k in range(len(x) - 1)]) * sig
+    assert np.allclose(y[1:] - x[:-1], expect, rtol=0, atol=1e-12)
+    assert np.allclose(y[0] - x[0], expect[0], rtol=0, atol=1e-12)   # initialization mode
+
+
+def test_osp_system_structures_with_sensors_shipped(fmus):
+    ns = "{http://opensimulationplatform.com/MSMI/OSPSystemStructure}"
+    path = BUILD_DIR / "osp" / "case2_BDSC_ESO_sensors" / "OspSystemStructure.xml"
+    root = ET.parse(path).getroot()
+    sims = {s.get("name"): s.get("source") for s in root.iter(f"{ns}Simulator")}
+    assert (path.parent / sims["sensors"]).resolve() == (BUILD_DIR / "NavigationSensors.fmu").resolve()
+    var = {(c[0].get("simulator"), c[0].get("name"), c[1].get("simulator"), c[1].get("name"))
+           for c in root.iter(f"{ns}VariableConnection")}
+    assert {("sensors", n + "_m", "controller", n) for n in STATE_NAMES} <= var
+    groups = {(c[0].get("simulator"), c[1].get("simulator"))
+              for c in root.iter(f"{ns}VariableGroupConnection")}
+    assert ("plant", "sensors") in groups
+    # the plant's state no longer reaches the controller directly
+    plant_groups = {c[0].get("name") for c in root.iter(f"{ns}VariableGroupConnection")
+                    if (c[0].get("simulator"), c[1].get("simulator")) == ("plant", "controller")}
+    assert not plant_groups & {"position", "attitude", "linear_velocity", "angular_velocity"}
+
+
+@pytest.mark.parametrize("tool", ["libcosim", "ecos", "fmpy"])
+def test_ssp_with_sensors_runs_in_every_importer(sim, fmus, tool):
+    """AUVClosedLoopSensors.ssp (defaults: a pass-through) in libcosim and ecos is the
+    harness's ``jacobi`` with sensors ``delay = h``; in fmpy (every connector 0 at the
+    start) its ``jacobi-zero-start`` with sensors ``delay = h``; bit for bit."""
+    from harness.cosim.master import COLUMNS, CTL_NAMES, RunSpec
+    from harness.cosim.ssp import SSP_SENSORS_NAME, run_ssp_ecos, run_ssp_fmpy, run_ssp_libcosim
+    ssp = BUILD_DIR / SSP_SENSORS_NAME
+    spec = RunSpec(case=1, T=2, h=H, scheme="jacobi", sensors={"delay": H})
+    if tool == "libcosim":
+        pytest.importorskip("libcosimpy")
+        assert bits(run_ssp_libcosim(ssp, "case1_Proposed", 2, H).ravel()) == \
+            bits(sim.run(spec).data.ravel())
+    elif tool == "ecos":
+        try:
+            data = run_ssp_ecos(ssp, "case1_Proposed", 2, H)
+        except (ImportError, OSError) as e:
+            pytest.skip(f"ecos (ecospy) cannot load here: {e}")
+        assert bits(data.ravel()) == bits(sim.run(spec).data[:, :len(COLUMNS)].ravel())
+    else:
+        res = run_ssp_fmpy(ssp, "case1_Proposed", 2, H)
+        ref = sim.run(spec.with_(scheme="jacobi-zero-start"))
+        ctl = np.column_stack([res[f"controller.{n}"] for n in CTL_NAMES])
+        assert len(res) == len(ref.data) and bits(ctl.ravel()) == bits(ref.columns(CTL_NAMES).ravel())
+        # fmpy's row k: the sensors' outputs after their step from t_k
+        meas = np.column_stack([res[f"sensors.{n}"] for n in MEASURED_NAMES])
+        assert bits(meas[:-1].ravel()) == bits(ref.columns(list(MEASURED_NAMES))[1:].ravel())

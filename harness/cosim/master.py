@@ -28,7 +28,8 @@ With ``RunSpec(sensors={...})`` (a dict, even empty) the navigation sensors
 the controller), and the controller gets it in place of the state, before its own
 ``doStep(t_k)``. Gauss-Seidel is then trajectory -> sensors -> controller -> plant;
 under Jacobi the controller and the plant still step in parallel from the values at
-``t_k``. With the sensors' defaults (every parameter 0) a run equals the run without
+``t_k`` (``jacobi-zero-start``: the sensors' inputs too are 0 in the first step).
+With the sensors' defaults (every parameter 0) a run equals the run without
 them bit for bit, under every scheme. ``sensors=None`` (default): no sensor FMU, the
 loop as it was.
 
@@ -526,7 +527,7 @@ class CoSimulation:
         (vr_meas, n_meas), (vr_ref, n_ref), (vr_cx, n_cx), (vr_cr, n_cr), (vr_out, n_out), \
             (vr_tau, n_tau), (vr_ca, n_ca) = self._vr_arrays
         prev = ctypes.addressof(self._tau0)         # Jacobi: tau_0 of initialization mode
-        zero_buf = (ctypes.c_double * max(n_cx, n_cr, n_tau, n_ca))()
+        zero_buf = (ctypes.c_double * max(n_cx, n_cr, n_tau, n_ca, len(STATE_NAMES)))()
         zeros = ctypes.addressof(zero_buf)          # jacobi-zero-start: inputs of the first step
         GET, SET, STEP = (f"fmi{self.fmi}{f}" for f in (("GetReal", "SetReal", "DoStep")
                                                         if self.fmi == 2 else
@@ -572,7 +573,7 @@ class CoSimulation:
                     if st > 1:
                         p.fail(SET, st)
                 if sensed:                    # the measurement of t_k (sampled data)
-                    st = s_set(sc, vr_sin, n_sin, a + o_meas)
+                    st = s_set(sc, vr_sin, n_sin, zeros if zero_start and k == 0 else a + o_meas)
                     if st > 1:
                         s_raw.fail(SET, st)
                     st = s_step(sc, t, h, 1)

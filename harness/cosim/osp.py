@@ -22,6 +22,16 @@ Its initialization iterates set/get in initialization mode, so the plant
 starts with ``tau_0`` of the controller's initialization mode, as the
 harness's ``jacobi`` scheme does. Times are integer nanoseconds in libcosim:
 the communication step must be a whole number of nanoseconds.
+
+With the navigation sensors (``RunSpec(sensors={...})``, ``NavigationSensors.fmu``) the
+plant's state groups go to the sensors (:data:`SENSOR_GROUP_CONNECTIONS`) and the
+sensors' measured state to the controller (:data:`SENSOR_CONNECTIONS`, variable
+connections). libcosim cannot propagate the sensors' output of ``t_k`` to the
+controller within the step (Jacobi, no feedthrough): the controller reads the output of
+the sensors' previous ``doStep``, the measurement of ``t_{k-1}`` (of ``t_0`` at k = 0),
+one communication step of delay more than in the harness's master. With zero noise a
+libcosim run with ``delay = D h`` equals the harness's ``jacobi`` run with
+``delay = (D + 1) h``, bit for bit (``tests/test_sensors.py``).
 """
 import math
 import tempfile
@@ -33,12 +43,14 @@ import numpy as np
 
 from ..cases import CASES, METHODS, STATE_NAMES
 
-__all__ = ["LOOP", "CONNECTIONS", "GROUP_CONNECTIONS", "APPLIED_CONNECTIONS",
+__all__ = ["LOOP", "SENSORS", "SENSOR_CONNECTIONS", "SENSOR_GROUP_CONNECTIONS", "CONNECTIONS", "GROUP_CONNECTIONS", "APPLIED_CONNECTIONS",
            "APPLIED_GROUP_CONNECTIONS", "applied_connections", "system_structure",
            "write_system_structures", "run_libcosim"]
 
 #: Instance name -> model name, in the Gauss-Seidel order of :mod:`harness.cosim.master`.
 LOOP = {"trajectory": "ReferenceTrajectory", "controller": "AUVController", "plant": "AUVPlant"}
+#: The sensors' instance name -> model name (in the loop when a run has sensors).
+SENSORS = {"sensors": "NavigationSensors"}
 
 _REF = ("x_r", "y_r", "z_r", "xd_r", "yd_r", "zd_r", "xdd_r", "ydd_r", "zdd_r")
 _TRUE = ("tau_du", "tau_dv", "tau_dw", "tau_dq", "tau_dr")
@@ -67,13 +79,24 @@ GROUP_CONNECTIONS = (
     ("controller", "force", "plant"), ("controller", "torque", "plant"),
 )
 
+#: With sensors: the plant's state groups to the sensors' inputs (same group names) ...
+SENSOR_GROUP_CONNECTIONS = tuple(("plant", g, "sensors") for g in
+                                 ("position", "attitude", "linear_velocity", "angular_velocity"))
+#: ... and the measured state to the controller's state inputs, in place of the plant's.
+SENSOR_CONNECTIONS = tuple(("sensors", n + "_m", "controller", n) for n in STATE_NAMES)
+
 OSP_NS = "http://opensimulationplatform.com/MSMI/OSPSystemStructure"
 
 
-def _types(fmu_dir):
+def _loop(sensors):
+    return {**LOOP, **SENSORS} if sensors else dict(LOOP)
+
+
+def _types(fmu_dir, sensors=False):
     from fmpy import read_model_description
     return {inst: {v.name: v.type for v in read_model_description(
-        str(Path(fmu_dir) / f"{model}.fmu")).modelVariables} for inst, model in LOOP.items()}
+        str(Path(fmu_dir) / f"{model}.fmu")).modelVariables}
+        for inst, model in _loop(sensors).items()}
 
 
 def applied_connections(types):
@@ -99,7 +122,8 @@ def system_structure(params, sources, types, h=0.01, start_time=0.0, end_time=No
     params : dict
         ``{instance: {variable: value}}``, the initial values.
     sources : dict
-        ``{instance: FMU path or URI}`` as written to ``source``.
+        ``{instance: FMU path or URI}`` as written to ``source``; with an instance
+        ``sensors`` the navigation sensors sit between plant and controller.
     types : dict
         ``{instance: {variable: FMI type}}`` (Real, Integer or Enumeration).
     h : float
@@ -114,7 +138,8 @@ def system_structure(params, sources, types, h=0.01, start_time=0.0, end_time=No
     ET.SubElement(root, q("BaseStepSize")).text = repr(float(h))
     ET.SubElement(root, q("Algorithm")).text = "fixedStep"
     sims = ET.SubElement(root, q("Simulators"))
-    for inst in LOOP:
+    sensors = "sensors" in sources
+    for inst in _loop(sensors):
         sim = ET.SubElement(sims, q("Simulator"), name=inst, source=str(sources[inst]))
         values = params.get(inst, {})
         if values:
@@ -122,17 +147,25 @@ def system_structure(params, sources, types, h=0.01, start_time=0.0, end_time=No
             for name, value in values.items():
                 kind = types[inst].get(name)
                 if kind is None:
-                    raise KeyError(f"{LOOP[inst]} has no variable named {name!r}")
+                    raise KeyError(f"{_loop(sensors)[inst]} has no variable named {name!r}")
                 iv = ET.SubElement(init, q("InitialValue"), variable=name)
                 if kind == "Real":
                     ET.SubElement(iv, q("Real"), value=repr(float(value)))
                 else:
                     ET.SubElement(iv, q("Integer"), value=str(int(value)))
     conns = ET.SubElement(root, q("Connections"))
-    for a, group, b in GROUP_CONNECTIONS:
+    groups = GROUP_CONNECTIONS
+    if sensors:
+        groups = SENSOR_GROUP_CONNECTIONS + tuple(g for g in GROUP_CONNECTIONS
+                                                  if g[:1] != ("plant",) or g[2] != "controller")
+    for a, group, b in groups:
         c = ET.SubElement(conns, q("VariableGroupConnection"))
         ET.SubElement(c, q("VariableGroup"), simulator=a, name=group)
         ET.SubElement(c, q("VariableGroup"), simulator=b, name=group)
+    for a, out, b, inp in (SENSOR_CONNECTIONS if sensors else ()):
+        c = ET.SubElement(conns, q("VariableConnection"))
+        ET.SubElement(c, q("Variable"), simulator=a, name=out)
+        ET.SubElement(c, q("Variable"), simulator=b, name=inp)
     if applied_connections(types):
         # variable connections: they need no variable group in the controller's OSP file
         for a, out, b, inp in APPLIED_CONNECTIONS:
@@ -154,23 +187,28 @@ def case_parameters(case, method, preset="benchmark"):
 
 def write_system_structures(fmu_dir, out_dir=None, h=0.01):
     """One ``<out_dir>/case<N>_<method>/OspSystemStructure.xml`` per case and
-    method, FMUs referenced relative to it (default ``out_dir``: ``<fmu_dir>/osp``).
-    Returns the written paths."""
+    method, FMUs referenced relative to it (default ``out_dir``: ``<fmu_dir>/osp``);
+    when ``NavigationSensors.fmu`` is in ``fmu_dir``, also
+    ``case<N>_<method>_sensors/``, the same loop with the sensors between plant and
+    controller (their defaults: a pass-through; set ``InitialValues`` for noise or
+    delay). Returns the written paths."""
     fmu_dir = Path(fmu_dir)
     out_dir = Path(out_dir) if out_dir else fmu_dir / "osp"
-    types = _types(fmu_dir)
+    variants = [False] + ([True] if (fmu_dir / f"{SENSORS['sensors']}.fmu").is_file() else [])
     paths = []
-    for case in CASES:
-        for method in METHODS:
-            folder = out_dir / f"case{case}_{method}"
-            folder.mkdir(parents=True, exist_ok=True)
-            rel = Path(*[".."] * len(folder.relative_to(fmu_dir).parts)) if folder.is_relative_to(fmu_dir) \
-                else fmu_dir.resolve()
-            sources = {i: (rel / f"{m}.fmu").as_posix() for i, m in LOOP.items()}
-            path = folder / "OspSystemStructure.xml"
-            path.write_bytes(system_structure(case_parameters(case, method), sources, types, h,
-                                              end_time=CASES[case].T))
-            paths.append(path)
+    for sensors in variants:
+        types = _types(fmu_dir, sensors)
+        for case in CASES:
+            for method in METHODS:
+                folder = out_dir / (f"case{case}_{method}" + ("_sensors" if sensors else ""))
+                folder.mkdir(parents=True, exist_ok=True)
+                rel = (Path(*[".."] * len(folder.relative_to(fmu_dir).parts))
+                       if folder.is_relative_to(fmu_dir) else fmu_dir.resolve())
+                sources = {i: (rel / f"{m}.fmu").as_posix() for i, m in _loop(sensors).items()}
+                path = folder / "OspSystemStructure.xml"
+                path.write_bytes(system_structure(case_parameters(case, method), sources, types, h,
+                                                  end_time=CASES[case].T))
+                paths.append(path)
     return paths
 
 
@@ -189,14 +227,17 @@ def _slave_refs(execution, index):
 def record(execution, n, h):
     """Run ``execution`` for ``n`` steps and return the rows of
     :data:`harness.cosim.master.COLUMNS` (trajectory and plant outputs at ``t_k``,
-    controller outputs of its step from ``t_k``)."""
+    controller outputs of its step from ``t_k``); with a ``sensors`` instance, then its
+    outputs at ``t_k`` (:data:`harness.cosim.master.MEASURED_NAMES`: what the controller
+    read for its step from ``t_k``)."""
     from libcosimpy.CosimEnums import CosimVariableType
     from libcosimpy.CosimObserver import CosimObserver
-    from .master import CTL_NAMES, PLANT_NAMES, REF_NAMES
+    from .master import CTL_NAMES, MEASURED_NAMES, PLANT_NAMES, REF_NAMES
     index = {execution.slave_infos()[i].name.decode(): execution.slave_infos()[i].index
              for i in range(execution.num_slaves())}
     wanted = (("plant", PLANT_NAMES), ("trajectory", REF_NAMES),
-              ("controller", CTL_NAMES))
+              ("controller", CTL_NAMES)) + ((("sensors", MEASURED_NAMES),) if "sensors" in index
+                                            else ())
     observer = CosimObserver.create_time_series(buffer_size=n + 2)
     execution.add_observer(observer)
     refs = {}
@@ -231,7 +272,8 @@ def record(execution, n, h):
             t_ns = np.asarray(times, dtype=np.int64)
     # rows: plant/trajectory at step k (t_k), controller at step k + 1 (its doStep(t_k))
     t = t_ns[:n] / 1e9
-    return np.column_stack([t, cols["plant"][:n], cols["trajectory"][:n], cols["controller"][1:]])
+    return np.column_stack([t, cols["plant"][:n], cols["trajectory"][:n], cols["controller"][1:]]
+                           + ([cols["sensors"][:n]] if "sensors" in cols else []))
 
 
 def run_libcosim(spec, fmu_dir="build"):
@@ -242,14 +284,19 @@ def run_libcosim(spec, fmu_dir="build"):
     point the harness's master would have stopped it (libcosim itself runs to
     the end). Parameters an FMU rejects raise :class:`harness.cosim.fmu.FMUError`:
     the harness's master initialises the system first, because libcosim ends
-    the process when an FMU fails its initialization."""
+    the process when an FMU fails its initialization. With ``spec.sensors`` the
+    sensors sit between plant and controller and add one step of delay (module
+    docstring)."""
     from libcosimpy.CosimExecution import CosimExecution
-    from .master import COLUMNS, MAX_PITCH, MAX_POSITION_ERROR, PLANT_NAMES, CoSimulation, RunResult
+    from .master import (COLUMNS, MAX_PITCH, MAX_POSITION_ERROR, MEASURED_NAMES, PLANT_NAMES,
+                         CoSimulation, RunResult)
     if spec.scheme != "jacobi":
         raise ValueError(f"libcosim steps Jacobi-style: scheme = {spec.scheme!r} is not available "
                          "there; use --scheme jacobi")
     fmu_dir = Path(fmu_dir).resolve()
-    missing = [m for m in LOOP.values() if not (fmu_dir / f"{m}.fmu").exists()]
+    sensors = spec.sensors is not None
+    loop = _loop(sensors)
+    missing = [m for m in loop.values() if not (fmu_dir / f"{m}.fmu").exists()]
     if missing:
         raise FileNotFoundError(f"FMU(s) {', '.join(missing)} not found in {fmu_dir}; "
                                 "build them with 'make fmus'")
@@ -261,14 +308,16 @@ def run_libcosim(spec, fmu_dir="build"):
         sim.run(spec.with_(T=spec.h))
         ctl, plant, traj = sim.parameters(spec)
     params = {"controller": ctl, "plant": plant, "trajectory": traj}
+    if sensors:
+        params["sensors"] = CoSimulation.sensor_parameters(spec)
     n = int(round(spec.end_time / spec.h))
     _quiet()
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="osp_") as tmp:
         cfg = Path(tmp) / "OspSystemStructure.xml"
         cfg.write_bytes(system_structure(params, {i: (fmu_dir / f"{m}.fmu").as_posix()
-                                                  for i, m in LOOP.items()},
-                                         _types(fmu_dir), spec.h, end_time=spec.end_time))
+                                                  for i, m in loop.items()},
+                                         _types(fmu_dir, sensors), spec.h, end_time=spec.end_time))
         execution = CosimExecution.from_osp_config_file(str(cfg))
         data = record(execution, n, spec.h)
         del execution
@@ -284,5 +333,6 @@ def run_libcosim(spec, fmu_dir="build"):
             continue
         status, data = "diverged", data[:k]
         break
-    assert data.shape[1] == len(COLUMNS)
-    return RunResult(spec, data, status, message, time.perf_counter() - t0, [])
+    names = COLUMNS + MEASURED_NAMES if sensors else COLUMNS
+    assert data.shape[1] == len(names)
+    return RunResult(spec, data, status, message, time.perf_counter() - t0, [], names)

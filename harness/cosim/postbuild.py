@@ -9,13 +9,16 @@
    recorded by running its own version;
 2. the closed loop is packaged for other tools: ``osp/case<N>_<method>/
    OspSystemStructure.xml`` (:mod:`harness.cosim.osp`) and ``AUVClosedLoop.ssp``
-   (:mod:`harness.cosim.ssp`), which carries the FMUs with their reference results.
+   (:mod:`harness.cosim.ssp`), which carries the FMUs with their reference results;
+   with the navigation sensors, ``osp/case<N>_<method>_sensors/`` and
+   ``AUVClosedLoopSensors.ssp``.
 
 The build (:mod:`fmubuild`) knows nothing of these: it never imports the harness.
 """
 import sys
 from pathlib import Path
 
+from .master import SENSORS_FMU
 from .osp import write_system_structures
 from .refresults import LS_REF, add_to_fmus, record
 from .ssp import write_ssp
@@ -33,9 +36,13 @@ def postbuild(fmu_dir, log=print):
         add_to_fmus(folder, files)
         log(f"recorded the reference results ({LS_REF}/) of "
             + ", ".join(f"{m}.fmu" for m in files) + f" (FMI {fmi}.0, {folder})")
-    paths = [*write_system_structures(fmu_dir), write_ssp(fmu_dir)]
-    log(f"wrote {len(paths) - 1} OspSystemStructure.xml under {fmu_dir / 'osp'} and {paths[-1]}")
-    return paths
+    packages = [write_ssp(fmu_dir)]
+    if (fmu_dir / f"{SENSORS_FMU}.fmu").is_file():       # the loop with the navigation sensors
+        packages.append(write_ssp(fmu_dir, sensors=True))
+    structures = write_system_structures(fmu_dir)
+    log(f"wrote {len(structures)} OspSystemStructure.xml under {fmu_dir / 'osp'} and "
+        + " and ".join(str(p) for p in packages))
+    return [*structures, *packages]
 
 
 def main(argv=None):

@@ -11,14 +11,17 @@ For each FMU of the folder, under ``extra/org.fmi-standard.fmi-ls-ref/``:
   ``output_interval`` = the default step 0.01 s (the first 10 s of the
   default experiment, which runs 150 s: the whole run would make the
   controller's CSV ~6 MB);
-* for the controller and the plant, ``<Model>_in.csv``, the inputs that drive
+* for the controller, the plant and the sensors, ``<Model>_in.csv``, the inputs that drive
   it: recorded from the closed loop of case 1 (harness Gauss-Seidel master,
   Proposed method, benchmark vehicle), the controller's measured state and
   reference at ``t_k``, the plant's command ``X, M, N`` of the step from
   ``t_k`` (its external disturbance inputs 0). The controller's defaults are case 1's (Proposed, benchmark
   vehicle), so its ``_out.csv`` is the loop's controller output; the plant's
   defaults have no disturbance scenario (``scenario = 0``), so its
-  ``_out.csv`` is the default plant under the loop's command.
+  ``_out.csv`` is the default plant under the loop's command. The sensors' inputs are
+  the loop's true state at ``t_k``; their defaults pass it through, so their
+  ``_out.csv`` is that state (``NavigationSensors.fmu`` is recorded when the folder
+  has it).
 
 Replaying: ``fmpy.simulate_fmu(fmu, stop_time=10, output_interval=0.01,
 input=fmpy.util.read_csv(<Model>_in.csv))`` must give ``<Model>_out.csv``
@@ -38,7 +41,7 @@ LS_REF = "extra/org.fmi-standard.fmi-ls-ref"
 STOP_TIME = 10.0
 STEP = 0.01
 FMI_LS = "http://fmi-standard.org/fmi-ls-manifest"
-MODELS = ("AUVController", "AUVPlant", "ReferenceTrajectory")
+MODELS = ("AUVController", "AUVPlant", "ReferenceTrajectory", "NavigationSensors")
 
 
 def manifest(model, has_input):
@@ -85,6 +88,8 @@ def record(fmu_dir, fmi=2):
     files = {}
     for model in MODELS:
         path = fmu_dir / f"{model}.fmu"
+        if model == "NavigationSensors" and not path.is_file():
+            continue
         md = read_model_description(str(path))
         inputs = [v.name for v in md.modelVariables if v.causality == "input"]
         outputs = [v.name for v in md.modelVariables if v.causality == "output"]
@@ -98,6 +103,9 @@ def record(fmu_dir, fmi=2):
             names = ["time"] + inputs
             rows = np.column_stack([loop.columns(["time", "X", "M", "N"]),
                                     np.zeros((len(loop.data), len(inputs) - 3))])
+        elif model == "NavigationSensors":   # the loop's true state
+            names = ["time"] + inputs
+            rows = loop.columns(names)
         else:
             names = None
         if names:

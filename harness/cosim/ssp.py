@@ -69,6 +69,17 @@ What each importer computes (read from their sources, confirmed by the tests):
   leaves the folder it unpacks an ``.ssp`` into (``ecos_ssp_<uuid>``, 1 MB) in
   the temporary directory: :func:`run_ssp_ecos` and ``python -m harness.cosim.ssp``
   give it a ``TMPDIR`` of their own and remove it.
+
+With the navigation sensors: ``AUVClosedLoopSensors.ssp`` (:data:`SSP_SENSORS_NAME`,
+``write_ssp(..., sensors=True)``) is the same package with a fourth component,
+``sensors`` (``NavigationSensors.fmu``), between plant and controller
+(:data:`harness.cosim.osp.SENSOR_CONNECTIONS`); each set gives the sensors their
+defaults (a pass-through), explicitly. It is a package of its own because in every one
+of these Jacobi importers the sensors add one communication step of delay (the
+controller reads the sensors' output of the previous step; :mod:`harness.cosim.osp`):
+``AUVClosedLoop.ssp`` computes what it always did. libcosim and ecos then compute the
+harness's ``jacobi`` with sensors ``delay = h``; fmpy the harness's
+``jacobi-zero-start`` with sensors ``delay = h`` (``tests/test_sensors.py``).
 """
 import contextlib
 import ctypes
@@ -83,14 +94,16 @@ from xml.etree import ElementTree as ET
 import numpy as np
 
 from ..cases import CASES, METHODS, STATE_NAMES
-from .osp import (APPLIED_CONNECTIONS, CONNECTIONS, LOOP, _ns_step, _quiet, _types,
-                  case_parameters, record)
+from .osp import (APPLIED_CONNECTIONS, CONNECTIONS, LOOP, SENSOR_CONNECTIONS, SENSORS, _loop,
+                  _ns_step, _quiet, _types, case_parameters, record)
 
-__all__ = ["SSP_NAME", "ssd", "ssv", "write_ssp", "parameter_set_names", "fmpy_parameter_set",
+__all__ = ["SSP_NAME", "SSP_SENSORS_NAME", "ssd", "ssv", "write_ssp", "parameter_set_names", "fmpy_parameter_set",
            "run_ssp_fmpy", "run_ssp_libcosim", "run_ssp_ecos", "ecos_parameter_sets", "ecos_command",
            "ecos_environment"]
 
 SSP_NAME = "AUVClosedLoop.ssp"
+#: The closed loop with the navigation sensors between plant and controller.
+SSP_SENSORS_NAME = "AUVClosedLoopSensors.ssp"
 SSD_NAME = "AUVClosedLoop"
 NS = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
       "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
@@ -153,14 +166,16 @@ def ssd(mds, sets=None, types=None, system_set=DEFAULT_SET, name=SSD_NAME, stop_
     for p, uri in NS.items():
         ET.register_namespace(p, uri)
     loop = _connections(mds)
+    sensed = "sensors" in mds
     root = ET.Element(_q("ssd", "SystemStructureDescription"), version="1.0", name=name,
                       description="Trajectory, controller and plant FMUs of the AUV STO-NTSMC project "
-                                  f"in a closed loop; parameter set {system_set}")
+                                  + ("and the navigation sensors " if sensed else "")
+                                  + f"in a closed loop; parameter set {system_set}")
     system = ET.SubElement(root, _q("ssd", "System"), name="closed_loop")
     binds = ET.SubElement(system, _q("ssd", "ParameterBindings"))
     ET.SubElement(binds, _q("ssd", "ParameterBinding"), source=f"resources/{system_set}.ssv")
     elements = ET.SubElement(system, _q("ssd", "Elements"))
-    for inst, model in LOOP.items():
+    for inst, model in _loop(sensed).items():
         comp = ET.SubElement(elements, _q("ssd", "Component"), name=inst,
                              type="application/x-fmu-sharedlibrary",
                              source=f"resources/{model}.fmu")
@@ -196,11 +211,16 @@ def ssd(mds, sets=None, types=None, system_set=DEFAULT_SET, name=SSD_NAME, stop_
 
 def _connections(mds):
     """:data:`harness.cosim.osp.CONNECTIONS`, plus the applied force plant -> controller
-    (:data:`harness.cosim.osp.APPLIED_CONNECTIONS`) when both FMUs have it."""
+    (:data:`harness.cosim.osp.APPLIED_CONNECTIONS`) when both FMUs have it; with a
+    ``sensors`` instance the state goes plant -> sensors -> controller."""
     names = {inst: {v.name: v.causality for v in md.modelVariables} for inst, md in mds.items()}
     applied = all(names["plant"].get(out) == "output" and names["controller"].get(inp) == "input"
                   for _, out, _, inp in APPLIED_CONNECTIONS)
-    return CONNECTIONS + (APPLIED_CONNECTIONS if applied else ())
+    loop = CONNECTIONS
+    if "sensors" in mds:
+        loop = tuple(("plant", n, "sensors", n) if (a, b) == ("plant", "controller") else
+                     (a, n, b, m) for a, n, b, m in CONNECTIONS) + SENSOR_CONNECTIONS
+    return loop + (APPLIED_CONNECTIONS if applied else ())
 
 
 def _case_method(name):
@@ -208,22 +228,29 @@ def _case_method(name):
     return int(case.removeprefix("case")), method
 
 
-def write_ssp(fmu_dir, target=None):
+def write_ssp(fmu_dir, target=None, sensors=False):
     """Write ``<fmu_dir>/AUVClosedLoop.ssp`` (or ``target``) from the built FMUs:
     ``SystemStructure.ssd`` (every set, the default first), one variant
-    ``<set>.ssd`` and one ``resources/<set>.ssv`` per set, the FMUs."""
+    ``<set>.ssd`` and one ``resources/<set>.ssv`` per set, the FMUs. ``sensors``:
+    ``<fmu_dir>/AUVClosedLoopSensors.ssp``, the loop with the navigation sensors."""
     from fmpy import read_model_description
     fmu_dir = Path(fmu_dir)
-    target = Path(target) if target else fmu_dir / SSP_NAME
-    mds = {i: read_model_description(str(fmu_dir / f"{m}.fmu")) for i, m in LOOP.items()}
-    types = _types(fmu_dir)
-    sets = {name: case_parameters(*_case_method(name)) for name in parameter_set_names()}
+    target = Path(target) if target else fmu_dir / (SSP_SENSORS_NAME if sensors else SSP_NAME)
+    loop = _loop(sensors)
+    mds = {i: read_model_description(str(fmu_dir / f"{m}.fmu")) for i, m in loop.items()}
+    types = _types(fmu_dir, sensors)
+    defaults = {v.name: v.start for v in mds["sensors"].modelVariables
+                if v.causality == "parameter"} if sensors else {}
+    sets = {name: {**case_parameters(*_case_method(name)),
+                   **({"sensors": {n: float(x) if types["sensors"][n] == "Real" else int(x)
+                                   for n, x in defaults.items()}} if sensors else {})}
+            for name in parameter_set_names()}
     with zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as z:
         z.writestr("SystemStructure.ssd", ssd(mds, sets, types))
         for name, params in sets.items():
             z.writestr(f"{name}.ssd", ssd(mds, {name: params}, types, system_set=name,
                                           name=f"{SSD_NAME}_{name}"))
-        for model in LOOP.values():
+        for model in loop.values():
             z.write(fmu_dir / f"{model}.fmu", f"resources/{model}.fmu")
         for name, params in sets.items():
             z.writestr(f"resources/{name}.ssv", ssv(name, params, types))
