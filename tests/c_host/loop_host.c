@@ -1,7 +1,7 @@
 /*
  * FMI 2.0 co-simulation master in plain C for several FMUs in a closed loop,
  * used by tests/test_c_loop.py (the project's controller, plant and reference
- * trajectory FMUs).
+ * trajectory FMUs, and its navigation sensors).
  *
  *   loop_host <config-file>
  *
@@ -26,7 +26,10 @@
  * controller, plant, trajectory is harness/cosim/master.py's gauss-seidel scheme:
  * the controller reads the plant and the trajectory at t_k, the plant the
  * controller's command of that step (data flow trajectory -> controller ->
- * plant). Initialization: enter initialization mode and set the parameters of
+ * plant). With the navigation sensors the order is sensors, controller, plant,
+ * trajectory: at t_k the sensors read the plant's state at t_k, the controller
+ * their measurement of t_k (data flow trajectory -> sensors -> controller ->
+ * plant), as the harness's master. Initialization: enter initialization mode and set the parameters of
  * all FMUs, then propagate the connections in the same order once, then exit
  * initialization mode in the order of the "fmu" lines.
  *
