@@ -22,9 +22,10 @@ HEADER = ("name", "causality", "variability", "type", "unit", "start", "range", 
 
 
 def interfaces():
-    """``{table key: (causality, variables)}`` of the three FMUs, in FMU order."""
+    """``{table key: (causality, variables)}`` of the FMUs, in FMU order."""
     from auvctl import params
     from auvplant import interface as pi
+    from auvsensors import interface as si
     return {
         "AUVController inputs": ("input", params.INPUTS),
         "AUVController outputs": ("output", params.OUTPUTS),
@@ -34,6 +35,9 @@ def interfaces():
         "AUVPlant parameters": ("parameter", pi.PLANT_PARAMETERS),
         "ReferenceTrajectory outputs": ("output", pi.TRAJECTORY_OUTPUTS),
         "ReferenceTrajectory parameters": ("parameter", pi.TRAJECTORY_PARAMETERS),
+        "NavigationSensors inputs": ("input", si.SENSOR_INPUTS),
+        "NavigationSensors outputs": ("output", si.SENSOR_OUTPUTS),
+        "NavigationSensors parameters": ("parameter", si.SENSOR_PARAMETERS),
     }
 
 
@@ -52,7 +56,8 @@ def variable_row(causality, v):
     range, description."""
     variability = v.variability if causality == "parameter" else "continuous"
     kind = "Integer" if v.kind == "integer" else "Real"
-    rng = "" if v.min is None and v.max is None else f"{v.min}..{v.max}"
+    rng = "" if v.min is None and v.max is None else \
+        f"{'' if v.min is None else v.min}..{'' if v.max is None else v.max}"
     return (f"`{v.name}`", causality, variability, kind, v.unit or "1", _start(v), rng,
             _cell(v.description))
 

@@ -25,6 +25,7 @@ from auvmodel import vehicle
 from auvplant import interface as plant_if
 from auvplant.disturbances import SCENARIOS
 from auvplant.trajectories import SHAPES
+from auvsensors import interface as sensor_if
 from fmislave.variables import choices_text
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -36,6 +37,8 @@ TABLES = {
     "AUVPlant": ("plant", plant_if.PLANT_INPUTS, plant_if.PLANT_OUTPUTS, plant_if.PLANT_PARAMETERS),
     "ReferenceTrajectory": ("trajectory", (), plant_if.TRAJECTORY_OUTPUTS,
                             plant_if.TRAJECTORY_PARAMETERS),
+    "NavigationSensors": ("sensors", sensor_if.SENSOR_INPUTS, sensor_if.SENSOR_OUTPUTS,
+                          sensor_if.SENSOR_PARAMETERS),
 }
 SELECTOR_TABLES = {("controller", n): c for n, c in ctl.SELECTORS.items()}
 SELECTOR_TABLES[("plant", "scenario")] = plant_if.SCENARIO_CHOICES
@@ -81,7 +84,8 @@ def test_harness_tables_are_the_fmu_tables():
         assert study.SELECTOR_NAMES[(who, name)] == expected, (who, name)
     assert set(study.SELECTOR_NAMES) == set(SELECTOR_TABLES)
     assert {w: set(t) for w, t in cases.SELECTORS.items()} == {
-        w: {n for (w2, n) in SELECTOR_TABLES if w2 == w} for w in ("controller", "plant", "trajectory")}
+        w: {n for (w2, n) in SELECTOR_TABLES if w2 == w}
+        for w in ("controller", "plant", "trajectory", "sensors")}
     assert cases.METHODS == {n: v for v, n, _ in ctl.SELECTORS["method"]} == ctl.METHODS
     assert set(cases.METHOD_LABELS) == set(cases.METHODS)
     assert cases.PRESETS == {k: asdict(p) for k, p in vehicle.PRESETS.items()}
@@ -121,7 +125,7 @@ def test_model_description_is_the_tables(fmus, fmu):
             assert _pairs(v.description) == [(x, n) for x, n, _ in v.choices], where
     # the start values are the benchmark preset and case 1
     starts = {sv.get("name"): _num(list(sv)[0].get("start")) for sv in svs}
-    if fmu != "ReferenceTrajectory":
+    if fmu in ("AUVController", "AUVPlant"):
         for name, value in asdict(vehicle.PRESETS["benchmark"]).items():
             assert starts[name] == value, (fmu, name)
     if fmu == "AUVPlant":
@@ -219,7 +223,8 @@ def test_readme_lists_the_tables():
     readme = (ROOT / "README.md").read_text(encoding="utf-8")
     sections = {"controller": _readme_section(readme, "### AUVController.fmu", "### AUVPlant.fmu"),
                 "plant": _readme_section(readme, "### AUVPlant.fmu", "The trajectory FMU"),
-                "trajectory": _readme_section(readme, "The trajectory FMU", "Vehicle presets")}
+                "trajectory": _readme_section(readme, "The trajectory FMU", "Vehicle presets"),
+                "sensors": _readme_section(readme, "### NavigationSensors.fmu", "\n## ")}
     for (who, name), choices in SELECTOR_TABLES.items():
         text = " ".join(sections[who].split())
         at = text.index(f"`{name}` (") + len(f"`{name}` ")
@@ -298,8 +303,11 @@ def test_study_files_accept_the_tables_names(fmus):
     s = parse_study({"methods": list(ctl.METHODS), "presets": list(vehicle.PRESETS),
                      "cases": sorted(plant_if.CASE_INITIAL_STATES)}, BUILD)
     assert s.methods == tuple(ctl.METHODS) and s.presets == tuple(vehicle.PRESETS)
-    # every parameter of every FMU is a study key
+    # every parameter of every FMU in a study's loop is a study key (studies do not run
+    # the navigation sensors)
     for fmu, (who, _, _, params) in TABLES.items():
+        if who == "sensors":
+            continue
         for v in params:
             if v.name == "method":
                 continue

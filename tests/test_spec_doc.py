@@ -11,6 +11,7 @@ from fmpy import read_model_description
 from auvctl import params as ctl
 from auvmodel.vehicle import PRESETS, VEHICLE_PARAMETER_NAMES
 from auvplant import interface as pi
+from auvsensors import interface as si
 from harness.cases import CASES, PRESETS as HARNESS_PRESETS
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -28,6 +29,9 @@ BLOCKS = {
     "ReferenceTrajectory outputs": ("ReferenceTrajectory", "output", pi.TRAJECTORY_OUTPUTS),
     "ReferenceTrajectory parameters": ("ReferenceTrajectory", "parameter",
                                        pi.TRAJECTORY_PARAMETERS),
+    "NavigationSensors inputs": ("NavigationSensors", "input", si.SENSOR_INPUTS),
+    "NavigationSensors outputs": ("NavigationSensors", "output", si.SENSOR_OUTPUTS),
+    "NavigationSensors parameters": ("NavigationSensors", "parameter", si.SENSOR_PARAMETERS),
 }
 
 
@@ -70,7 +74,8 @@ def test_spec_tables_equal_the_interface_tables(key):
         assert r["type"] == ("Integer" if v.kind == "integer" else "Real"), v.name
         assert r["unit"] == (v.unit or "1"), v.name
         assert _number(r["start"]) == (None if v.start is None else float(v.start)), v.name
-        want = "" if v.min is None and v.max is None else f"{v.min}..{v.max}"
+        want = "" if v.min is None and v.max is None else \
+            f"{'' if v.min is None else v.min}..{'' if v.max is None else v.max}"
         assert r["range"] == want, v.name
         assert r["description"] == v.description, v.name
 
@@ -95,8 +100,9 @@ def test_spec_tables_equal_the_built_model_description(fmus, key):
         else:
             assert float(v.start) == start, name
         if r["range"]:
-            lo, hi = r["range"].split("..")
-            assert (float(v.min), float(v.max)) == (float(lo), float(hi)), name
+            lo, hi = (float(x) if x else None for x in r["range"].split(".."))
+            assert (None if v.min is None else float(v.min),
+                    None if v.max is None else float(v.max)) == (lo, hi), name
 
 
 def test_spec_presets_and_cases_tables():
