@@ -22,9 +22,10 @@ HEADER = ("name", "causality", "variability", "type", "unit", "start", "range", 
 
 
 def interfaces():
-    """``{table key: (causality, variables)}`` of the three FMUs, in FMU order."""
+    """``{table key: (causality, variables)}`` of the FMUs, in FMU order."""
     from auvctl import params
     from auvplant import interface as pi
+    from auvsensors import interface as si
     return {
         "AUVController inputs": ("input", params.INPUTS),
         "AUVController outputs": ("output", params.OUTPUTS),
@@ -34,6 +35,9 @@ def interfaces():
         "AUVPlant parameters": ("parameter", pi.PLANT_PARAMETERS),
         "ReferenceTrajectory outputs": ("output", pi.TRAJECTORY_OUTPUTS),
         "ReferenceTrajectory parameters": ("parameter", pi.TRAJECTORY_PARAMETERS),
+        "NavigationSensors inputs": ("input", si.SENSOR_INPUTS),
+        "NavigationSensors outputs": ("output", si.SENSOR_OUTPUTS),
+        "NavigationSensors parameters": ("parameter", si.SENSOR_PARAMETERS),
     }
 
 

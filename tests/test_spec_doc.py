@@ -11,6 +11,7 @@ from fmpy import read_model_description
 from auvctl import params as ctl
 from auvmodel.vehicle import PRESETS, VEHICLE_PARAMETER_NAMES
 from auvplant import interface as pi
+from auvsensors import interface as si
 from harness.cases import CASES, PRESETS as HARNESS_PRESETS
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -28,6 +29,9 @@ BLOCKS = {
     "ReferenceTrajectory outputs": ("ReferenceTrajectory", "output", pi.TRAJECTORY_OUTPUTS),
     "ReferenceTrajectory parameters": ("ReferenceTrajectory", "parameter",
                                        pi.TRAJECTORY_PARAMETERS),
+    "NavigationSensors inputs": ("NavigationSensors", "input", si.SENSOR_INPUTS),
+    "NavigationSensors outputs": ("NavigationSensors", "output", si.SENSOR_OUTPUTS),
+    "NavigationSensors parameters": ("NavigationSensors", "parameter", si.SENSOR_PARAMETERS),
 }
 
 
