@@ -491,7 +491,7 @@ static int bridge_set_string(BridgeSlave *s, size_t vr, const char *value)
     PyObject *text = PyUnicode_DecodeUTF8(value, (Py_ssize_t)strlen(value), "surrogateescape");
     PyObject *r = text ? PyObject_CallMethod(s->obj, "set_string", "nO", (Py_ssize_t)vr, text)
                        : NULL;
-    int st = status_of(s, r, FMI_SET_STRING[s->fmi]);
+    int st = status_of(s, r, FMI_SET_STRING[s->fmi], 0);
     Py_XDECREF(text);
     drain(s);
     PyGILState_Release(g);
