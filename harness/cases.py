@@ -13,6 +13,7 @@ FMUs' own checks (:data:`PARAMETER_CHECKS`). ``tests/test_consistency.py``
 checks the built FMUs, their documentation, the README, the CLI and the study
 files against these tables.
 """
+import math
 from dataclasses import asdict, dataclass, field
 
 from auvctl import params as _ctl
@@ -21,9 +22,10 @@ from auvplant import interface as _plant
 from auvplant.disturbances import SCENARIOS as _SCENARIOS
 from auvsensors import interface as _sensors
 
-__all__ = ["Case", "CASES", "CHANNELS", "METHODS", "METHOD_LABELS", "PARAMETER_CHECKS", "PRESETS",
-           "SELECTORS", "SENSOR_PARAMETER_NAMES", "SWITCH_TIMES", "STATE_NAMES", "method_name", "parameter_problem",
-           "run_name", "selector_value"]
+__all__ = ["Case", "CASES", "CHANNELS", "METHODS", "METHOD_LABELS", "NOISE_LEVELS",
+           "PARAMETER_CHECKS", "PRESETS", "REDUCED_LIMITS", "SCENARIOS", "Scenario", "SELECTORS",
+           "SENSOR_PARAMETER_NAMES", "SWITCH_TIMES", "STATE_NAMES", "method_name",
+           "parameter_problem", "run_name", "selector_value", "survey_setup"]
 
 STATE_NAMES = _vehicle.STATE_NAMES
 #: Controller channels (surge, pitch, yaw) of the per-channel gains and estimates.
@@ -137,3 +139,86 @@ CASES = {
 def run_name(case, method, preset="benchmark", tag=""):
     """File stem of a run, e.g. ``case1_Proposed_benchmark``."""
     return f"case{case}_{method}_{preset}" + (f"_{tag}" if tag else "")
+
+
+# -- named scenarios beyond the paper (the sea and the mission) -------------------------
+#: Navigation-sensor noise levels, ``(sigma_position [m], sigma_attitude [rad],
+#: sigma_velocity [m/s], sigma_rate [rad/s])``: ``mid`` is a USBL/INS position, a
+#: fibre-optic gyro's attitude, a DVL's velocity and a gyro's rates at survey quality
+#: (0.2 m / 0.01 rad / 0.03 m/s / 0.005 rad/s); ``low`` half of it, ``high`` twice.
+NOISE_LEVELS = {
+    "off": (0.0, 0.0, 0.0, 0.0),
+    "low": (0.1, 0.005, 0.015, 0.0025),
+    "mid": (0.2, 0.01, 0.03, 0.005),
+    "high": (0.4, 0.02, 0.06, 0.01),
+}
+#: Reduced actuator limits per preset [N, N.m, N.m]: ``benchmark`` 300 N / 60 N.m (60 % of
+#: its :data:`auvmodel.vehicle.REALISTIC_LIMITS`), ``remus100`` the same 60 %.
+REDUCED_LIMITS = {name: {k: 0.6 * v for k, v in lim.items()}
+                  for name, lim in _vehicle.REALISTIC_LIMITS.items()}
+#: Horizontal speed [m/s] and turn radius [m] of the named survey (REMUS 100 cruise speed
+#: 1.5 m/s; 10 m turns fit the 40 m line spacing, at most 14.12 m does).
+SURVEY_U, SURVEY_R_TURN = 1.5, 10.0
+
+
+def noise_parameters(level, seed=1):
+    """The sensors' parameters of a :data:`NOISE_LEVELS` level (and ``seed``)."""
+    sp, sa, sv, sr = NOISE_LEVELS[level]
+    return {"sigma_position": sp, "sigma_attitude": sa, "sigma_velocity": sv, "sigma_rate": sr,
+            "seed": seed}
+
+
+def survey_setup(waypoints=_plant.LAWNMOWER, U_path=SURVEY_U, R_turn=SURVEY_R_TURN):
+    """The plant and trajectory parameters and the end time [s] of a waypoint survey
+    (shape 4) whose vehicle starts on the path: at the first waypoint, heading along the
+    first leg at ``U_path``, without the paper's disturbance; the run ends 10-20 s after
+    the last waypoint. Returns ``(plant, trajectory, T)``."""
+    from auvplant.trajectories import WaypointPath
+    path = WaypointPath(waypoints, U_path, R_turn)
+    x0, y0, z0 = path.points[0][:3]
+    x1, y1 = path.points[1][:2]
+    plant = {"scenario": 0, "x0": x0, "y0": y0, "z0": z0, "theta0": 0.0,
+             "psi0": math.atan2(y1 - y0, x1 - x0), "u0": float(U_path), "v0": 0.0, "w0": 0.0,
+             "q0": 0.0, "r0": 0.0}
+    trajectory = {"shape": SELECTORS["trajectory"]["shape"]["waypoints"], "waypoints": waypoints,
+                  "U_path": float(U_path), "R_turn": float(R_turn)}
+    return plant, trajectory, 10.0 * math.ceil(path.duration / 10.0 + 1.0)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A named run beyond the paper: the FMU parameters it sets on top of a paper case.
+
+    ``case`` is the paper case it starts from (its initial state, disturbance and path
+    unless the scenario sets them); ``T`` None keeps the case's end time; ``sensors``
+    None runs without the sensor FMU. A user's ``--set`` values override these.
+    """
+    name: str
+    title: str
+    case: int = 1
+    controller: dict = field(default_factory=dict)
+    plant: dict = field(default_factory=dict)
+    trajectory: dict = field(default_factory=dict)
+    sensors: dict = None
+    T: float = None
+
+
+def _survey():
+    plant, trajectory, T = survey_setup()
+    return Scenario("survey", f"lawnmower survey (4 lines of 200 m, 40 m apart, 20 m deep) at "
+                              f"{SURVEY_U:g} m/s, turns of {SURVEY_R_TURN:g} m, no disturbance",
+                    plant=plant, trajectory=trajectory, T=T)
+
+
+#: The named scenarios (``auv-harness run --scenario NAME``, the scenario benchmark):
+#: each changes one thing of a paper case (default case 1), or flies the survey.
+SCENARIOS = {s.name: s for s in (
+    Scenario("current", "a 0.5 m/s current across the start heading (beta_c = pi/2, "
+                        "horizontal), unknown to the controller",
+             plant={"V_c": 0.5, "beta_c": 1.5707963267948966}),
+    Scenario("noise", "navigation-sensor noise 'mid' (0.2 m, 0.01 rad, 0.03 m/s, "
+                      "0.005 rad/s), seed 1", sensors=noise_parameters("mid")),
+    Scenario("delay", "a 0.2 s measurement delay (the sensors' transport delay)",
+             sensors={"delay": 0.2}),
+    _survey(),
+)}

@@ -1,6 +1,7 @@
 """Command line: ``auv-harness {run,paper,plot,bench,feasibility}`` (or ``python -m harness ...``).
 
     auv-harness run --case 1 --method Proposed [--set NAME=VALUE ...] [--h 0.01] [--T 150]
+    auv-harness run --scenario {current,noise,delay,survey} [--case 2] [...]
     auv-harness run --master libcosim ...      (OSP's libcosim, Jacobi; harness/cosim/osp.py)
     auv-harness paper [--jobs N] [--quick]
     auv-harness plot RUN.csv [--out DIR]
@@ -42,7 +43,8 @@ import textwrap
 import time
 from pathlib import Path
 
-from .cases import CASES, METHODS, PRESETS, SELECTORS, method_name, run_name, selector_value
+from .cases import (CASES, METHODS, PRESETS, SCENARIOS, SELECTORS, method_name, run_name,
+                    selector_value)
 
 __all__ = ["main", "parse_set", "build_parser", "SUBCOMMANDS", "CLIError"]
 
@@ -211,7 +213,7 @@ def claim_path(folder, stem, suffix=".csv"):
 # -- run ---------------------------------------------------------------------
 def cmd_run(args):
     from .cosim.fmu import FMUError
-    from .cosim.master import CoSimulation, RunSpec
+    from .cosim.master import CoSimulation, RunSpec, scenario_spec
     from .metrics import outcome, run_metrics
     sets = parse_set(args.set, args.fmus)
     method = args.method
@@ -221,11 +223,15 @@ def cmd_run(args):
             raise CLIError(f"--method {method} and --set method={by_set} disagree; give one of them")
         method = by_set
     try:
-        spec = RunSpec(case=args.case, method=method or "Proposed", preset=args.preset, h=args.h,
-                       T=args.T, controller=sets["controller"], plant=sets["plant"],
-                       trajectory=sets["trajectory"],
-                       sensors=sets["sensors"] if sets["sensors"] or args.sensors else None,
-                       scheme=args.scheme or ("jacobi" if args.master == "libcosim" else "gauss-seidel"))
+        fields = dict(method=method or "Proposed", preset=args.preset, h=args.h, T=args.T,
+                      controller=sets["controller"], plant=sets["plant"],
+                      trajectory=sets["trajectory"],
+                      sensors=sets["sensors"] if sets["sensors"] or args.sensors else None,
+                      scheme=args.scheme or ("jacobi" if args.master == "libcosim"
+                                             else "gauss-seidel"))
+        # the file name carries the scenario's name and the user's own values
+        named = RunSpec(case=args.case or 1, **fields)
+        spec = named if args.scenario is None else scenario_spec(args.scenario, args.case, **fields)
     except ValueError as e:
         msg = re.sub(r"^communication step h", "--h", str(e))
         raise CLIError(re.sub(r"^end time T", "--T", msg)) from None
@@ -253,13 +259,15 @@ def cmd_run(args):
         if bar is not None:
             bar.close()
     m = run_metrics(res)
-    csv = claim_path(out, run_stem(spec, args.tag, args.master, args.fmi))
+    stem = run_stem(named, args.tag, args.master, args.fmi)
+    csv = claim_path(out, stem if args.scenario is None else f"{args.scenario}_{stem}")
     res.write_csv(csv)
     m["csv"] = str(csv)
     doc = json.dumps(m, indent=1, default=str)
     csv.with_suffix(".json").write_text(doc, encoding="utf-8")
     tr = m.get("tracking", {})
-    print(f"case {spec.case}, {spec.method}, {spec.preset}, h = {spec.h:g} s, T = {spec.end_time:g} s: "
+    where = f"case {spec.case}" if args.scenario is None else f"scenario {args.scenario} (case {spec.case})"
+    print(f"{where}, {spec.method}, {spec.preset}, h = {spec.h:g} s, T = {spec.end_time:g} s: "
           f"{outcome(m)}{': ' + res.message if res.message else ''}")
     if tr:
         print(f"  RMSE |e| = {tr['rmse']:.4f} m, MAE |e| = {tr['mae']:.4f} m, "
@@ -289,8 +297,13 @@ def cmd_run(args):
 
 def add_run(sub):
     r = sub.add_parser("run", help="one co-simulation")
-    r.add_argument("--case", type=int, default=1, choices=sorted(CASES),
-                   help="; ".join(c.title.replace("%", "%%") for c in CASES.values()) + " (default 1)")
+    r.add_argument("--case", type=int, default=None, choices=sorted(CASES),
+                   help="; ".join(c.title.replace("%", "%%") for c in CASES.values())
+                        + " (default 1, or the scenario's)")
+    r.add_argument("--scenario", default=None, choices=list(SCENARIOS),
+                   help="a named scenario beyond the paper, on top of the case: "
+                        + "; ".join(f"{s.name}: {s.title}" for s in SCENARIOS.values()).replace("%", "%%")
+                        + " (--set values override its own)")
     r.add_argument("--method", default=None, choices=list(METHODS),
                    help="control method (default Proposed, or what --set method= says)")
     r.add_argument("--preset", default="benchmark", choices=list(PRESETS),

@@ -54,7 +54,7 @@ from ..cases import (CASES, METHODS, PRESETS, SELECTORS, SENSOR_PARAMETER_NAMES,
                      method_name, parameter_problem, selector_value)
 from .fmu import FMUError, Slave
 
-__all__ = ["RunSpec", "RunResult", "CoSimulation", "fmu_folder", "FMI_VERSIONS", "COLUMNS",
+__all__ = ["RunSpec", "scenario_spec", "RunResult", "CoSimulation", "fmu_folder", "FMI_VERSIONS", "COLUMNS",
            "APPLIED_NAMES", "PLANT_NAMES", "applied_connected", "FMU_NAMES", "MAX_H",
            "MAX_STEPS", "MEMORY_LIMIT_BYTES", "read_csv", "find_fmus", "FMUS_ENV", "SENSORS_FMU",
            "MEASURED_NAMES"]
@@ -201,6 +201,34 @@ class RunSpec:
 
     def with_(self, **changes):
         return replace(self, **changes)
+
+
+def scenario_spec(name, case=None, controller=None, plant=None, trajectory=None, sensors=None,
+                  **spec):
+    """The :class:`RunSpec` of the named scenario ``name``
+    (:data:`harness.cases.SCENARIOS`): its parameters, then ``controller``, ``plant``,
+    ``trajectory``, ``sensors`` (a user's values, which override the scenario's) and
+    the other :class:`RunSpec` fields in ``spec``. ``case`` None is the scenario's
+    paper case; ``T`` not given is the scenario's end time.
+
+    Raises
+    ------
+    ValueError
+        An unknown scenario (naming the choices) or what :class:`RunSpec` refuses.
+    """
+    from ..cases import SCENARIOS
+    sc = SCENARIOS.get(name)
+    if sc is None:
+        raise ValueError(f"unknown scenario {name!r}; choose one of {', '.join(SCENARIOS)}")
+    sens = None
+    if sc.sensors is not None or sensors is not None:
+        sens = {**(sc.sensors or {}), **(sensors or {})}
+    if spec.get("T") is None:
+        spec["T"] = sc.T
+    return RunSpec(case=sc.case if case is None else case,
+                   controller={**sc.controller, **(controller or {})},
+                   plant={**sc.plant, **(plant or {})},
+                   trajectory={**sc.trajectory, **(trajectory or {})}, sensors=sens, **spec)
 
 
 @dataclass
