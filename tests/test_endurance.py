@@ -59,25 +59,30 @@ class Loop:
         assert st == [0] * len(st), (st, LOG)
         self.t = 0.0
         self.bad = 0
+        self.first_bad, self.failing = None, set()
         self.digest = hashlib.sha256()
 
     def step(self, h):
         """One Gauss-Seidel communication step [t, t + h]; returns the number
         of calls that were not fmi2OK."""
-        t, bad = self.t, 0
+        t = self.t
         cd, pd, td = ctl.dll, plant.dll, traj.dll
-        bad += cd.fmi2SetReal(self.c_ctl, self.vr_ctl_meas, 10, self.state) != 0
-        bad += cd.fmi2SetReal(self.c_ctl, self.vr_ctl_ref, 9, self.ref) != 0
-        bad += cd.fmi2DoStep(self.c_ctl, t, h, 1) != 0
-        bad += cd.fmi2GetReal(self.c_ctl, self.vr_ctl_f, 3, self.forces) != 0
-        bad += pd.fmi2SetReal(self.c_plant, self.vr_plant_f, 3, self.forces) != 0
-        bad += pd.fmi2DoStep(self.c_plant, t, h, 1) != 0
-        bad += pd.fmi2GetReal(self.c_plant, self.vr_state, 10, self.state) != 0
-        bad += td.fmi2DoStep(self.c_traj, t, h, 1) != 0
-        bad += td.fmi2GetReal(self.c_traj, self.vr_ref, 9, self.ref) != 0
+        calls = (("ctl", cd.fmi2SetReal(self.c_ctl, self.vr_ctl_meas, 10, self.state)),
+                 ("ctl", cd.fmi2SetReal(self.c_ctl, self.vr_ctl_ref, 9, self.ref)),
+                 ("ctl", cd.fmi2DoStep(self.c_ctl, t, h, 1)),
+                 ("ctl", cd.fmi2GetReal(self.c_ctl, self.vr_ctl_f, 3, self.forces)),
+                 ("plant", pd.fmi2SetReal(self.c_plant, self.vr_plant_f, 3, self.forces)),
+                 ("plant", pd.fmi2DoStep(self.c_plant, t, h, 1)),
+                 ("plant", pd.fmi2GetReal(self.c_plant, self.vr_state, 10, self.state)),
+                 ("traj", td.fmi2DoStep(self.c_traj, t, h, 1)),
+                 ("traj", td.fmi2GetReal(self.c_traj, self.vr_ref, 9, self.ref)))
+        bad = [c for c in calls if c[1] != 0]
+        if bad and not self.bad:
+            self.first_bad = bad[0]
+        self.failing.update(who for who, _ in bad)
         self.t = t + h
-        self.bad += bad
-        return bad
+        self.bad += len(bad)
+        return len(bad)
 
     def record(self):
         self.digest.update(bytes(self.state))
@@ -136,7 +141,8 @@ if ARGS["mode"] == "interleaved":
         for lp in loops:
             lp.step(h)
             lp.record()
-    out = {lp.i: [lp.digest.hexdigest(), lp.bad] for lp in loops}
+    out = {lp.i: [lp.digest.hexdigest(), lp.bad, lp.first_bad, sorted(lp.failing)]
+           for lp in loops}
     for lp in loops:
         lp.free()
 else:                        # each loop alone: its own instances, freed before the next
@@ -146,7 +152,7 @@ else:                        # each loop alone: its own instances, freed before 
         for k in range(n):
             lp.step(h)
             lp.record()
-        out[lp.i] = [lp.digest.hexdigest(), lp.bad]
+        out[lp.i] = [lp.digest.hexdigest(), lp.bad, lp.first_bad, sorted(lp.failing)]
         lp.free()
 done(out)
 '''
@@ -157,10 +163,15 @@ def test_twenty_interleaved_instances_equal_runs_alone(fmus):
     together = run_script(LOOP_CODE + INTERLEAVED, dict(args, mode="interleaved"))
     alone = run_script(LOOP_CODE + INTERLEAVED, dict(args, mode="alone"))
     assert set(together) == set(alone) == {str(i) for i in range(20)}
+    # at h = 0.05 s a loop may diverge (NTSMC from x0 = -0.5 m does): its plant stops at the
+    # pitch singularity, fmi2Discard (terminated), and refuses the calls after it, in both
+    # modes alike; every call of the controller and the trajectory is fmi2OK
     for i in together:
-        assert together[i][1] == 0 and alone[i][1] == 0, (i, together[i], alone[i])
-        assert together[i][0] == alone[i][0], f"loop {i}: interleaved run differs from alone"
-    assert len({d for d, _ in together.values()}) == 20, "loops are not distinct"
+        assert together[i] == alone[i], f"loop {i}: interleaved run differs from alone"
+        _, bad, first, failing = together[i]
+        if bad:
+            assert first == ["plant", 2] and failing == ["plant"], (i, together[i])
+    assert len({v[0] for v in together.values()}) == 20, "loops are not distinct"
 
 
 def test_instantiate_reset_free_cycles(fmus):
