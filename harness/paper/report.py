@@ -366,8 +366,9 @@ def summary(bench, rows, study=None, remus=None):
     if remus is not None:
         ok = sum(_ok(m) for m in remus.values())
         out.append(f"- **remus100 vehicle**, the paper's gains, no limits: {ok} of {len(remus)} runs track.")
-    from . import extensions_report
+    from . import extensions_report, sea_report
     out.append(extensions_report.summary_line(extensions_report.load()))
+    out.append(sea_report.summary_line(sea_report.load()))
     return out
 
 
@@ -468,6 +469,8 @@ def report(main, studies, meta, study=None):
     from . import extensions_report
     ext_doc = extensions_report.load()
     out += ["## Beyond the paper", ""] + extensions_report.section(ext_doc) + [""]
+    from . import sea_report
+    out += ["### In the sea", ""] + sea_report.section(sea_report.load()) + [""]
     out += ["## Figures", "", "In `figures/` (and `figures/studies/`). In every time-series figure a "
             "diverged run ends in an X at its last sample, inside the axes, and a lost run in a hollow "
             "circle; the legend entry says which. Other figures:", ""]

@@ -171,10 +171,13 @@ def summary(rows):
 
 def write(rows, out, fmu_dir=None, wall=None):
     """The rows, their summary and the FMUs' GUIDs (provenance) as JSON at ``out``."""
-    from ..cosim.master import find_fmus
-    from .store import fmu_guids
+    from fmpy import read_model_description
+    from ..cosim.master import FMU_NAMES, SENSORS_FMU, find_fmus
+    folder = Path(find_fmus(fmu_dir))
+    guids = {n: read_model_description(str(folder / f"{n}.fmu")).guid
+             for n in FMU_NAMES + (SENSORS_FMU,)}
     doc = {"what": "scenario benchmark (harness.studies.scenarios)", "method": "Proposed",
-           "converged_m": CONVERGED_M, "helix": HELIX, "fmu_guids": fmu_guids(find_fmus(fmu_dir)),
+           "converged_m": CONVERGED_M, "helix": HELIX, "fmu_guids": guids,
            "wall_time_s": wall, "runs": len(rows), "summary": summary(rows), "rows": rows}
     Path(out).write_text(json.dumps(doc, indent=1, default=float) + "\n", encoding="utf-8")
     return doc
