@@ -104,6 +104,40 @@ def test_run_ids_are_deterministic_and_canonical():
     assert run_id(a) != run_id(a.with_(plant={}, controller={"o": 2.0, "k_x": 0.5, "m1": 230.0}))
 
 
+def test_run_ids_without_sensors_are_those_of_before_the_sensors():
+    """The id of a run without sensors was fixed before the sensors existed (a store keeps
+    its rows): sha256 of the canonical spec of ``RunSpec(case=2, method="NTSMC")``,
+    computed by hand from the JSON below."""
+    import hashlib
+    import json
+    doc = {"case": 2, "method": "NTSMC", "preset": "benchmark", "h": 0.01, "T": 150.0,
+           "scheme": "gauss-seidel", "controller": {}, "plant": {}, "trajectory": {}}
+    text = json.dumps(doc, sort_keys=True, separators=(",", ":"))
+    assert run_id(RunSpec(case=2, method="NTSMC")) == hashlib.sha256(text.encode()).hexdigest()[:16]
+    with_sensors = RunSpec(case=2, method="NTSMC", sensors={})
+    assert run_id(with_sensors) != run_id(RunSpec(case=2, method="NTSMC"))
+    assert run_id(with_sensors) != run_id(with_sensors.with_(sensors={"sigma_position": 0.1}))
+
+
+def test_sea_parameters_in_a_study(fmus):
+    """Current, path and sensor parameters take their prefixes; a sensors. value puts the
+    sensors in the loop, and their checks apply before any run."""
+    s = parse_study({"cases": [1], "methods": ["Proposed"],
+                     "fixed": {"plant.V_c": 0.5, "trajectory.shape": "helix"},
+                     "grid": {"sensors.sigma_position": [0.0, 0.2], "sensors.delay": [0.0, 0.1]}},
+                    BUILD)
+    runs = plan_runs(s, BUILD)
+    assert len(runs) == 4 == len({r.run_id for r in runs})
+    for r in runs:
+        assert r.spec.plant == {"V_c": 0.5} and r.spec.trajectory["shape"] == 3
+        assert set(r.spec.sensors) == {"sigma_position", "delay"}
+    with pytest.raises(StudyError, match="sigma_position"):
+        parse_study({"cases": [1], "methods": ["Proposed"],
+                     "grid": {"sensors.sigma_position": [-1.0]}}, BUILD)
+    with pytest.raises(StudyError, match="sensors"):
+        parse_study({"cases": [1], "methods": ["Proposed"], "grid": {"sensor.seed": [1]}}, BUILD)
+
+
 def test_grid_is_full_factorial_with_tied_keys(fmus):
     s = parse_study({"cases": [1, 2], "methods": ["NTSMC", "Proposed"], "fixed": {"plant.d2": 150},
                      "grid": {"o": [0.5, 1.0, 2.0],

@@ -2,10 +2,11 @@
 
 A study file (TOML) names the cases, methods and vehicle presets, fixed
 parameter values, a full-factorial grid and/or seeded Monte Carlo draws of
-parameters of any of the three FMUs, by their FMI names: controller names bare
-(``Proposed_k1_u``, ``o``, ``X_max``), plant and trajectory names with a prefix
-(``plant.d2``, ``trajectory.shape``), as ``python -m harness run --set`` takes
-them. The plant's additive disturbance inputs ``plant.tau_du_ext`` ...
+parameters of any of the FMUs, by their FMI names: controller names bare
+(``Proposed_k1_u``, ``o``, ``X_max``), plant, trajectory and sensor names with a prefix
+(``plant.d2``, ``trajectory.shape``, ``sensors.sigma_position``), as ``python -m harness
+run --set`` takes them; a ``sensors.`` value puts ``NavigationSensors.fmu`` between plant
+and controller. The plant's additive disturbance inputs ``plant.tau_du_ext`` ...
 ``plant.tau_dr_ext`` may be given too: the master never drives them, so the
 value set at initialisation is a constant extra disturbance [N, N.m].
 
@@ -63,7 +64,8 @@ else:  # pragma: no cover - exercised on Python < 3.11 only
 __all__ = ["StudyError", "Study", "Run", "load_study", "parse_study", "plan_runs", "run_id",
            "canonical_spec", "resolve_name", "FMU_FILES", "SELECTOR_NAMES"]
 
-FMU_FILES = {"controller": "AUVController", "plant": "AUVPlant", "trajectory": "ReferenceTrajectory"}
+FMU_FILES = {"controller": "AUVController", "plant": "AUVPlant", "trajectory": "ReferenceTrajectory",
+             "sensors": "NavigationSensors"}
 
 #: Names of selector values (:data:`harness.cases.SELECTORS`, the FMUs' own tables; the FMUs
 #: type selectors FMI Integer, so numbers work too).
@@ -164,8 +166,8 @@ def resolve_name(name, fmu_dir, key="parameter"):
     which, _, short = name.rpartition(".")
     which = which or "controller"
     if which not in FMU_FILES:
-        raise StudyError(f"{key}: unknown prefix {which!r} in {name!r}; use plant. or trajectory. "
-                         f"(controller names go bare)")
+        raise StudyError(f"{key}: unknown prefix {which!r} in {name!r}; use plant., trajectory. "
+                         f"or sensors. (controller names go bare)")
     var = _model_variables(fmu_dir, which).get(short)
     ok = var is not None and (var.causality == "parameter"
                               or (which == "plant" and short in PLANT_INPUTS))
@@ -404,6 +406,8 @@ def canonical_spec(spec):
            "controller": {k: spec.controller[k] for k in sorted(spec.controller)},
            "plant": {k: spec.plant[k] for k in sorted(spec.plant)},
            "trajectory": {k: spec.trajectory[k] for k in sorted(spec.trajectory)}}
+    if spec.sensors is not None:      # only then: the ids of runs without sensors stay as they were
+        doc["sensors"] = {k: spec.sensors[k] for k in sorted(spec.sensors)}
     return json.dumps(doc, sort_keys=True, separators=(",", ":"))
 
 
@@ -464,14 +468,16 @@ def _spec_with(base, values):
     """``base`` with ``values``; gains of the other methods (``<method>_...``) are left out,
     as they do not act in this run, so a run's id does not depend on them."""
     others = tuple(f"{m}_" for m in METHODS if m != base.method)
-    ctl, plant, traj = {}, {}, {}
+    ctl, plant, traj, sens = {}, {}, {}, {}
     for key, v in values.items():
         for n in key.split("+"):          # a grid key "a+b+c" sets a, b and c alike
             which, _, short = n.rpartition(".")
             if not which and short.startswith(others):
                 continue
-            {"": ctl, "plant": plant, "trajectory": traj}[which][short] = v
-    return base.with_(controller=ctl, plant=plant, trajectory=traj)
+            {"": ctl, "plant": plant, "trajectory": traj, "sensors": sens}[which][short] = v
+    # a sensors. value puts NavigationSensors.fmu between plant and controller
+    return base.with_(controller=ctl, plant=plant, trajectory=traj,
+                      sensors=sens if sens else base.sensors)
 
 
 def plan_runs(study, fmu_dir="build"):
