@@ -94,9 +94,25 @@ def case_table():
     return "\n".join(lines)
 
 
+def scenario_table():
+    """The named scenarios (:data:`harness.cases.SCENARIOS`): what each sets on its case."""
+    from .cases import SCENARIOS
+    lines = ["| scenario | case | sets | T [s] | what |", "|---|---|---|---|---|"]
+    for s in SCENARIOS.values():
+        sets = [f"`{k}={v!r}`" for k, v in s.controller.items()]
+        for fmu in ("plant", "trajectory"):
+            sets += [f"`{fmu}.{k}={v!r}`" for k, v in getattr(s, fmu).items()]
+        if s.sensors is not None:
+            sets += [f"`sensors.{k}={v!r}`" for k, v in s.sensors.items()] or ["the sensors"]
+        lines.append(f"| `{s.name}` | {s.case} | {', '.join(sets)} | "
+                     f"{'(case)' if s.T is None else repr(s.T)} | {_cell(s.title)} |")
+    return "\n".join(lines)
+
+
 def tables():
     """``{key: markdown table}`` of every generated table of docs/SPEC.md."""
-    out = {"vehicle presets": preset_table(), "cases": case_table()}
+    out = {"vehicle presets": preset_table(), "cases": case_table(),
+           "named scenarios": scenario_table()}
     out.update({k: variable_table(*v) for k, v in interfaces().items()})
     return out
 
