@@ -240,14 +240,18 @@ def test_fmu_refuses_bad_current_parameters(fmus, params, fragment):
     assert res["init_error"] and fragment in " ".join(m for _, _, m in res["messages"]), params
 
 
-def test_closed_loop_in_a_current(fmus):
-    """Case 2 with the Proposed law (which does not know the current) for 40 s: a 0.3 m/s
-    cross current moves the ground track; the run stays ok and finite."""
+@pytest.mark.parametrize("scheme", ["gauss-seidel", "jacobi"])
+def test_closed_loop_in_a_current(fmus, scheme):
+    """Case 2 with the Proposed law (which does not know the current) for 40 s, under both
+    stepping orders: a 0.3 m/s cross current (with a Gauss-Markov speed) moves the ground
+    track; the run stays ok and finite, and the same seed repeats it exactly."""
     from harness.cosim.master import CoSimulation, RunSpec
+    current = {"V_c": 0.3, "beta_c": 0.5 * math.pi, "sigma_c": 0.05, "T_c": 10.0, "seed_c": 9}
     with CoSimulation(Path(fmus["AUVPlant"]).parent) as sim:
-        calm = sim.run(RunSpec(case=2, method="Proposed", T=40.0))
-        sea = sim.run(RunSpec(case=2, method="Proposed", T=40.0,
-                              plant={"V_c": 0.3, "beta_c": 0.5 * math.pi}))
+        calm = sim.run(RunSpec(case=2, method="Proposed", T=40.0, scheme=scheme))
+        sea = sim.run(RunSpec(case=2, method="Proposed", T=40.0, scheme=scheme, plant=current))
+        again = sim.run(RunSpec(case=2, method="Proposed", T=40.0, scheme=scheme, plant=current))
+    assert np.array_equal(sea.column("x"), again.column("x"))
     assert calm.status == "ok" and sea.status == "ok"
     d = np.hypot(sea.column("x") - calm.column("x"), sea.column("y") - calm.column("y"))
     assert np.all(np.isfinite(d)) and d.max() > 0.1
