@@ -33,7 +33,8 @@ def _fossen_current(V, beta, alpha):
     """Fossen (2021) section 10.3: the current (V, 0, 0) of its flow axes rotated to the earth
     frame, v_c^n = R_y(alpha)^T R_z(beta) (V, 0, 0)^T."""
     Rz = np.array([[np.cos(beta), -np.sin(beta), 0], [np.sin(beta), np.cos(beta), 0], [0, 0, 1]])
-    Ry = np.array([[np.cos(alpha), 0, np.sin(alpha)], [0, 1, 0], [-np.sin(alpha), 0, np.cos(alpha)]])
+    ca, sa = np.cos(alpha), np.sin(alpha)
+    Ry = np.array([[ca, 0, sa], [0, 1, 0], [-sa, 0, ca]])
     return Ry.T @ Rz @ np.array([V, 0.0, 0.0])
 
 

@@ -95,9 +95,11 @@ def test_steady_need_formula_by_hand():
     c = coefficients(PRESETS["benchmark"])
     X, M, N, v, w = steady_need(c, 2.0, 0.1, 0.02, 0.05, 0.1, 0.001, -0.002)
     # benchmark: m1 = 215, m2 = m3 = 265, m4 = m5 = 80, d1 = 70, d2 = d3 = 100, d4 = d5 = 50
-    assert v == pytest.approx(-215 * 2.0 * 0.05 / 100) and w == pytest.approx(215 * 2.0 * 0.02 / 100)
+    assert v == pytest.approx(-215 * 2.0 * 0.05 / 100)
+    assert w == pytest.approx(215 * 2.0 * 0.02 / 100)
     assert X == pytest.approx(215 * 0.1 + 70 * 2.0 - 265 * v * 0.05 + 265 * w * 0.02)
-    assert M == pytest.approx(80 * 0.001 + 50 * 0.02 + (215 - 265) * 2.0 * w + 36.26 * math.sin(0.1))
+    assert M == pytest.approx(80 * 0.001 + 50 * 0.02 + (215 - 265) * 2.0 * w
+                              + 36.26 * math.sin(0.1))
     assert N == pytest.approx(80 * -0.002 + 50 * 0.05 - (215 - 265) * 2.0 * v)
 
 
@@ -107,7 +109,8 @@ def test_harness_feasibility_uses_the_model_and_the_limits():
                      list(np.linspace(0.0, 150.0, 3001)))
     # the helix of case 2 (46) is this circle with z = -2 - 0.2 t: same angles and needs
     assert f["path_N"] == pytest.approx(max(abs(x) for x in need["N"]), rel=1e-12)
-    assert f["feasible"] and f["exceeded"] == [] and f["N_max"] == REALISTIC_LIMITS["benchmark"]["N_max"]
+    assert f["feasible"] and f["exceeded"] == []
+    assert f["N_max"] == REALISTIC_LIMITS["benchmark"]["N_max"]
     tight = feasibility("benchmark", 2, limits={"X_max": 500.0, "M_max": 100.0, "N_max": 30.0})
     assert tight["exceeded"] == ["N"] and not tight["feasible"]
     free = feasibility("benchmark", 2, limits={"X_max": 0.0, "M_max": 0.0, "N_max": 0.0})
@@ -115,7 +118,8 @@ def test_harness_feasibility_uses_the_model_and_the_limits():
     # a head current raises the surge need, a following one lowers it
     head = feasibility("benchmark", None, ref=_line(2.0), T=10.0, current=(0.5, math.pi, 0.0))
     tail = feasibility("benchmark", None, ref=_line(2.0), T=10.0, current=(0.5, 0.0, 0.0))
-    assert head["need_X"] == pytest.approx(70.0 * 2.5) and tail["need_X"] == pytest.approx(70.0 * 1.5)
+    assert head["need_X"] == pytest.approx(70.0 * 2.5)
+    assert tail["need_X"] == pytest.approx(70.0 * 1.5)
     with pytest.raises(ValueError, match="give a case or a reference"):
         feasibility("benchmark")
 
