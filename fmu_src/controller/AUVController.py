@@ -11,7 +11,11 @@ Statuses (set by the FMI layer from what happens here):
 * invalid parameters: ``fmi2ExitInitializationMode`` returns ``fmi2Error``
   with a message naming each parameter and value;
 * STO gains that violate Levant's condition (24) for ``delta_bar``:
-  ``fmi2Warning`` with a message.
+  ``fmi2Warning`` with a message;
+* ``kinematic_law = 2``: the first step at which a rate bound caps the rate the
+  reference path itself asks for (:attr:`auvctl.controller.Controller.rate_caps`),
+  once per run and channel (``q_d``, ``r_d``): ``fmi2Warning`` with a message naming
+  the channel, the time, the rate asked and the rate allowed.
 """
 from dataclasses import asdict
 
@@ -58,8 +62,38 @@ class _Stepper:
         return {"params": asdict(self.ctl.params), "controller": self.ctl.state.to_dict()}
 
 
+class _BoundedStepper(_Stepper):
+    """``kinematic_law = 2`` (a fixed parameter): after each step, a warning for each
+    new entry of :attr:`auvctl.controller.Controller.rate_caps` (law 1 keeps
+    :class:`_Stepper`, nothing added to its step)."""
+
+    def __init__(self, ctl):
+        super().__init__(ctl)
+        self._warn = None
+
+    def attach_log(self, warn):
+        """``warn(text)`` logs a warning for the current FMI call (fmislave)."""
+        self._warn = warn
+
+    def step(self, u, t, h):
+        y = _Stepper.step(self, u, t, h)
+        caps = self.ctl.rate_caps
+        if caps:
+            for channel, asked, allowed, bound in caps:
+                if self._warn is not None:
+                    self._warn(f"at t = {t:.6g} s the path asks {channel} = {asked:.6g} rad/s, "
+                               f"above the bound {allowed:.6g} rad/s ({bound}): the command is "
+                               f"capped (kinematic_law = 2; logged once per run for {channel})")
+            caps.clear()
+        return y
+
+
+def _stepper(ctl):
+    return (_BoundedStepper if ctl.params.kinematic_law == 2 else _Stepper)(ctl)
+
+
 def _make(params, t0):
-    return _Stepper(Controller(params))
+    return _stepper(Controller(params))
 
 
 def _restore(state, t0):
@@ -78,7 +112,7 @@ def _restore(state, t0):
             raise ValueError(f"controller state {name} = {x!r} is not three floats")
     ctl = Controller(params)
     ctl.state = st
-    return _Stepper(ctl)
+    return _stepper(ctl)
 
 
 MODEL = Model("AUVController", INPUTS, OUTPUTS, PARAMETERS, ControllerParams, validate_params,

@@ -43,7 +43,7 @@ COMPENSATED = 2      # kinematic_law
 ANTI_WINDUP = 2      # saturation_handling
 APPLIED = 2          # observer_force
 _ZEROS = (0.0, 0.0, 0.0)
-_isfinite, _sin, _sum, _exp = math.isfinite, math.sin, sum, math.exp
+_isfinite, _sin, _cos, _sum, _exp = math.isfinite, math.sin, math.cos, sum, math.exp
 _new_output = tuple.__new__
 
 
@@ -156,6 +156,13 @@ class Controller:
     ----------
     params : ControllerParams
     state : ControllerState
+    rate_caps : list of tuple
+        ``kinematic_law = 2``: the rate bounds that capped a rate the reference path
+        itself asks for, once per channel and run (since :meth:`reset`), as
+        ``(channel, asked, allowed, bound)``: ``"q_d"`` or ``"r_d"``, the path's rate
+        and the bound [rad/s], and what set the bound (see :meth:`_check_path_rates`).
+        The caller takes the entries (and clears the list); always empty with
+        ``kinematic_law = 1``.
     """
 
     def __init__(self, params=None):
@@ -208,6 +215,8 @@ class Controller:
     def reset(self):
         """Return to the state before the first step (k = 0)."""
         self.state = ControllerState()
+        self.rate_caps = []
+        self._capped = ()            # channels reported in rate_caps since the reset
 
     # ------------------------------------------------------------------
     def step(self, measurement, reference, h, applied=_ZEROS):
@@ -294,6 +303,8 @@ class Controller:
             b = (b[0], b[1], q_max, r_max, b[4], b[5])
         out = kinematic_law_bounded(self._kin, b, self._literal_yaw, measurement, reference,
                                     (beta_ss + fb, alpha_ss + fa), ref_angles)
+        if h is not None and len(self._capped) < 2:
+            self._check_path_rates(ref_angles, b[2], b[3], measurement[5])
         if h is not None:
             if h != self._flow_h:
                 self._flow_decay = _exp(-h / self._T_flow)
@@ -301,6 +312,27 @@ class Controller:
             e = self._flow_decay
             self._flow_next = (db + (fb - db) * e, da + (fa - da) * e)
         return out
+
+    def _check_path_rates(self, ref_angles, q_max, r_max, u):
+        """Record in :attr:`rate_caps` (once per channel) a rate bound that caps the
+        rate the reference path itself needs: the feed-forward of ``q_d`` and ``r_d`` in
+        :func:`~auvctl.kinematic.kinematic_law_bounded` at zero error, ``theta_r'`` and
+        ``psi_r_term cos(theta_r)`` (``psi_r'`` with the literal reading of (7),
+        ``psi_r' cos(theta_r)`` otherwise, the body yaw rate of the path by (2)), above
+        the bound ``q_max`` / ``r_max`` [rad/s] of this step. The bound is the
+        parameter ``q_d_max`` / ``r_d_max`` or, where smaller, the actuator's of
+        :func:`~auvctl.kinematic.feasible_rate_bounds` at the surge ``u`` [m/s]."""
+        _, theta_r, _, theta_r_dot, psi_r_dot = ref_angles
+        r_path = psi_r_dot if self._literal_yaw else psi_r_dot * _cos(theta_r)
+        p = self.params
+        for channel, asked, allowed, fixed, limit in (
+                ("q_d", theta_r_dot, q_max, p.q_d_max, "M_max / (d4 + |m3 - m1| m1 u^2/d3)"),
+                ("r_d", r_path, r_max, p.r_d_max, "N_max / (d5 + |m2 - m1| m1 u^2/d2)")):
+            if abs(asked) > allowed and channel not in self._capped:
+                self._capped += (channel,)
+                bound = (f"{channel}_max = {fixed:g} rad/s" if allowed == fixed else
+                         f"the actuator's rate_margin {limit} at u = {u:.3g} m/s")
+                self.rate_caps.append((channel, asked, allowed, bound))
 
     def _kinematics(self, measurement, reference, h):
         """Step 1: the virtual velocities ``v_d`` and errors (4) of the selected kinematic

@@ -97,7 +97,9 @@ class Model:
         change, and ``state() -> dict`` (JSON-serialisable).
     restore : callable
         ``restore(state_dict, t0) -> stepper``; raise ``ValueError`` for a
-        corrupted state.
+        corrupted state. A stepper with a method ``attach_log(warn)`` gets
+        ``warn(text)``, which logs a warning for the current call (``fmi2DoStep``
+        then returns fmi2Warning), after ``make`` and ``restore``.
     warnings : callable
         ``warnings(params) -> list of str`` logged at initialisation and after
         a tunable change.
@@ -178,6 +180,15 @@ class TableSlave:
         if status == WARNING:
             self._warned = True
 
+    def _attached(self, stepper):
+        attach = getattr(stepper, "attach_log", None)
+        if attach is not None:
+            attach(self._warning)
+        return stepper
+
+    def _warning(self, text):
+        self.log(WARNING, text)
+
     def params(self):
         """The parameter values now in the buffer, as the model's dataclass."""
         v = self._values
@@ -219,7 +230,7 @@ class TableSlave:
         problems = self.model.validate(p)
         if problems:
             raise ModelError(f"{self.model.name}: invalid parameter(s): " + "; ".join(problems))
-        self._stepper = self.model.make(p, self._t0)
+        self._stepper = self._attached(self.model.make(p, self._t0))
         for w in self.model.warnings(p):
             self.log(WARNING, w)
         try:
@@ -297,5 +308,5 @@ class TableSlave:
                 raise ModelError(f"{self.model.name}: the FMU state is corrupted "
                                  f"({type(e).__name__}: {e})") from None
         self._t0 = float(t0)
-        self._stepper = stepper
+        self._stepper = None if stepper is None else self._attached(stepper)
         return OK
