@@ -1,4 +1,4 @@
-"""A failed run reports itself (issue 20, item 5): the plant rejects a step that ends at
+"""A failed run reports itself: the plant rejects a step that ends at
 the pitch singularity of (2) (``|theta| >= PITCH_LIMIT = pi/2 - 1e-3``) or in a
 non-finite state, keeps its state and asks to terminate: fmi2Discard with
 ``fmi2GetBooleanStatus(fmi2Terminated)`` true (FMI 2.0 section 4.2.3), fmi3Discard with

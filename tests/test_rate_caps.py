@@ -1,4 +1,4 @@
-"""The controller says when its rate bound caps the path (issue 20, item 4b): with
+"""The controller says when its rate bound caps the path: with
 ``kinematic_law = 2``, a bound ``q_max`` / ``r_max`` below the rate the reference path
 itself asks for gives one warning per run and channel through the FMI logger
 (``fmi2Warning`` on that step), naming the channel, the time, the rate asked and the rate
