@@ -66,6 +66,10 @@ What each importer computes (read from their sources, confirmed by the tests):
   C API used by ecospy has no serial option. ecos 0.7.2 ignores an FMU's
   ``fmi2Error`` (in ``fmi2ExitInitializationMode`` or ``fmi2DoStep``): a
   parameter an FMU rejects gives a run of zero outputs, not an error. It
+  ignores ``fmi2Discard`` too: after the plant's terminal discard at the pitch
+  singularity it runs to the end with the plant's state frozen (every later
+  plant call is ``fmi2Error``); the plant's log line is in ecos's log with
+  ``-l debug``. It
   leaves the folder it unpacks an ``.ssp`` into (``ecos_ssp_<uuid>``, 1 MB) in
   the temporary directory: :func:`run_ssp_ecos` and ``python -m harness.cosim.ssp``
   give it a ``TMPDIR`` of their own and remove it.
