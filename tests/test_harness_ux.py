@@ -233,6 +233,7 @@ def test_printed_T_is_the_simulated_one(workdir):
 MASTER_CHECK = r"""
 import json, math
 import numpy as np
+from fmpy.fmi1 import FMICallException
 import harness.cosim.master as hm
 from harness.cosim.master import CoSimulation, RunSpec, COLUMNS, STATE_NAMES, TRUE_NAMES, REF_NAMES, CTL_NAMES, APPLIED_NAMES, PLANT_NAMES
 
@@ -274,7 +275,13 @@ def reference(sim, spec):
             tau = out[:3]
         else:
             pf.setReal(piv, out[:3])
-        pf.doStep(t, spec.h)
+        try:
+            pf.doStep(t, spec.h)
+        except FMICallException:
+            # the plant cannot continue (pitch singularity): the row of t_k is complete
+            assert pf.getBooleanStatus(3)        # fmi2Terminated
+            rows.append([t] + meas + ref + out)
+            break
         tf.doStep(t, spec.h)
         rows.append([t] + meas + ref + out)
     return np.array(rows)
