@@ -93,7 +93,8 @@ class Model:
     make : callable
         ``make(params, t0) -> stepper``: a stepper with ``step(u, t, h) ->
         outputs`` (raising ``ValueError``/``ArithmeticError`` to reject a
-        step, its state unchanged), ``reconfigure(params)`` for a tunable
+        step, its state unchanged; :class:`CannotContinue` when the model cannot
+        go on from its state either), ``reconfigure(params)`` for a tunable
         change, and ``state() -> dict`` (JSON-serialisable).
     restore : callable
         ``restore(state_dict, t0) -> stepper``; raise ``ValueError`` for a
