@@ -101,7 +101,7 @@ def system_structure(params, sources, types, h=0.01, start_time=0.0, end_time=No
     sources : dict
         ``{instance: FMU path or URI}`` as written to ``source``.
     types : dict
-        ``{instance: {variable: FMI type}}`` (Real, Integer or Enumeration).
+        ``{instance: {variable: FMI type}}`` (Real, Integer, String or Enumeration).
     h : float
         Base step [s].
     """
@@ -126,6 +126,8 @@ def system_structure(params, sources, types, h=0.01, start_time=0.0, end_time=No
                 iv = ET.SubElement(init, q("InitialValue"), variable=name)
                 if kind == "Real":
                     ET.SubElement(iv, q("Real"), value=repr(float(value)))
+                elif kind == "String":
+                    ET.SubElement(iv, q("String"), value=str(value))
                 else:
                     ET.SubElement(iv, q("Integer"), value=str(int(value)))
     conns = ET.SubElement(root, q("Connections"))

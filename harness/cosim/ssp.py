@@ -124,6 +124,8 @@ def _parameter_set(parent, name, values, types, prefix=""):
         p = ET.SubElement(ps, _q("ssv", "Parameter"), name=prefix + var)
         if types[var] == "Real":
             ET.SubElement(p, _q("ssv", "Real"), value=repr(float(value)))
+        elif types[var] == "String":
+            ET.SubElement(p, _q("ssv", "String"), value=str(value))
         else:
             ET.SubElement(p, _q("ssv", "Integer"), value=str(int(value)))
     return root
