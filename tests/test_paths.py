@@ -353,3 +353,32 @@ def test_fmi2_set_string_null_and_bytes_as_given(fmus):
         assert any("waypoints = '0,0,\\udcff; 1,2,3': point 1" in m for _, _, m in s.messages)
     finally:
         s.free()
+
+
+# -- the survey example and study ------------------------------------------------------------
+def test_survey_study_file_parses(fmus):
+    from pathlib import Path
+    from harness.studies.study import load_study
+    root = Path(__file__).resolve().parents[1]
+    s = load_study(root / "studies" / "survey_lawnmower.toml", root / "build")
+    assert s.fixed["trajectory.shape"] == 4 and s.fixed["trajectory.waypoints"] == LAWNMOWER
+    assert s.fixed["plant.scenario"] == 0 and len(s.methods) == 4
+    # long enough for the whole survey at its speed and the largest R_turn of its grid
+    assert s.T >= WaypointPath(LAWNMOWER, s.fixed["trajectory.U_path"], 14.0).duration
+
+
+def test_survey_example_runs_from_elsewhere(fmus, tmp_path):
+    """examples/survey.py from another folder, shortened to 40 s: on line 1 from a start on
+    the path the error stays below 1 mm."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+    script = Path(__file__).resolve().parents[1] / "examples" / "survey.py"
+    p = subprocess.run([sys.executable, str(script)], cwd=tmp_path, capture_output=True,
+                       text=True, timeout=300, env={**os.environ, "AUV_EXAMPLE_T": "40"})
+    assert p.returncode == 0, p.stderr[-3000:]
+    line1 = next(ln for ln in p.stdout.splitlines() if ln.startswith("line 1"))
+    rms, worst = (float(x) for x in line1.split()[4:6])
+    assert rms < 1e-3 and worst < 1e-3, p.stdout
+    assert (tmp_path / "results/examples/survey.csv").is_file()
