@@ -14,7 +14,9 @@
  * - the value buffer of all variables (Integer values are stored as exact
  *   doubles); fmi2Set and fmi2Get copy into and out of it without calling
  *   Python, so only fmi2DoStep, initialisation and state calls cross into
- *   Python;
+ *   Python; String parameters (../common/fmu_strings.h) are held by the Python
+ *   slave, fmi2SetString hands a copy to it, fmi2GetString returns the layer's
+ *   own copy;
  * - FMU states as self-contained blobs (header with magic, format version,
  *   GUID and size, the value buffer, the machine state and the Python
  *   model's state): fmi2GetFMUstate into an existing state reuses it,

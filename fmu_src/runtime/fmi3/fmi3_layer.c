@@ -17,7 +17,9 @@
  *   instantiation token, resource path;
  * - the value buffer: Float64 and Int32 variables (Int32 stored as exact
  *   doubles); the independent variable "time" has the value reference after
- *   the last variable and is read from the instance's current time;
+ *   the last variable and is read from the instance's current time; String
+ *   parameters (../common/fmu_strings.h): held by the Python slave,
+ *   fmi3SetString hands a copy to it, fmi3GetString returns the layer's copy;
  * - FMU states as self-contained blobs, the same format as the FMI 2.0 layer
  *   (a state of another FMU or build, or of the FMI 2.0 FMU, is refused by
  *   its token);
