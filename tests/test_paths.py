@@ -47,6 +47,8 @@ def line_then_arc(t):
 def test_join_check_can_fail():
     _, dv, da = jumps(line_then_arc, 0.0)
     assert dv < 1e-5 and da == pytest.approx(U * U / R, rel=1e-4)
+    # the shrinking-jump check of test_random_paths_are_refused_or_smooth flags it too
+    assert not jumps(line_then_arc, 0.0, 1e-6)[2] < 0.2 * jumps(line_then_arc, 0.0, 1e-5)[2]
 
 
 @pytest.mark.parametrize("path", [
@@ -382,3 +384,35 @@ def test_survey_example_runs_from_elsewhere(fmus, tmp_path):
     rms, worst = (float(x) for x in line1.split()[4:6])
     assert rms < 1e-3 and worst < 1e-3, p.stdout
     assert (tmp_path / "results/examples/survey.csv").is_file()
+
+
+def test_random_paths_are_refused_or_smooth():
+    """Random waypoint sets (seeded; steep depth changes included): each is refused with
+    a ValueError naming a waypoint, or is continuous at every join, with horizontal
+    acceleration <= U_path^2 / R_turn and the horizontal speed U_path."""
+    rng = np.random.default_rng(20)
+    built = refused = 0
+    for _ in range(60):
+        n = int(rng.integers(2, 7))
+        pts = np.cumsum(rng.uniform(-60.0, 60.0, (n, 3)), axis=0)
+        text = "; ".join(",".join(f"{c:.3f}" for c in p) for p in pts)
+        R_turn, U_path = float(rng.uniform(1.0, 30.0)), float(rng.uniform(0.3, 3.0))
+        try:
+            path = WaypointPath(text, U_path, R_turn)
+        except ValueError as e:
+            assert "waypoint" in str(e), str(e)
+            refused += 1
+            continue
+        built += 1
+        for t in joins(path):
+            # a continuous quantity's jump shrinks with the gap (10 times here), a
+            # discontinuity's does not (the floors: rounding of the values)
+            wide, narrow = jumps(path, t, 1e-5), jumps(path, t, 1e-6)
+            for w, n_, floor in zip(wide, narrow, (1e-9, 1e-10, 1e-10)):
+                assert n_ < 0.2 * w + floor, (t, wide, narrow)
+        for t in np.linspace(0.0, path.duration, 200):
+            y = path(t)
+            assert math.hypot(y[3], y[4]) == pytest.approx(U_path, rel=1e-12)
+            assert math.hypot(y[6], y[7]) <= U_path ** 2 / R_turn * (1 + 1e-9)
+        assert path(path.duration)[:3] == pytest.approx(parse_waypoints(text)[-1], abs=1e-6)
+    assert built > 20 and refused > 5, (built, refused)
