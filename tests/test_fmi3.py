@@ -72,12 +72,14 @@ def test_interface_equals_fmi2(fmus, fmus3, model):
     assert t.valueReference == len(v2)                      # after the last variable
     for name, a in v2.items():
         b = v3[name]
-        assert b.type == {"Real": "Float64", "Integer": "Int32"}[a.type], name
+        assert b.type == {"Real": "Float64", "Integer": "Int32", "String": "String"}[a.type], name
         for attr in ("valueReference", "causality", "variability", "initial", "description",
                      "unit", "displayUnit", "min", "max"):
             assert getattr(b, attr) == getattr(a, attr), (name, attr)
         assert (b.start is None) == (a.start is None), name
-        if a.start is not None:
+        if a.type == "String":
+            assert b.start == a.start, name
+        elif a.start is not None:
             assert float(b.start) == float(a.start), name
         if b.type == "Int32":                              # selectors: bounded Int32
             assert b.min is not None and b.max is not None and \
@@ -95,7 +97,7 @@ def test_interface_equals_fmi2(fmus, fmus3, model):
         s3 = {u.variable.name: sorted(d.name for d in (u.dependencies or []))
               for u in getattr(md3, kind)}
         assert s3 == s2, kind
-    assert any(s2.values()) or model == "ReferenceTrajectory"
+    assert any(s2.values())
     d2, d3 = md2.defaultExperiment, md3.defaultExperiment
     assert (d3.startTime, d3.stopTime, d3.stepSize) == (d2.startTime, d2.stopTime, d2.stepSize)
 
