@@ -369,10 +369,20 @@ def _ecos_cli(tmp_path, *args, via_harness=False):
     assert r.returncode == 0, r.stdout + r.stderr
     if not via_harness:     # ecos 0.7.2 leaves the unpacked .ssp behind (harness.cosim.ssp cleans up)
         assert any(scratch.glob("ecos_ssp_*/SystemStructure.ssd"))
-    with open(tmp_path / "AUVClosedLoop.csv") as f:
-        header = [h.strip() for h in f.readline().split(",")]
-    data = np.loadtxt(tmp_path / "AUVClosedLoop.csv", delimiter=",", skiprows=1)
+    header, data = read_ecos_csv(tmp_path / "AUVClosedLoop.csv")
     return r, header, data
+
+
+def read_ecos_csv(path):
+    """ecos's CSV: the header and the numeric columns (the String parameter ``waypoints``,
+    the last column, is written unquoted by ecos, its commas splitting it, or quoted by
+    ``python -m harness.cosim.ssp``: left out)."""
+    with open(path) as f:
+        header = [h.strip() for h in f.readline().split(",")]
+        n = sum(1 for h in header if not h.endswith("[STR]"))
+        assert all(h.endswith("[STR]") for h in header[n:]), "String columns not last"
+        rows = [[float(x) for x in line.split(",", n)[:n]] for line in f if line.strip()]
+    return header[:n], np.array(rows)
 
 
 @pytest.mark.parametrize("parallel", [True, False], ids=["parallel", "noParallel"])

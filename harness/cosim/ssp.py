@@ -444,7 +444,38 @@ def main(argv=None):
         return 2
     with tempfile.TemporaryDirectory(prefix="ecos_") as tmp:
         env = {**ecos_environment(), "TMPDIR": tmp}
-        return subprocess.run(cmd + args, env=env).returncode
+        before = _mtime(Path(SSD_NAME + ".csv"))
+        code = subprocess.run(cmd + args, env=env).returncode
+    if code == 0 and _mtime(Path(SSD_NAME + ".csv")) != before:
+        quote_string_column(Path(SSD_NAME + ".csv"))
+    return code
+
+
+def _mtime(path):
+    return path.stat().st_mtime_ns if path.exists() else None
+
+
+def quote_string_column(csv_path):
+    """Quote the String column of ecos's CSV in place (``"..."``, ``"`` doubled): ecos 0.7.2
+    writes a String variable's value as it is, so the commas of the trajectory's
+    ``waypoints`` would split it. Only a single String column that is the last one (as ecos
+    writes the trajectory's) is quoted; otherwise the file is left as it is."""
+    lines = csv_path.read_text().splitlines()
+    if not lines:
+        return
+    header = [h.strip() for h in lines[0].split(",")]
+    strs = [i for i, h in enumerate(header) if h.endswith("[STR]")]
+    if strs != [len(header) - 1]:
+        return
+    n = len(header) - 1
+    out = [lines[0]]
+    for line in lines[1:]:
+        parts = line.split(",", n)
+        if len(parts) == n + 1 and not parts[n].strip().startswith('"'):
+            text = parts[n].strip().replace('"', '""')
+            line = ",".join(parts[:n]) + f', "{text}"'
+        out.append(line)
+    csv_path.write_text("\n".join(out) + "\n")
 
 
 if __name__ == "__main__":
