@@ -47,6 +47,8 @@ def line_then_arc(t):
 def test_join_check_can_fail():
     _, dv, da = jumps(line_then_arc, 0.0)
     assert dv < 1e-5 and da == pytest.approx(U * U / R, rel=1e-4)
+    # the shrinking-jump check of test_random_paths_are_refused_or_smooth flags it too
+    assert not jumps(line_then_arc, 0.0, 1e-6)[2] < 0.2 * jumps(line_then_arc, 0.0, 1e-5)[2]
 
 
 @pytest.mark.parametrize("path", [
@@ -353,3 +355,64 @@ def test_fmi2_set_string_null_and_bytes_as_given(fmus):
         assert any("waypoints = '0,0,\\udcff; 1,2,3': point 1" in m for _, _, m in s.messages)
     finally:
         s.free()
+
+
+# -- the survey example and study ------------------------------------------------------------
+def test_survey_study_file_parses(fmus):
+    from pathlib import Path
+    from harness.studies.study import load_study
+    root = Path(__file__).resolve().parents[1]
+    s = load_study(root / "studies" / "survey_lawnmower.toml", root / "build")
+    assert s.fixed["trajectory.shape"] == 4 and s.fixed["trajectory.waypoints"] == LAWNMOWER
+    assert s.fixed["plant.scenario"] == 0 and len(s.methods) == 4
+    # long enough for the whole survey at its speed and the largest R_turn of its grid
+    assert s.T >= WaypointPath(LAWNMOWER, s.fixed["trajectory.U_path"], 14.0).duration
+
+
+def test_survey_example_runs_from_elsewhere(fmus, tmp_path):
+    """examples/survey.py from another folder, shortened to 40 s: on line 1 from a start on
+    the path the error stays below 1 mm."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+    script = Path(__file__).resolve().parents[1] / "examples" / "survey.py"
+    p = subprocess.run([sys.executable, str(script)], cwd=tmp_path, capture_output=True,
+                       text=True, timeout=300, env={**os.environ, "AUV_EXAMPLE_T": "40"})
+    assert p.returncode == 0, p.stderr[-3000:]
+    line1 = next(ln for ln in p.stdout.splitlines() if ln.startswith("line 1"))
+    rms, worst = (float(x) for x in line1.split()[4:6])
+    assert rms < 1e-3 and worst < 1e-3, p.stdout
+    assert (tmp_path / "results/examples/survey.csv").is_file()
+
+
+def test_random_paths_are_refused_or_smooth():
+    """Random waypoint sets (seeded; steep depth changes included): each is refused with
+    a ValueError naming a waypoint, or is continuous at every join, with horizontal
+    acceleration <= U_path^2 / R_turn and the horizontal speed U_path."""
+    rng = np.random.default_rng(20)
+    built = refused = 0
+    for _ in range(60):
+        n = int(rng.integers(2, 7))
+        pts = np.cumsum(rng.uniform(-60.0, 60.0, (n, 3)), axis=0)
+        text = "; ".join(",".join(f"{c:.3f}" for c in p) for p in pts)
+        R_turn, U_path = float(rng.uniform(1.0, 30.0)), float(rng.uniform(0.3, 3.0))
+        try:
+            path = WaypointPath(text, U_path, R_turn)
+        except ValueError as e:
+            assert "waypoint" in str(e), str(e)
+            refused += 1
+            continue
+        built += 1
+        for t in joins(path):
+            # a continuous quantity's jump shrinks with the gap (10 times here), a
+            # discontinuity's does not (the floors: rounding of the values)
+            wide, narrow = jumps(path, t, 1e-5), jumps(path, t, 1e-6)
+            for w, n_, floor in zip(wide, narrow, (1e-9, 1e-10, 1e-10)):
+                assert n_ < 0.2 * w + floor, (t, wide, narrow)
+        for t in np.linspace(0.0, path.duration, 200):
+            y = path(t)
+            assert math.hypot(y[3], y[4]) == pytest.approx(U_path, rel=1e-12)
+            assert math.hypot(y[6], y[7]) <= U_path ** 2 / R_turn * (1 + 1e-9)
+        assert path(path.duration)[:3] == pytest.approx(parse_waypoints(text)[-1], abs=1e-6)
+    assert built > 20 and refused > 5, (built, refused)
