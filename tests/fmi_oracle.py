@@ -113,6 +113,24 @@ def _plant_rejects(u, p, h):
     return not all(math.isfinite(x) for x in u) or not h <= 1.0 * p["n_substeps"]
 
 
+def _sensors_valid(p):
+    return all(math.isfinite(p[n]) and p[n] >= 0.0 for n in
+               ("sigma_position", "sigma_attitude", "sigma_velocity", "sigma_rate", "delay"))
+
+
+def _sensors_rejects(u, p, h, h0):
+    """NavigationSensors.py: a non-finite input; at the first step (``h0`` None) a delay
+    that is not a whole number of steps h (within 1e-9) or more than 100000 of them;
+    later a step other than the first one's."""
+    if not all(math.isfinite(x) for x in u):
+        return True
+    if h0 is None:
+        ratio = p["delay"] / h
+        n = round(ratio)
+        return abs(ratio - n) > 1e-9 * max(1.0, n) or n > 100_000
+    return abs(h - h0) > 1e-9 * h0
+
+
 @dataclass
 class ModelFacts:
     valid: object                        # params dict -> bool
@@ -120,6 +138,9 @@ class ModelFacts:
     rejects: object                      # (inputs, params, h) -> bool: fmi2Discard
     domains: dict                        # variable name -> values the fuzzer sets
     input_domain: object = None          # input name -> values
+    #: (inputs, params, h, h of the first step since initialisation or None) -> bool:
+    #: fmi2Discard of a model whose first step fixes h (the sensors)
+    rejects_after: object = None
 
 
 MODELS = {
@@ -140,6 +161,12 @@ MODELS = {
     "ReferenceTrajectory": ModelFacts(
         valid=lambda p: p["shape"] in (1, 2), warns=lambda p: False,
         rejects=lambda u, p, h: False, domains={"shape": (1, 2, 0, 3)}),
+    "NavigationSensors": ModelFacts(
+        valid=_sensors_valid, warns=lambda p: False, rejects=lambda u, p, h: False,
+        domains={"sigma_position": (0.0, 0.2, -1.0, NAN), "sigma_rate": (0.0, 0.01, INF),
+                 "delay": (0.0, 0.1, 0.05, 0.025, -0.1, NAN), "seed": (0, 7, -1, 2 ** 31 - 1)},
+        input_domain=lambda name: (0.0, 10.0, -5.0, 1.0, NAN, INF),
+        rejects_after=_sensors_rejects),
 }
 
 
@@ -230,6 +257,7 @@ class Machine:
     inputs_dirty: bool = True
     params_dirty: bool = True
     values: dict = field(default_factory=dict)       # vr -> value (inputs and parameters)
+    first_h: float = None        # the step of the model's first doStep since initialisation
 
 
 @dataclass
@@ -324,6 +352,7 @@ class Oracle:
             return self._err()
         self.m.state = STEP_COMPLETE
         self.m.inputs_dirty = self.m.params_dirty = False
+        self.m.first_h = None            # a new stepper
         self.warned = False
         if self.spec.facts.warns(p):
             return Expect(WARNING, log=self._logs(WARNING))
@@ -408,12 +437,16 @@ class Oracle:
                 return Expect(DISCARD, log=True, value=self._step_outputs())
             if facts.warns(p):
                 self.warned = True
-        if facts.rejects(self._inputs(), p, h):
+        if facts.rejects(self._inputs(), p, h) or (
+                facts.rejects_after is not None
+                and facts.rejects_after(self._inputs(), p, h, m.first_h)):
             m.state = STEP_FAILED
             self.warned = False          # a rejected step reports Discard, not a warning later
             return Expect(DISCARD, log=True, value=self._step_outputs())
         m.time = t + h
         m.inputs_dirty = m.params_dirty = False
+        if m.first_h is None:
+            m.first_h = h
         if self.warned:
             self.warned = False
             return Expect(WARNING, log=self._logs(WARNING), value=self._step_outputs())

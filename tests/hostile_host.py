@@ -50,7 +50,7 @@ sys.path.insert(0, str(HERE))
 import fmi_oracle as fo  # noqa: E402
 
 ROOT = HERE.parent
-FMU_NAMES = ("AUVController", "AUVPlant", "ReferenceTrajectory")
+FMU_NAMES = ("AUVController", "AUVPlant", "ReferenceTrajectory", "NavigationSensors")
 #: seconds a batch may take (a hang is a failure); generous: the machine is shared
 BATCH_TIMEOUT = float(os.environ.get("HOSTILE_TIMEOUT", "180"))
 
@@ -757,7 +757,7 @@ _FOREIGN = {}
 
 
 def foreign_blobs(fmus, name):
-    """Serialised states of the two other FMUs (computed once per process and FMU file)."""
+    """Serialised states of the other FMUs (computed once per process and FMU file)."""
     out = []
     for other in FMU_NAMES:
         if other == name:

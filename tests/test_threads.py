@@ -14,7 +14,7 @@ bundle):
 Variants: N threads x the same FMU from one folder (one binary), N threads x
 the same FMU each from its own folder (N copies of the binary, as fmpy
 extracts them; the short ones free and dlclose while the others step), and
-3 threads x the three different FMUs. The reference is the same work run
+4 threads x the four different FMUs. The reference is the same work run
 serially in a fresh process; every threaded run must equal it bit for bit
 (a hash over every output of every step). ``AUV_THREAD_REPEATS`` sets the
 fresh processes per variant (default 20).
@@ -41,6 +41,8 @@ REPEATS = int(os.environ.get("AUV_THREAD_REPEATS", "20"))
 #: valgrind suppressions (a false report inside the dynamic loader, see the file)
 SUPPRESSIONS = HERE / "valgrind.supp"
 TIMEOUT = 120
+#: Every FMU of the project, one per thread in the "different FMUs" variants.
+ALL_FMUS = ("AUVController", "AUVPlant", "ReferenceTrajectory", "NavigationSensors")
 
 
 def clean_env(**extra):
@@ -97,8 +99,7 @@ def variants(fmus, copies):
         "4 threads x AUVController, 4 copies, freed and unloaded while others step": [
             job(fmus, ctl, copies[ctl][k], steps, unload=True)
             for k, steps in enumerate((1000, 1000, 600, 300))],
-        "3 threads x the three FMUs": [job(fmus, m, copies[m][1]) for m in
-                                       ("AUVController", "AUVPlant", "ReferenceTrajectory")],
+        "4 threads x the four FMUs": [job(fmus, m, copies[m][1]) for m in ALL_FMUS],
     }
 
 
@@ -147,7 +148,7 @@ def test_fmpy_threads(fmus, variant):
     if variant == "same":    # fmpy extracts each instance's FMU into a folder of its own
         jobs = [str(fmus["AUVController"])] * 4
     else:
-        jobs = [str(fmus[m]) for m in ("AUVController", "AUVPlant", "ReferenceTrajectory")]
+        jobs = [str(fmus[m]) for m in ALL_FMUS]
     rc, reference, err = run_py(jobs, "serial")
     assert rc == 0, f"serial run failed (exit {rc}):\n{err[-3000:]}"
     assert len(json.loads(reference)) == len(jobs)
@@ -158,11 +159,11 @@ def test_fmpy_threads(fmus, variant):
 @pytest.mark.skipif(shutil.which("valgrind") is None,
                     reason="valgrind is not installed (apt-get install valgrind)")
 def test_c_host_threads_under_valgrind(fmus, copies, thread_exe, tmp_path):
-    """The three FMUs instantiated at once from three threads, 50 steps each,
+    """The four FMUs instantiated at once from four threads, 50 steps each,
     under memcheck: no error (``PYTHONMALLOC=malloc`` lets valgrind track
     CPython's allocations)."""
     blocks = [job(fmus, m, copies[m][2], steps=50, unload=True)
-              for m in ("AUVController", "AUVPlant", "ReferenceTrajectory")]
+              for m in ALL_FMUS]
     config = tmp_path / "threads.cfg"
     config.write_text("\n".join(blocks) + "\n")
     r = subprocess.run(["valgrind", "--error-exitcode=99", f"--suppressions={SUPPRESSIONS}",
@@ -170,26 +171,27 @@ def test_c_host_threads_under_valgrind(fmus, copies, thread_exe, tmp_path):
                         "parallel"], capture_output=True, text=True, timeout=900,
                        env=clean_env(PYTHONMALLOC="malloc"))
     summary = re.findall(r"ERROR SUMMARY: (\d+) errors", r.stderr)
-    print(f"valgrind, 3 threads: exit {r.returncode}, {summary[-1] if summary else '?'} errors")
+    print(f"valgrind, {len(ALL_FMUS)} threads: exit {r.returncode}, {summary[-1] if summary else '?'} errors")
     assert summary and summary[-1] == "0", r.stderr[-6000:]
     assert r.returncode == 0, r.stderr[-3000:]
-    assert len(r.stdout.splitlines()) == 3, r.stdout
+    assert len(r.stdout.splitlines()) == len(ALL_FMUS), r.stdout
 
 
 OUR_CODE = ("auvfmu_python_bridge.so", "AUVController.so", "AUVPlant.so", "ReferenceTrajectory.so",
+            "NavigationSensors.so",
             "libauvfmu_process_lock.so.1", "thread_host.c", "thread_common.h")
 
 
 @pytest.mark.skipif(shutil.which("valgrind") is None,
                     reason="valgrind is not installed (apt-get install valgrind)")
 def test_c_host_threads_under_helgrind(fmus, copies, thread_exe, tmp_path):
-    """helgrind over the three FMUs instantiated at once: no race or lock-order
+    """helgrind over the four FMUs instantiated at once: no race or lock-order
     report whose accessing code is the host's, the layer's or the bridge's.
     helgrind does report races inside CPython itself (the GIL's and the thread
     states' lock-free reads, which it cannot see as atomic); those are counted
     and printed, not failed."""
     blocks = [job(fmus, m, copies[m][0], steps=20, unload=True)
-              for m in ("AUVController", "AUVPlant", "ReferenceTrajectory")]
+              for m in ALL_FMUS]
     config = tmp_path / "threads.cfg"
     config.write_text("\n".join(blocks) + "\n")
     r = subprocess.run(["valgrind", "--tool=helgrind", str(thread_exe), str(config), "parallel"],
