@@ -138,6 +138,9 @@ def main(path):
     step("step_before_init", 0.0, 0.01)
     call("get_in_instantiated", "GetFloat64", c, vrs(outputs[0].valueReference), 1, dbl(0.0), 1)
     call("enter_init", "EnterInitializationMode", c, False, 0.0, 0.0, False, 0.0)
+    if md.modelName == "NavigationSensors":   # noise, so that the outputs move (inputs stay 0)
+        call("set_noise", "SetFloat64", c, vrs(variables["sigma_position"].valueReference), 1,
+             dbl(0.5), 1)
     call("exit_init", "ExitInitializationMode", c)
     t = dbl(-1.0)
     call("get_time", "GetFloat64", c, vrs(t_vr), 1, t, 1)

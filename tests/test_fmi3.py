@@ -34,7 +34,7 @@ from fmpy.validation import validate_fmu
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 FMI_HEADERS = os.path.join(os.path.dirname(fmpy.__file__), "c-code")
-MODELS = ("AUVController", "AUVPlant", "ReferenceTrajectory")
+MODELS = ("AUVController", "AUVPlant", "ReferenceTrajectory", "NavigationSensors")
 TIMEOUT = 180
 REPEATS = int(os.environ.get("AUV_THREAD_REPEATS", "20"))
 
@@ -61,7 +61,11 @@ def test_interface_equals_fmi2(fmus, fmus3, model):
     assert re.fullmatch(r"\{[0-9a-f]{8}(-[0-9a-f]{4}){3}-[0-9a-f]{12}\}", md3.instantiationToken)
     assert md3.instantiationToken != md2.guid
     cs = md3.coSimulation
-    assert cs.canHandleVariableCommunicationStepSize and cs.fixedInternalStepSize is None
+    # the sensors count their delay in steps of the first doStep's h
+    assert cs.canHandleVariableCommunicationStepSize == (model != "NavigationSensors")
+    assert cs.fixedInternalStepSize is None
+    assert cs.canHandleVariableCommunicationStepSize == \
+        md2.coSimulation.canHandleVariableCommunicationStepSize
     assert cs.canGetAndSetFMUstate and cs.canSerializeFMUstate   # fmpy's attribute names
     assert not cs.hasEventMode and not cs.providesIntermediateUpdate
     v2 = {v.name: v for v in md2.modelVariables}
@@ -138,6 +142,8 @@ def test_fmu_files(fmus3, model):
 @pytest.mark.parametrize("model", MODELS)
 def test_simulate_fmu_equals_fmi2(fmus, fmus3, model):
     kw = dict(stop_time=3.0, output_interval=0.01)
+    if model == "NavigationSensors":          # noisy and delayed, so that the outputs move
+        kw["start_values"] = {"sigma_position": 0.5, "sigma_rate": 0.1, "delay": 0.05, "seed": 3}
     r2 = simulate_fmu(str(fmus[model]), **kw)
     r3 = simulate_fmu(str(fmus3[model]), fmi_type="CoSimulation", **kw)
     assert r3.dtype.names == r2.dtype.names and len(r3) == len(r2) == 301
@@ -297,10 +303,10 @@ def hosts(tmp_path_factory):
 
 
 def _config(paths, fmi, root):
-    """The three FMUs, extracted, one block each (inputs from their start values, selectors
-    of case 2: the NTSMC law, scenario (47), trajectory (46))."""
+    """The four FMUs, extracted, one block each (inputs from their start values, selectors
+    of case 2: the NTSMC law, scenario (47), trajectory (46); the sensors' seed)."""
     selectors = {"AUVController": {"method": 3}, "AUVPlant": {"scenario": 2},
-                 "ReferenceTrajectory": {"shape": 2}}
+                 "ReferenceTrajectory": {"shape": 2}, "NavigationSensors": {"seed": 5}}
     blocks = []
     for model in MODELS:
         folder = root / f"fmi{fmi}_{model}"
@@ -349,14 +355,14 @@ def test_c_host_threads_fmi3_equal_serial_and_fmi2(fmus, fmus3, hosts, tmp_path)
     rc, ref3, err = _run(hosts[3], cfg3, "serial")
     assert rc == 0, err[-3000:]
     lines = ref3.splitlines()
-    assert len(lines) == 3 and all(re.match(r"thread \d steps 600 hash [0-9a-f]{16} last ", ln)
+    assert len(lines) == len(MODELS) and all(re.match(r"thread \d steps 600 hash [0-9a-f]{16} last ", ln)
                                    for ln in lines), ref3
     assert ref3 == ref2, f"FMI 3.0 C host:\n{ref3}\nFMI 2.0 C host:\n{ref2}"
-    assert len({ln.split(" hash ")[1] for ln in lines}) == 3
+    assert len({ln.split(" hash ")[1] for ln in lines}) == len(MODELS)
     with ThreadPoolExecutor(max_workers=2) as pool:
         runs = list(pool.map(lambda _: _run(hosts[3], cfg3, "parallel"), range(REPEATS)))
     bad = [(rc, err[-800:]) for rc, out, err in runs if rc != 0 or out != ref3]
-    print(f"FMI 3.0 C host, 3 threads x the three FMUs behind a barrier: {len(runs)} fresh "
+    print(f"FMI 3.0 C host, {len(MODELS)} threads x the {len(MODELS)} FMUs behind a barrier: {len(runs)} fresh "
           f"processes, {len(bad)} differ from the serial run")
     assert not bad, bad[0]
 
@@ -364,7 +370,7 @@ def test_c_host_threads_fmi3_equal_serial_and_fmi2(fmus, fmus3, hosts, tmp_path)
 @pytest.mark.skipif(shutil.which("valgrind") is None,
                     reason="valgrind is not installed (apt-get install valgrind)")
 def test_c_host_threads_fmi3_under_valgrind(fmus3, hosts, tmp_path):
-    """The three FMI 3.0 FMUs instantiated at once from three threads, 50 steps each,
+    """The four FMI 3.0 FMUs instantiated at once from four threads, 50 steps each,
     under memcheck: no error (``PYTHONMALLOC=malloc`` lets valgrind track CPython's
     allocations; the suppressions of tests/valgrind.supp)."""
     cfg = _config(fmus3, 3, tmp_path)
@@ -375,7 +381,7 @@ def test_c_host_threads_fmi3_under_valgrind(fmus3, hosts, tmp_path):
                         f"--suppressions={HERE / 'valgrind.supp'}", str(hosts[3]), str(cfg),
                         "parallel"], capture_output=True, text=True, timeout=900, env=env)
     summary = re.findall(r"ERROR SUMMARY: (\d+) errors", r.stderr)
-    print(f"valgrind, FMI 3.0, 3 threads: exit {r.returncode}, "
+    print(f"valgrind, FMI 3.0, {len(MODELS)} threads: exit {r.returncode}, "
           f"{summary[-1] if summary else '?'} errors")
     assert summary and summary[-1] == "0", r.stderr[-6000:]
-    assert r.returncode == 0 and len(r.stdout.splitlines()) == 3, r.stderr[-3000:]
+    assert r.returncode == 0 and len(r.stdout.splitlines()) == len(MODELS), r.stderr[-3000:]

@@ -82,7 +82,8 @@ def test_c_host_under_valgrind(fmus, tmp_path):
 # opt-in (HOSTILE_VALGRIND=1, ~3 min): a batch of hostile-host cases (error
 # paths, FMU states, corrupted blobs, ...) in a Python host under valgrind
 # ---------------------------------------------------------------------------
-OUR_LIBS = ("AUVController.so", "AUVPlant.so", "ReferenceTrajectory.so", "auvfmu_python_bridge.so",
+OUR_LIBS = ("AUVController.so", "AUVPlant.so", "ReferenceTrajectory.so", "NavigationSensors.so",
+            "auvfmu_python_bridge.so",
             "fmi2_layer.c", "fmi3_layer.c", "python_bridge.c", "runtime.c")
 
 
