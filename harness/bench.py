@@ -29,6 +29,7 @@ __all__ = ["law_costs", "fmu_costs", "whole_case", "bench"]
 from auvctl import params as _ctl
 from auvplant import interface as _plant
 from auvplant.trajectories import spiral_44 as _spiral_44
+from auvsensors import interface as _sensors
 
 #: Case 1's initial state and the reference (44) at t = 0.
 STATE0 = _plant.CASE_INITIAL_STATES[1]
@@ -36,7 +37,8 @@ REF0 = tuple(_spiral_44(0.0))
 #: (inputs, outputs) of each FMU.
 SHAPES = {"AUVController": (len(_ctl.INPUTS), len(_ctl.OUTPUTS)),
           "AUVPlant": (len(_plant.PLANT_INPUTS), len(_plant.PLANT_OUTPUTS)),
-          "ReferenceTrajectory": (0, len(_plant.TRAJECTORY_OUTPUTS))}
+          "ReferenceTrajectory": (0, len(_plant.TRAJECTORY_OUTPUTS)),
+          "NavigationSensors": (len(_sensors.SENSOR_INPUTS), len(_sensors.SENSOR_OUTPUTS))}
 
 
 def _stats(samples):
