@@ -44,7 +44,8 @@ def test_instantiate_in_folder_with_special_characters(fmus, tmp_path):
     assert r["weird"]["ys"][-1] != r["weird"]["ys"][0]
 
 
-@pytest.mark.parametrize("name", ["AUVController", "AUVPlant", "ReferenceTrajectory"])
+@pytest.mark.parametrize("name", ["AUVController", "AUVPlant", "ReferenceTrajectory",
+                                  "NavigationSensors"])
 def test_wrong_guid_and_model_exchange_return_null_with_message(fmus, name):
     r = run_script(r'''
     fmu, md, vr = load(ARGS["fmu"])
@@ -81,7 +82,10 @@ def test_simulate_fmu_repeatedly_in_one_process(fmus):
     from fmpy import simulate_fmu
     out = {}
     for name, path in ARGS["fmus"].items():
-        runs = [simulate_fmu(path, start_time=0.0, stop_time=3.0, output_interval=0.05)
+        # the sensors' inputs stay 0: noise makes their outputs vary
+        kw = {"start_values": {"sigma_position": 0.5, "seed": 1}} \
+            if name == "NavigationSensors" else {}
+        runs = [simulate_fmu(path, start_time=0.0, stop_time=3.0, output_interval=0.05, **kw)
                 for _ in range(5)]
         first = runs[0]
         out[name] = {"n": len(first), "names": list(first.dtype.names),
@@ -206,7 +210,8 @@ def test_plant_huge_n_substeps_refused_at_initialization(fmus):
     assert "n_substeps" in text and "2147483647" in text, text
 
 
-@pytest.mark.parametrize("name", ["AUVController", "AUVPlant", "ReferenceTrajectory"])
+@pytest.mark.parametrize("name", ["AUVController", "AUVPlant", "ReferenceTrajectory",
+                                  "NavigationSensors"])
 def test_get_fmu_state_into_existing_state_does_not_leak(fmus, name):
     """2000 fmi2GetFMUstate calls into the same state object: RSS grows by
     less than 1 MiB after a warm-up of 200 (the old layer leaked 3.4 KB a
