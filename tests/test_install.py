@@ -49,8 +49,8 @@ def test_wheel_builds_and_runs_the_fmus(tmp_path):
     exe = venv / "bin" / "auv-harness"
     r = subprocess.run([str(exe), "build"], cwd=work, capture_output=True, text=True, timeout=300, env=env)
     assert r.returncode == 0, r.stdout + r.stderr
-    assert r.stdout.count("fmpy validation: no findings") == 6, r.stdout   # FMI 2.0 and 3.0
-    for name in ("AUVController", "AUVPlant", "ReferenceTrajectory"):
+    assert r.stdout.count("fmpy validation: no findings") == 8, r.stdout   # FMI 2.0 and 3.0
+    for name in ("AUVController", "AUVPlant", "ReferenceTrajectory", "NavigationSensors"):
         assert (work / "build" / f"{name}.fmu").is_file()
         assert (work / "build" / "fmi3" / f"{name}.fmu").is_file()
     # the installed copy was used, not this source tree
@@ -61,6 +61,10 @@ def test_wheel_builds_and_runs_the_fmus(tmp_path):
                        cwd=work, capture_output=True, text=True, timeout=300, env=env)
     assert r.returncode == 0, r.stdout + r.stderr
     assert "case 1, Proposed" in r.stdout
+    r = subprocess.run([str(exe), "run", "--case", "1", "--T", "1", "--out", str(work / "runs"),
+                        "--set", "sensors.sigma_position=0.1"], cwd=work, capture_output=True,
+                       text=True, timeout=300, env=env)
+    assert r.returncode == 0 and "sensors.sigma_position=0.1" in r.stdout, r.stdout + r.stderr
     r = subprocess.run([str(exe), "run", "--case", "1", "--T", "1", "--fmi", "3", "--out",
                         str(work / "runs")], cwd=work, capture_output=True, text=True, timeout=300,
                        env=env)

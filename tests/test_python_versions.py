@@ -166,7 +166,7 @@ def test_fmi3_closed_loop_in_python(version, loops, fmus3):
 def test_fmpy_threads_in_python(version, fmus):
     py = venv_python(version)
     paths = [str(fmus[m]) for m in ("AUVController", "AUVController", "AUVPlant",
-                                    "ReferenceTrajectory")]
+                                    "ReferenceTrajectory", "NavigationSensors")]
     outs = []
     for mode in ("serial", "parallel", "parallel"):
         r = subprocess.run([str(py), str(HERE / "thread_worker.py"), mode],
@@ -181,7 +181,8 @@ def test_fmpy_threads_in_python(version, fmus):
 def three_fmus_config(fmus, copies, tmp_path_factory):  # noqa: F811
     cfg = tmp_path_factory.mktemp("libpython") / "three.cfg"
     cfg.write_text("\n".join(job(fmus, m, copies[m][3], steps=300)
-                             for m in ("AUVController", "AUVPlant", "ReferenceTrajectory")) + "\n")
+                             for m in ("AUVController", "AUVPlant", "ReferenceTrajectory",
+                                       "NavigationSensors")) + "\n")
     return cfg
 
 
