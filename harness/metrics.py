@@ -201,6 +201,8 @@ def run_metrics(result):
          "T": t_end, "status": result.status, "message": result.message,
          "t_reached": float(t[-1] + spec.h) if len(t) else 0.0,
          "wall_time_s": result.wall_time, "controller": dict(spec.controller)}
+    if getattr(spec, "sensors", None) is not None:     # the navigation sensors' settings
+        m["sensors"] = dict(spec.sensors)
     if len(t) == 0:
         return m
     m["tracking"] = tracking(P, P_r)

@@ -378,7 +378,10 @@ def test_cli_sets_sensor_parameters(fmus, tmp_path, capsys):
     assert main(["--fmus", folder, "run", "--T", "1", "--out", str(out),
                  "--set", "sensors.sigma_position=-1"]) == 2
     assert "sigma_position" in capsys.readouterr().err
-    assert read_csv(csv).data.shape[0] == 100
+    back = read_csv(csv)
+    assert back.data.shape == (100, 58) and back.spec.sensors == {
+        "sigma_position": 0.2, "delay": 0.02, "seed": 4}
+    assert np.any(back.column("x_m") != back.column("x"))
 
 
 # ---------------------------------------------------------------------------

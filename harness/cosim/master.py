@@ -256,6 +256,7 @@ def read_csv(path, spec=None):
     (``<name>.json``, written by ``run`` and ``paper``); without it, from a file
     name of the form of :func:`harness.cases.run_name` (``case1_BSMC_benchmark...``)
     and the time column, and the status is ``ok`` (then say ``spec`` if it was not).
+    A run with sensors keeps its measured columns (:data:`MEASURED_NAMES`).
     """
     import json
     import re
@@ -267,13 +268,14 @@ def read_csv(path, spec=None):
         raise ValueError(f"{path}: not a run CSV of this harness (columns {', '.join(missing[:5])}"
                          f"{' ...' if len(missing) > 5 else ''} missing)")
     raw = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
-    data = raw[:, [header.index(c) for c in COLUMNS]]
+    names = COLUMNS + (MEASURED_NAMES if all(c in header for c in MEASURED_NAMES) else ())
+    data = raw[:, [header.index(c) for c in names]]
     status, message = "ok", ""
     side = path.with_suffix(".json")
     if spec is None and side.is_file():
         m = json.loads(side.read_text(encoding="utf-8"))
         spec = RunSpec(case=m["case"], method=m["method"], preset=m["preset"], h=m["h"], T=m["T"],
-                       controller=m.get("controller", {}))
+                       controller=m.get("controller", {}), sensors=m.get("sensors"))
         status, message = m.get("status", "ok"), m.get("message", "")
     if spec is None:
         kw = {}
@@ -286,7 +288,7 @@ def read_csv(path, spec=None):
             spec = RunSpec(h=h, T=float(np.round(t[-1] + h, 9)), **kw)
         except ValueError:
             spec = RunSpec(**kw)
-    return RunResult(spec, data, status, message)
+    return RunResult(spec, data, status, message, names=names)
 
 
 def _complete(folder):
