@@ -2,8 +2,8 @@
 are, the platform and CPython facts of the binaries, units and log categories.
 
 The interface of each FMU is its tables (:data:`fmislave.variables.Variable`), read
-from the FMU-side packages (``auvctl.params``, ``auvplant.interface``), which must be
-importable (``make setup`` installs them).
+from the FMU-side packages (``auvctl.params``, ``auvplant.interface``,
+``auvsensors.interface``), which must be importable (``make setup`` installs them).
 """
 import importlib.util
 import math

@@ -350,7 +350,9 @@ def fmu_folder(fmu_dir=None, fmi=2):
 class CoSimulation:
     """The three FMUs of ``fmu_dir`` (default: :func:`find_fmus`), loaded once and
     reused across runs; ``fmi = 3`` runs the FMI 3.0 FMUs (:func:`fmu_folder`) with the
-    same master, the FMI 3.0 functions in place of the FMI 2.0 ones."""
+    same master, the FMI 3.0 functions in place of the FMI 2.0 ones. The sensors
+    (``NavigationSensors.fmu`` of the same folder) are loaded by the first run with
+    ``RunSpec(sensors=...)`` (:meth:`sensors`)."""
 
     def __init__(self, fmu_dir=None, fmi=2):
         fmu_dir = fmu_folder(fmu_dir, fmi)
