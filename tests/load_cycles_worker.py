@@ -1,11 +1,12 @@
 """Worker of tests/test_load_cycles.py (run in a fresh interpreter): instantiate, initialise,
 step, free an FMU ``n`` times through fmpy and print the growth per cycle after warm-up.
 
-    python load_cycles_worker.py FMU FMI {unload,keep} WARMUP CYCLES
+    python load_cycles_worker.py FMU FMI {unload,keep} WARMUP CYCLES [STATES]
 
 ``unload``: every cycle loads the binary and ``freeInstance()`` unloads it (fmpy's
 ``simulate_fmu`` in a loop); ``keep``: one loaded binary, instances freed with the raw
-free function. Prints one JSON line: the least-squares slopes per cycle of the C heap
+free function. ``STATES`` (default 0): FMU states got in each cycle and never freed by
+the host (FreeInstance must free them). Prints one JSON line: the least-squares slopes per cycle of the C heap
 in use (``mallinfo2``: ``uordblks + hblkhd`` [B]) and of CPython's allocated blocks
 (``sys.getallocatedblocks``), and the RSS [B].
 """
@@ -25,7 +26,7 @@ class MallInfo2(ctypes.Structure):
                                                "keepcost")]
 
 
-def main(fmu, fmi, mode, warmup, cycles):
+def main(fmu, fmi, mode, warmup, cycles, states=0):
     libc = ctypes.CDLL("libc.so.6")
     libc.mallinfo2.restype = MallInfo2
     d = extract(fmu)
@@ -45,6 +46,8 @@ def main(fmu, fmi, mode, warmup, cycles):
         slave.enterInitializationMode()
         slave.exitInitializationMode()
         slave.doStep(0.0, 0.01)
+        for _ in range(int(states)):           # left to fmi2FreeInstance / fmi3FreeInstance
+            slave.getFMUstate() if fmi == 2 else slave.getFMUState()
         slave.terminate()
         if mode == "unload":
             slave.freeInstance()

@@ -8,7 +8,8 @@
  *
  * Header-only (static functions), included by each layer after it has defined
  *   Instance     with the fields n, values, state, inputs_dirty, params_dirty,
- *                stop_defined, time, start_time, stop_time, slave and bridge;
+ *                stop_defined, time, start_time, stop_time, slave, bridge and states
+ *                (void *, the instance's live FMU states: NULL at instantiation);
  *   the String-parameter helpers (fmu_strings.h: the Python part of a state holds the
  *                strings, the layer's copies are taken again after a set state);
  *   LOG_ERROR(c, ...), FMU_GUID, ANY_STATE, STATE_MAGIC, and
@@ -25,11 +26,48 @@
 #include "bridge.h"
 #include "state_blob.h"
 
-typedef struct {                /* an FMU state: magic + a serialised blob */
+typedef struct State {           /* an FMU state: magic + a serialised blob */
     unsigned magic;
     size_t size;
     char *blob;
+    Instance *owner;            /* the instance that made it, which frees it at the latest */
+    struct State *prev, *next;  /* in owner->states, the owner's live states */
 } State;
+
+/* FreeInstance frees everything the FMU allocated (FMI 2.0 section 2.1.5; FMI 3.0 likewise),
+ * the FMU states the host did not free included: each instance keeps its live states in a
+ * list (c->states), and states_release frees them all. A state is used and freed through
+ * its owner (FMI: an FMU state belongs to the instance that made it). */
+static void state_link(Instance *c, State *st)
+{
+    st->owner = c;
+    st->prev = NULL;
+    st->next = (State *)c->states;
+    if (st->next) st->next->prev = st;
+    c->states = st;
+}
+
+static void state_unlink(State *st)
+{
+    if (st->prev) st->prev->next = st->next;
+    else if (st->owner) st->owner->states = st->next;
+    if (st->next) st->next->prev = st->prev;
+    st->prev = st->next = NULL;
+    st->owner = NULL;
+}
+
+static void state_destroy(State *st)
+{
+    state_unlink(st);
+    st->magic = 0;
+    free(st->blob);
+    free(st);
+}
+
+static void states_release(Instance *c)
+{
+    while (c->states) state_destroy((State *)c->states);
+}
 
 static State *checked_state(Instance *c, const char *fn, void *s)
 {
@@ -52,7 +90,7 @@ static const BlobHeader *checked_blob(Instance *c, const char *fn, const char *b
 
 /* *slot: the state `old` (reused, its blob replaced) or a new one, holding `blob` of
  * `size` bytes; -1 (blob freed, *slot unchanged) when out of memory. */
-static int store_blob(void **slot, State *old, char *blob, size_t size)
+static int store_blob(Instance *c, void **slot, State *old, char *blob, size_t size)
 {
     State *st = old ? old : calloc(1, sizeof(State));
     if (!blob || !st) {
@@ -61,6 +99,7 @@ static int store_blob(void **slot, State *old, char *blob, size_t size)
         return -1;
     }
     if (old) free(old->blob);
+    else state_link(c, st);
     st->magic = STATE_MAGIC;
     st->blob = blob;
     st->size = size;
@@ -107,7 +146,7 @@ static int states_get(Instance *c, const char *fn, void **FMUstate)
         memcpy(blob + sizeof(BlobHeader) + c->n * sizeof(double), py, py_size);
     }
     free(py);
-    if (store_blob(FMUstate, old, blob, size)) {
+    if (store_blob(c, FMUstate, old, blob, size)) {
         LOG_ERROR(c, "%s: out of memory", fn);
         return -1;
     }
@@ -151,9 +190,7 @@ static int states_free(Instance *c, const char *fn, void **FMUstate)
     if (!*FMUstate) return 0;
     State *st = checked_state(c, fn, *FMUstate);
     if (!st) return -1;
-    st->magic = 0;
-    free(st->blob);
-    free(st);
+    state_destroy(st);
     *FMUstate = NULL;
     return 0;
 }
@@ -194,7 +231,7 @@ static int states_deserialize(Instance *c, const char *fn, const void *buffer, s
     if (reusable(c, fn, FMUstate, &old)) return -1;
     char *blob = malloc(size);
     if (blob) memcpy(blob, buffer, size);
-    return store_blob(FMUstate, old, blob, size);
+    return store_blob(c, FMUstate, old, blob, size);
 }
 
 #endif

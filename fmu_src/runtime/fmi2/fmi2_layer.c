@@ -145,6 +145,7 @@ typedef struct {
     const unsigned char *table; /* 3 n bytes: type r/i/s, causality i/o/p, variability c/f/t */
     char **strings;             /* copies of the String parameters (fmu_strings.h) */
     BridgeSlave *slave;
+    void *states;               /* the live FMU states it made (fmu_states.h) */
     const Bridge *bridge;       /* this binary's bridge (runtime.h) */
 } Instance;
 
@@ -341,9 +342,12 @@ static char *uri_to_path(const char *uri, const char **why)
 
 #include "fmu_strings.h"
 
+static void states_release(Instance *c);     /* fmu_states.h, below */
+
 static void free_instance(Instance *c)
 {
     if (!c) return;
+    states_release(c);           /* the FMU states the host did not free */
     if (c->slave && c->bridge) {
         c->bridge->destroy(c->slave);
         runtime_instance_freed();

@@ -122,6 +122,7 @@ typedef struct {
     const unsigned char *table; /* 3 n bytes: type r/i/s, causality i/o/p, variability c/f/t */
     char **strings;             /* copies of the String parameters (fmu_strings.h) */
     BridgeSlave *slave;
+    void *states;               /* the live FMU states it made (fmu_states.h) */
     const Bridge *bridge;
 } Instance;
 
@@ -279,9 +280,12 @@ static fmi3Status model_status(Instance *c, int st)
 
 #include "fmu_strings.h"
 
+static void states_release(Instance *c);     /* fmu_states.h, below */
+
 static void free_instance(Instance *c)
 {
     if (!c) return;
+    states_release(c);           /* the FMU states the host did not free */
     if (c->slave && c->bridge) {
         c->bridge->destroy(c->slave);
         runtime_instance_freed();
