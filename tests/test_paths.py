@@ -416,3 +416,28 @@ def test_random_paths_are_refused_or_smooth():
             assert math.hypot(y[6], y[7]) <= U_path ** 2 / R_turn * (1 + 1e-9)
         assert path(path.duration)[:3] == pytest.approx(parse_waypoints(text)[-1], abs=1e-6)
     assert built > 20 and refused > 5, (built, refused)
+
+
+def test_cli_sets_waypoints_and_refuses_a_bad_string_in_one_line(fmus, tmp_path):
+    """``auv-harness run --set trajectory.waypoints="..."``: the string reaches the FMU (the
+    CSV's reference starts at its first waypoint); a bad one stops the run with one line
+    naming the value (exit 2)."""
+    import subprocess
+    import sys
+    from pathlib import Path
+    from harness import read_csv
+    exe = Path(sys.executable).with_name("auv-harness")
+    ok = subprocess.run([str(exe), "run", "--T", "1", "--out", str(tmp_path), "--set",
+                         "trajectory.shape=4", "--set", "trajectory.waypoints=-5,45,3; 95,45,3"],
+                        capture_output=True, text=True, timeout=300)
+    assert ok.returncode == 0, ok.stderr
+    (csv,) = tmp_path.glob("*.csv")
+    ref = read_csv(csv).columns(["x_r", "y_r", "z_r", "xd_r"])
+    assert ref[0].tolist() == [-5.0, 45.0, 3.0, 2.0]
+    bad = subprocess.run([str(exe), "run", "--T", "1", "--out", str(tmp_path), "--set",
+                          "trajectory.shape=4", "--set", "trajectory.waypoints=0,0,20; 200,0"],
+                         capture_output=True, text=True, timeout=300)
+    assert bad.returncode == 2, (bad.stdout, bad.stderr)
+    (line,) = bad.stderr.strip().splitlines()
+    assert line.startswith("harness: error: ") and \
+        "waypoints = '0,0,20; 200,0': point 2 = '200,0' is not three numbers" in line, line
