@@ -10,7 +10,7 @@ from dataclasses import asdict
 
 from fmislave import Model, TableSlave
 from auvplant.interface import (TRAJECTORY_OUTPUTS, TRAJECTORY_PARAMETERS, TrajectoryParams,
-                                validate_trajectory_params)
+                                trajectory_warnings, validate_trajectory_params)
 from auvplant.trajectories import reference_of
 
 
@@ -47,7 +47,8 @@ def _restore(state, t0):
 
 
 MODEL = Model("ReferenceTrajectory", (), TRAJECTORY_OUTPUTS, TRAJECTORY_PARAMETERS,
-              TrajectoryParams, validate_trajectory_params, initial_outputs, _make, _restore)
+              TrajectoryParams, validate_trajectory_params, initial_outputs, _make, _restore,
+              trajectory_warnings)
 
 
 def create_slave(instance_name, resource_dir, guid):

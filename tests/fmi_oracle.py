@@ -150,7 +150,9 @@ MODELS = {
     "ReferenceTrajectory": ModelFacts(
         valid=lambda p: (p["shape"] in (1, 2, 3, 4) and p["waypoints"] in WAYPOINTS_PARSE
                          and (p["shape"] != 4 or p["waypoints"] in WAYPOINTS_FIT)),
-        warns=lambda p: False, rejects=lambda u, p, h: False,
+        # auvplant.interface.trajectory_warnings: a waypoints string shape 4 does not read
+        warns=lambda p: p["shape"] != 4 and p["waypoints"] != WAYPOINTS_FIT[0],
+        rejects=lambda u, p, h: False,
         domains={"shape": (1, 2, 0, 3, 4, 5), "waypoints": WAYPOINTS}),
 }
 

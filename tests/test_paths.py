@@ -441,3 +441,22 @@ def test_cli_sets_waypoints_and_refuses_a_bad_string_in_one_line(fmus, tmp_path)
     (line,) = bad.stderr.strip().splitlines()
     assert line.startswith("harness: error: ") and \
         "waypoints = '0,0,20; 200,0': point 2 = '200,0' is not three numbers" in line, line
+
+
+def test_path_parameters_the_shape_does_not_read_warn():
+    from auvplant.interface import trajectory_warnings
+    assert trajectory_warnings(TrajectoryParams()) == []
+    assert trajectory_warnings(TrajectoryParams(shape=4, R_turn=12.0, U_path=1.0)) == []
+    assert trajectory_warnings(TrajectoryParams(shape=1, waypoints="0,0,0; 1,0,0")) == [
+        "waypoints set, but shape = 1 (spiral_44) does not read it"]
+    assert trajectory_warnings(TrajectoryParams(shape=4, R_path=10.0, z0_path=1.0)) == [
+        "R_path, z0_path set, but shape = 4 (waypoints) does not read them"]
+
+
+def test_fmu_warns_of_waypoints_the_shape_does_not_read(trajectory_fmu):
+    s = trajectory_fmu
+    s.setup(0.0, {"shape": 2, "waypoints": "0,0,0; 1,0,0"})
+    s.initialize()
+    assert any(status == "warning" and "waypoints set, but shape = 2 (helix_46) does not read it"
+               in m for status, _, m in s.messages), s.messages
+    assert s.get(OUTS) == list(helix_46(0.0))

@@ -26,6 +26,7 @@ __all__ = ["Variable", "SCENARIO_CHOICES", "MAX_SUBSTEPS", "ACTUATOR_PARAMETERS"
            "TRAJECTORY_OUTPUTS", "STATE_NAMES", "VEHICLE_DOC", "CASE_INITIAL_STATES",
            "params_class", "PlantParams", "TrajectoryParams", "plant_parameter_problem",
            "trajectory_parameter_problem", "validate_plant_params", "validate_trajectory_params",
+           "SHAPE_READS", "trajectory_warnings",
            "vehicle_of", "actuator_of"]
 
 #: Initial states of SPEC section 5 (case -> state in STATE_NAMES order).
@@ -227,6 +228,24 @@ def trajectory_parameter_problem(name, value):
         if name in _POSITIVE and not value > 0.0:
             return f"{name} = {value!r} must be > 0 ({_POSITIVE[name]})"
     return None
+
+
+#: The path parameters each shape reads (the others it ignores).
+SHAPE_READS = {1: (), 2: (), 3: ("R_path", "U_path", "vz_path", "z0_path"),
+               4: ("waypoints", "U_path", "R_turn")}
+
+
+def trajectory_warnings(p):
+    """Warnings at initialisation (valid parameters ``p``): path parameters set away from
+    their start values that the selected ``shape`` does not read (:data:`SHAPE_READS`),
+    e.g. ``waypoints`` with ``shape = 1``."""
+    unused = [v.name for v in PATH_PARAMETERS
+              if v.name not in SHAPE_READS.get(p.shape, ()) and getattr(p, v.name) != v.start]
+    if not unused:
+        return []
+    name = next((n for v, n, _ in SHAPE_CHOICES if v == p.shape), p.shape)
+    return [f"{', '.join(unused)} set, but shape = {p.shape} ({name}) does not read "
+            f"{'them' if len(unused) > 1 else 'it'}"]
 
 
 def validate_trajectory_params(p):
