@@ -103,6 +103,8 @@ def main(path):
                           "logged": [m for _, _, m in log[n:]]}
     n = len(log)
     out["event_mode"] = {"null": not inst(event_mode=True), "logged": [m for _, _, m in log[n:]]}
+    n = len(log)
+    out["null_token"] = {"null": not inst(token=None), "logged": [m for _, _, m in log[n:]]}
 
     c = inst()
     assert c, log
@@ -162,6 +164,12 @@ def main(path):
         st = step("step", k * h, h)
         assert st == OK, log[-3:]
     out["time_after_steps"] = out["step"]["last"]
+    # each output argument of fmi3DoStep NULL in turn: fmi3Error, a log line, time unchanged
+    for i, name in enumerate(("eventHandlingNeeded", "terminateSimulation", "earlyReturn",
+                              "lastSuccessfulTime")):
+        args = [C.byref(b) for b in flags] + [C.byref(last)]
+        args[i] = None
+        call(f"null_{name}", "DoStep", c, 30 * h, h, True, *args)
     step("wrong_point", 0.0, h)
     step("bad_step", 30 * h, -h)
     # FMU state: save at t = 0.3, 20 more steps, restore, the same 20 steps again

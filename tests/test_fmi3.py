@@ -246,13 +246,16 @@ ERRORS = {   # probe: a word the log line must contain
     "event_mode_call": "hasEventMode", "step_mode_call": "not provided",
     "wrong_point": "steps must follow", "bad_step": "finite", "deserialize_corrupt": "token",
     "step_after_terminate": "illegal call sequence",
+    **{f"null_{n}": "output argument is NULL" for n in ("eventHandlingNeeded",
+                                                         "terminateSimulation", "earlyReturn",
+                                                         "lastSuccessfulTime")},
 }
 
 
 @pytest.mark.parametrize("model", MODELS)
 def test_layer_refuses_illegal_calls_with_a_log_line(probes, model):
     r = probes[model]
-    for what in ("model_exchange", "scheduled", "wrong_token", "event_mode"):
+    for what in ("model_exchange", "scheduled", "wrong_token", "event_mode", "null_token"):
         assert r[what]["null"] and r[what]["logged"], what
     assert "co-simulation only" in r["model_exchange"]["logged"][0]
     for what, word in ERRORS.items():

@@ -56,13 +56,14 @@ MAX_SUBSTEPS = 1000
 #: The actuator model's parameters (:class:`auvplant.plant.Actuator`); every default
 #: leaves the command as it is.
 ACTUATOR_PARAMETERS = (
-    Variable("X_max", 0.0, "N", "actuator limit |X_applied| <= X_max; 0 = no limit", "fixed"),
+    Variable("X_max", 0.0, "N", "actuator limit |X_applied| <= X_max; 0 = no limit", "fixed",
+             "real", 0.0),
     Variable("M_max", 0.0, "N.m", "actuator limit |M_applied| <= M_max; 0 = no limit",
-             "fixed"),
+             "fixed", "real", 0.0),
     Variable("N_max", 0.0, "N.m", "actuator limit |N_applied| <= N_max; 0 = no limit",
-             "fixed"),
+             "fixed", "real", 0.0),
     Variable("T_thruster", 0.0, "s", "first-order actuator lag a' = (sat(cmd) - a) / T; "
-             "0 = no lag", "fixed"),
+             "0 = no lag", "fixed", "real", 0.0),
 )
 ACTUATOR_NAMES = tuple(v.name for v in ACTUATOR_PARAMETERS)
 #: The plant's applied-force outputs (the mean over the last step, after the actuator).
@@ -87,9 +88,10 @@ CURRENT_PARAMETERS = (
 CURRENT_NAMES = tuple(v.name for v in CURRENT_PARAMETERS)
 
 PLANT_PARAMETERS = (
-    *(Variable(n, float(getattr(VehicleParams(), n)), unit, what, "fixed")
+    *(Variable(n, float(getattr(VehicleParams(), n)), unit, what, "fixed", "real", 0.0)
       for n, (unit, what) in VEHICLE_DOC.items()),
-    *(Variable(n + "0", float(x0), unit, "initial " + doc, "fixed")
+    *(Variable(n + "0", float(x0), unit, "initial " + doc, "fixed", "real",
+               *((-0.5 * math.pi, 0.5 * math.pi) if n == "theta" else (None, None)))
       for n, x0, unit, doc in zip(STATE_NAMES, CASE_INITIAL_STATES[1], STATE_UNITS, STATE_DOC)),
     selector("scenario", 0, "disturbance scenario (selects the disturbance only)",
              SCENARIO_CHOICES),
@@ -135,15 +137,16 @@ LAWNMOWER = ("0,0,20; 200,0,20; 200,40,20; 0,40,20; "
 
 #: The path parameters (shapes 3 and 4, :func:`auvplant.trajectories.reference_of`).
 PATH_PARAMETERS = (
-    Variable("R_path", 40.0, "m", "helix radius (shape 3)", "fixed"),
+    Variable("R_path", 40.0, "m", "helix radius (shape 3), > 0", "fixed", "real", 0.0),
     Variable("U_path", 2.0, "m/s", "speed along the path: 3-D for the helix (shape 3), "
-             "horizontal for the waypoints (shape 4)", "fixed"),
+             "horizontal for the waypoints (shape 4), > 0", "fixed", "real", 0.0),
     Variable("vz_path", -0.2, "m/s", "vertical speed of the helix, z down (shape 3), "
              "|vz_path| < U_path", "fixed"),
     Variable("z0_path", -2.0, "m", "depth of the helix at t = 0 (shape 3)", "fixed"),
     Variable("waypoints", LAWNMOWER, "", "waypoints \"x,y,z; x,y,z; ...\" [m], earth frame, "
              "at least 2 (shape 4)", "fixed", "string"),
-    Variable("R_turn", 10.0, "m", "radius of the turns at the waypoints (shape 4)", "fixed"),
+    Variable("R_turn", 10.0, "m", "radius of the turns at the waypoints (shape 4), > 0", "fixed",
+             "real", 0.0),
 )
 PATH_NAMES = tuple(v.name for v in PATH_PARAMETERS)
 

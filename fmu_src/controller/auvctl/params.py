@@ -44,16 +44,19 @@ CHANNELS = ("u", "q", "r")
 _RATE = {"u": "m/s2", "q": "rad/s2", "r": "rad/s2"}
 
 
+# Every Real parameter of the controller is >= 0 or > 0 (parameter_problem), so each
+# declares min = 0 (FMI's min is inclusive: "> 0" is refused at 0 as well); the exponents
+# p, q lie in (0, 1) and declare max = 1 too (tests/test_declared_bounds.py).
 def _channels(prefix, values, unit="", what=""):
     if not isinstance(values, tuple):
         values = (values,) * 3
     return tuple(Variable(f"{prefix}_{c}", float(v), unit if isinstance(unit, str) else unit[c],
-                          f"{what} ({c} channel)", "tunable")
+                          f"{what} ({c} channel)", "tunable", "real", 0.0)
                  for c, v in zip(CHANNELS, values))
 
 
-def _gain(name, value, unit, what, variability="tunable"):
-    return Variable(name, float(value), unit, what, variability)
+def _gain(name, value, unit, what, variability="tunable", max=None):
+    return Variable(name, float(value), unit, what, variability, "real", 0.0, max)
 
 
 PARAMETERS = (
@@ -80,19 +83,19 @@ PARAMETERS = (
     *_channels("NTSMC_k_v", 0.5, "", "NTSMC surface gain k_v of (A6)"),
     *_channels("NTSMC_k1", 20.0, "1/s", "NTSMC reaching gain k1 of (A5)"),
     *_channels("NTSMC_k2", 13.0, "", "NTSMC reaching gain k2 of (A5)"),
-    _gain("NTSMC_p", 5.0 / 7.0, "", "NTSMC surface exponent p of (A6), 0 < p < 1"),
-    _gain("NTSMC_q", 5.0 / 7.0, "", "NTSMC reaching exponent q of (A5), 0 < q < 1"),
+    _gain("NTSMC_p", 5.0 / 7.0, "", "NTSMC surface exponent p of (A6), 0 < p < 1", max=1.0),
+    _gain("NTSMC_q", 5.0 / 7.0, "", "NTSMC reaching exponent q of (A5), 0 < q < 1", max=1.0),
     *_channels("Proposed_k_v", 0.5, "", "surface gain k_v of (31)"),
     *_channels("Proposed_k1", 5.0, "1/s", "reaching gain k1 of (32)"),
     *_channels("Proposed_k2", 3.0, "", "reaching gain k2 of (32)"),
-    _gain("Proposed_p", 5.0 / 7.0, "", "surface exponent p of (31), 0 < p < 1"),
-    _gain("Proposed_q", 5.0 / 7.0, "", "reaching exponent q of (32), 0 < q < 1"),
+    _gain("Proposed_p", 5.0 / 7.0, "", "surface exponent p of (31), 0 < p < 1", max=1.0),
+    _gain("Proposed_q", 5.0 / 7.0, "", "reaching exponent q of (32), 0 < q < 1", max=1.0),
     *_channels("Proposed_lambda1", 1.5, "", "super-twisting gain lambda1 of (21)"),
     *_channels("Proposed_lambda2", 5.0, "", "super-twisting gain lambda2 of (21)"),
     _gain("delta_bar", 0.1, "",
           "bound of |Delta'| used only to check Levant's condition (24); 0 disables"),
-    *(Variable(n, float(getattr(VehicleParams(), n)), unit, "controller model: " + what, "fixed")
-      for n, (unit, what) in VEHICLE_DOC.items()),
+    *(Variable(n, float(getattr(VehicleParams(), n)), unit, "controller model: " + what, "fixed",
+               "real", 0.0) for n, (unit, what) in VEHICLE_DOC.items()),
     _gain("X_max", 0.0, "N", "surge force limit |X| <= X_max; 0 = no limit"),
     _gain("M_max", 0.0, "N.m", "pitch moment limit; 0 = no limit"),
     _gain("N_max", 0.0, "N.m", "yaw moment limit; 0 = no limit"),

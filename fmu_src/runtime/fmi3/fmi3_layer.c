@@ -791,10 +791,17 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 t, fmi3Float64 h,
 {
     (void)noSetFMUStatePriorToCurrentPoint;
     ENTER("fmi3DoStep", MASK_DoStep)
-    if (eventHandlingNeeded) *eventHandlingNeeded = fmi3False;
-    if (terminateSimulation) *terminateSimulation = fmi3False;
-    if (earlyReturn) *earlyReturn = fmi3False;
-    if (lastSuccessfulTime) *lastSuccessfulTime = c->time;
+    if (!eventHandlingNeeded || !terminateSimulation || !earlyReturn || !lastSuccessfulTime) {
+        LOG_ERROR(c, "fmi3DoStep: an output argument is NULL (eventHandlingNeeded %p, "
+                     "terminateSimulation %p, earlyReturn %p, lastSuccessfulTime %p): each must "
+                     "point to a variable the FMU writes", (void *)eventHandlingNeeded,
+                  (void *)terminateSimulation, (void *)earlyReturn, (void *)lastSuccessfulTime);
+        return fmi3Error;
+    }
+    *eventHandlingNeeded = fmi3False;
+    *terminateSimulation = fmi3False;
+    *earlyReturn = fmi3False;
+    *lastSuccessfulTime = c->time;
     if (!isfinite(t) || !isfinite(h) || !(h > 0.0) || !(t + h > t)) {
         LOG_ERROR(c, "fmi3DoStep: currentCommunicationPoint = %.17g and communicationStepSize = "
                      "%.17g must be finite, with a step > 0 that advances time", t, h);
@@ -814,13 +821,13 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 t, fmi3Float64 h,
     int st = c->bridge->call(c->slave, CALL_DO_STEP, t, h, c->params_dirty);
     if (st == BRIDGE_DISCARD || st == BRIDGE_DISCARD_TERMINAL) {
         c->state = StepDiscarded;
-        if (terminateSimulation && st == BRIDGE_DISCARD_TERMINAL) *terminateSimulation = fmi3True;
+        if (st == BRIDGE_DISCARD_TERMINAL) *terminateSimulation = fmi3True;
         return fmi3Discard;
     }
     if (st >= BRIDGE_ERROR) return model_status(c, st);
     c->time = t + h;
     c->inputs_dirty = c->params_dirty = 0;
-    if (lastSuccessfulTime) *lastSuccessfulTime = c->time;
+    *lastSuccessfulTime = c->time;
     return (fmi3Status)st;
 }
 
