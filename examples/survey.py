@@ -22,6 +22,7 @@ import numpy as np
 from auvplant.interface import LAWNMOWER
 from auvplant.trajectories import WaypointPath, parse_waypoints
 from harness import CoSimulation, RunSpec, outcome, run_metrics
+from harness.cases import survey_setup
 
 U_PATH = 1.5          # horizontal speed along the path [m/s]
 R_TURN = 10.0         # turn radius [m] (at most 14.12 m fits the 40 m legs)
@@ -30,13 +31,10 @@ OUT = Path("results/examples")
 
 def main():
     path = WaypointPath(LAWNMOWER, U_PATH, R_TURN)       # the FMU's own path, for the timing
-    T = float(os.environ.get("AUV_EXAMPLE_T", 10.0 * math.ceil(path.duration / 10.0 + 1.0)))
-    x0, y0, z0 = parse_waypoints(LAWNMOWER)[0]
-    spec = RunSpec(case=1, method="Proposed", T=T,
-                   plant={"scenario": "none", "x0": x0, "y0": y0, "z0": z0, "theta0": 0.0,
-                          "psi0": 0.0, "u0": U_PATH, "v0": 0.0, "w0": 0.0, "q0": 0.0, "r0": 0.0},
-                   trajectory={"shape": "waypoints", "waypoints": LAWNMOWER, "U_path": U_PATH,
-                               "R_turn": R_TURN})
+    # the vehicle on the path at t = 0, no disturbance (the named scenario 'survey' does the same)
+    plant, trajectory, T_survey = survey_setup(LAWNMOWER, U_PATH, R_TURN)
+    T = float(os.environ.get("AUV_EXAMPLE_T", T_survey))
+    spec = RunSpec(case=1, method="Proposed", T=T, plant=plant, trajectory=trajectory)
     try:
         sim = CoSimulation()
     except FileNotFoundError as e:
