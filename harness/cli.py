@@ -43,8 +43,8 @@ import textwrap
 import time
 from pathlib import Path
 
-from .cases import (CASES, METHODS, PRESETS, SCENARIOS, SELECTORS, method_name, run_name,
-                    selector_value)
+from .cases import (CASES, METHODS, PRESETS, SCENARIOS, SELECTORS, method_name,
+                    parameter_problem, run_name, selector_value)
 
 __all__ = ["main", "parse_set", "build_parser", "SUBCOMMANDS", "CLIError"]
 
@@ -112,6 +112,9 @@ def _parse_value(fmu, var, text):
                        f"{'an integer' if var.type == 'Integer' else 'a number'} expected") from None
     lo, hi = (None if x is None else float(x) for x in (var.min, var.max))
     if (lo is not None and value < lo) or (hi is not None and value > hi):
+        problem = parameter_problem(fmu, var.name, value)    # the FMU's own words first
+        if problem:
+            raise CLIError(f"{PREFIXES[fmu]}: invalid parameter(s): {problem}")
         raise CLIError(f"bad value {text!r} for {var.name}: must lie in "
                        f"[{'-inf' if lo is None else f'{lo:g}'}, {'inf' if hi is None else f'{hi:g}'}]")
     return value
@@ -299,7 +302,7 @@ def add_run(sub):
     r = sub.add_parser("run", help="one co-simulation")
     r.add_argument("--case", type=int, default=None, choices=sorted(CASES),
                    help="; ".join(c.title.replace("%", "%%") for c in CASES.values())
-                        + " (default 1, or the scenario's)")
+                        + " (default 1); with --scenario, the scenario's case")
     r.add_argument("--scenario", default=None, choices=list(SCENARIOS),
                    help="a named scenario beyond the paper, on top of the case: "
                         + "; ".join(f"{s.name}: {s.title}" for s in SCENARIOS.values()).replace("%", "%%")

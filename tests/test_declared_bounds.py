@@ -1,5 +1,5 @@
-"""The min and max each FMU declares for a Real parameter agree with what the FMU accepts
-(issue 22, item 4): a value below a declared min (above a max) is refused, and a value the
+"""The min and max each FMU declares for a Real parameter agree with what the FMU accepts:
+a value below a declared min (above a max) is refused, and a value the
 FMU refuses as too small (too large) in every configuration lies at or below the declared
 min (at or above the max), so a host that reads modelDescription.xml knows the bounds.
 

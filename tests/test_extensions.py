@@ -196,7 +196,7 @@ def test_steady_flow_angles_are_where_the_sway_and_heave_of_the_plant_settle(pre
 SUBNORMAL_SLACK = 1e4 * 5e-324
 
 
-@example(u=0.0, margin=0.125, limits=(0.0, 0.0, 2.2250738585e-313))   # issue 22: once red
+@example(u=0.0, margin=0.125, limits=(0.0, 0.0, 2.2250738585e-313))   # once red on a fresh clone
 @given(u=st.floats(0.0, 5.0), margin=st.floats(0.05, 1.0),
        limits=st.tuples(st.floats(0.0, 1e3), st.floats(0.0, 500.0), st.floats(0.0, 500.0)))
 def test_feasible_rate_bounds_keep_the_steady_moment_of_the_bound_within_the_margin(u, margin,

@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 from auvplant.interface import PITCH_LIMIT
+from fmu_helpers import read_ecos_csv
 from harness.cosim.fmu import Slave
 from harness.cosim.master import COLUMNS, CoSimulation, RunSpec
 
@@ -186,9 +187,7 @@ def test_ecos_reports_the_plants_stop(fmus, tmp_path):
     lines = [x for x in out.splitlines() if "cannot continue: pitch reached the singularity" in x]
     assert len(lines) == 1 and "doStep at t = 1.578125 with h = 0.0078125" in lines[0]
     assert "state at t = 1.57812 s kept" in lines[0]
-    with open(tmp_path / "AUVClosedLoop.csv") as f:
-        header = [c.strip() for c in f.readline().split(",")]
-    data = np.loadtxt(tmp_path / "AUVClosedLoop.csv", delimiter=",", skiprows=1)
+    header, data = read_ecos_csv(tmp_path / "AUVClosedLoop.csv")   # numeric columns
     theta = data[:, header.index("plant::theta[REAL]")]
     assert np.all(np.abs(theta) < PITCH_LIMIT) and len(theta) == 321
     k = int(round(1.578125 / h))           # the step the plant rejected starts at row k

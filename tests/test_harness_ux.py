@@ -165,8 +165,15 @@ def test_selectors_work_when_the_fmu_types_them_integer():
     n = ScalarVariable(name="n_substeps", valueReference=8, causality="parameter")
     n.type, n.min, n.max = "Integer", "1", "100"
     assert _parse_value("plant", n, "4") == 4
-    with pytest.raises(CLIError, match=r"bad value '0' for n_substeps: must lie in \[1, 100\]"):
+    # outside the declared bounds: the FMU's own words where it has a rule for the value ...
+    with pytest.raises(CLIError, match=r"AUVPlant: invalid parameter\(s\): n_substeps = 0 must "
+                                       r"lie in 1\.\.1000"):
         _parse_value("plant", n, "0")
+    # ... else the declared bounds
+    x = ScalarVariable(name="x0", valueReference=9, causality="parameter")
+    x.type, x.min, x.max = "Real", "-10", "10"
+    with pytest.raises(CLIError, match=r"bad value '11' for x0: must lie in \[-10, 10\]"):
+        _parse_value("plant", x, "11")
 
 
 def test_set_method_runs_labels_names_and_scores_that_method(workdir):

@@ -1,4 +1,4 @@
-"""No growth per load (issue 22, item 2): instantiate / initialise / step / free cycles of
+"""No growth per load: instantiate / initialise / step / free cycles of
 every FMU, FMI 2.0 and 3.0, with the binary unloaded by each free (fmpy's
 ``freeInstance``, as a loop of ``simulate_fmu`` does) and kept loaded, each in a fresh
 interpreter (``tests/load_cycles_worker.py``).
@@ -12,7 +12,7 @@ plant (FMI 2.0, unloading), 1222 B of heap, 2107 B of RSS and 33 blocks per cycl
 the release, 7 B, 0 B and 4.7 blocks.
 
 With ``STATES`` FMU states got in each cycle and never freed by the host, FreeInstance must
-free them (FMI 2.0 section 2.1.5; issue 22, item 3).
+free them (FMI 2.0 section 2.1.5).
 
 A cycle takes about 50 ms, so the default suite runs a cross-section (both FMI versions, both
 modes, with and without forgotten states); ``AUV_LOAD_CYCLES=all`` runs all 32 combinations

@@ -23,6 +23,7 @@ import pytest
 
 pytest.importorskip("libcosimpy", reason="libcosimpy is a test dependency (pip install -e '.[test]')")
 
+from fmu_helpers import read_ecos_csv  # noqa: E402
 from harness.cases import CASES, METHODS, STATE_NAMES  # noqa: E402
 from harness.cosim.master import COLUMNS, CTL_NAMES, REF_NAMES, TRUE_NAMES, CoSimulation, RunSpec  # noqa: E402
 from harness.cosim.osp import APPLIED_CONNECTIONS, CONNECTIONS, GROUP_CONNECTIONS, LOOP, run_libcosim  # noqa: E402
@@ -378,18 +379,6 @@ def _ecos_cli(tmp_path, *args, via_harness=False):
         assert any(scratch.glob("ecos_ssp_*/SystemStructure.ssd"))
     header, data = read_ecos_csv(tmp_path / "AUVClosedLoop.csv")
     return r, header, data
-
-
-def read_ecos_csv(path):
-    """ecos's CSV: the header and the numeric columns (the String parameter ``waypoints``,
-    the last column, is written unquoted by ecos, its commas splitting it, or quoted by
-    ``python -m harness.cosim.ssp``: left out)."""
-    with open(path) as f:
-        header = [h.strip() for h in f.readline().split(",")]
-        n = sum(1 for h in header if not h.endswith("[STR]"))
-        assert all(h.endswith("[STR]") for h in header[n:]), "String columns not last"
-        rows = [[float(x) for x in line.split(",", n)[:n]] for line in f if line.strip()]
-    return header[:n], np.array(rows)
 
 
 @pytest.mark.parametrize("parallel", [True, False], ids=["parallel", "noParallel"])

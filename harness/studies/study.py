@@ -204,6 +204,9 @@ def _value(which, short, var, value, key):
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
         raise StudyError(f"{key}: bad value {value!r} for {short}; a finite number expected")
     value = float(value)
+    problem = parameter_problem(which, short, value)        # the FMU's own words first
+    if problem:
+        raise StudyError(f"{key}: {problem}")
     for bound, test in (("min", lambda b: value < b), ("max", lambda b: value > b)):
         b = getattr(var, bound, None)
         if b not in (None, "") and test(float(b)):
