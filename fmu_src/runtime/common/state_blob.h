@@ -8,6 +8,7 @@
 #ifndef AUVFMU_STATE_BLOB_H
 #define AUVFMU_STATE_BLOB_H
 
+#include <math.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <string.h>
@@ -62,6 +63,16 @@ static const BlobHeader *blob_header(const char *blob, size_t size, const char *
         size != sizeof(BlobHeader) + n * sizeof(double) + h->py_size ||
         !(h->state & any_state) || (h->state & (h->state - 1))) {
         snprintf(why, whylen, "the serialised state is corrupted (sizes or machine state)");
+        return NULL;
+    }
+    /* times the instance could be at (a NaN time would pass every later step's check);
+     * flags 0 or 1 */
+    if (!isfinite(h->time) || !isfinite(h->start_time)
+        || (h->stop_defined && !isfinite(h->stop_time))
+        || (unsigned)h->inputs_dirty > 1 || (unsigned)h->params_dirty > 1
+        || (unsigned)h->stop_defined > 1) {
+        snprintf(why, whylen, "the serialised state is corrupted (time %g, start time %g, stop "
+                              "time %g or a flag not 0/1)", h->time, h->start_time, h->stop_time);
         return NULL;
     }
     return h;

@@ -135,6 +135,37 @@ def _table(model):
     return bytes(out)
 
 
+#: Deepest nesting of arrays and objects in a state's JSON: the states of the project's
+#: FMUs nest 3 or 4 deep (document, stepper, a list, the controller's lists in it); a
+#: deeper one is refused before it is parsed,
+#: since json.loads recurses once per level (100 000 levels overflow a 128 KB thread stack).
+MAX_STATE_DEPTH = 16
+
+
+def json_depth(text):
+    """The deepest nesting of ``[`` and ``{`` in the JSON ``text``, outside its strings,
+    counted without recursion."""
+    depth = deepest = 0
+    in_string = escaped = False
+    for ch in text:
+        if in_string:
+            if escaped:
+                escaped = False
+            elif ch == "\\":
+                escaped = True
+            elif ch == '"':
+                in_string = False
+        elif ch == '"':
+            in_string = True
+        elif ch in "[{":
+            depth += 1
+            if depth > deepest:
+                deepest = depth
+        elif ch in "]}":
+            depth -= 1
+    return deepest
+
+
 class TableSlave:
     """One FMU instance on the Python side (see the module docstring).
 
@@ -315,7 +346,12 @@ class TableSlave:
 
     def set_state(self, data):
         try:
-            doc = json.loads(bytes(data).decode())
+            text = bytes(data).decode()
+            depth = json_depth(text)
+            if depth > MAX_STATE_DEPTH:
+                raise ValueError(f"nested {depth} deep, more than the {MAX_STATE_DEPTH} a state "
+                                 "of this FMU has")
+            doc = json.loads(text)
         except (UnicodeDecodeError, ValueError) as e:
             raise ModelError(f"{self.model.name}: the FMU state is corrupted ({e})") from None
         if not isinstance(doc, dict) or doc.get("format") != STATE_FORMAT:
