@@ -9,6 +9,8 @@ paths, both laws, presets and stepping orders), read from its committed result f
 import json
 from pathlib import Path
 
+from auvmodel.vehicle import REALISTIC_LIMITS
+
 __all__ = ["SCENARIO_FILE", "FIGURE_FILE", "load", "table", "section", "summary_line", "figure"]
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -108,6 +110,28 @@ def section(doc):
                 conv = sum(r["status"] == "ok" and r["final_mae"] <= 0.2 for r in sel)
                 cells.append(f"{conv} / {sum(r['status'] == 'ok' for r in sel)} of {len(sel)}")
             md.append(f"| {law} | {preset} | " + " | ".join(cells) + " |")
+    md += ["", "The base runs (no current, exact navigation, realistic limits), Gauss-Seidel: "
+           "outcome, last-window error, peak applied yaw moment and the share of the time the "
+           "yaw command sits at its limit:", "",
+           "| law | preset | path | outcome | final [m] | peak abs(N) [N.m] | at N_max |",
+           "|---" * 7 + "|"]
+    for r in rows:
+        if r["factor"] == "base" and r["scheme"] == "gauss-seidel":
+            md.append(f"| {r['law']} | {r['preset']} | {r['path']} | {r['status']} | "
+                      f"{_f(r.get('final_mae'))} | {_f(r.get('peak_N_applied'))} | "
+                      + (f"{100 * r['sat_N']:.1f} %" if r.get("sat_N") is not None else "-") + " |")
+    capped = [r for r in rows if r["factor"] == "base" and r["scheme"] == "gauss-seidel"
+              and r["law"] == "extended" and r["status"] == "lost"
+              and r.get("peak_N_applied", 0.0) < 0.7 * REALISTIC_LIMITS[r["preset"]]["N_max"]]
+    if capped:
+        md += ["", "Lost although the yaw moment stays well inside its limit (peak below 70 % of "
+               "N_max): " + ", ".join(f"{r['preset']} {r['path']} ({_f(r['peak_N_applied'])} of "
+                                      f"{REALISTIC_LIMITS[r['preset']]['N_max']:g} N.m)"
+                                      for r in capped)
+               + ". That is not actuator saturation; the first suspect is the extended law's "
+               "rate bound (SPEC 6.1: where `rate_margin` times N_max does not cover a turn's "
+               "steady moment it caps the commanded rate below the path's, and the controller "
+               "logs a warning once per run, as it does for remus100 on the 20 m helix)."]
     md += ["", "Figure: `studies/scenarios.png` (final-window error of every run; a cross: "
            "the run diverged). Every row (peak applied force and moments, time to converge, "
            "share of time at the yaw-moment limit) is in `studies/scenarios.json`. This "
