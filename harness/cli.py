@@ -35,6 +35,7 @@ Subcommands are registered by the ``add_*`` functions listed in
 """
 import argparse
 import json
+import math
 import os
 import re
 import sys
@@ -42,6 +43,8 @@ import tempfile
 import textwrap
 import time
 from pathlib import Path
+
+from auvplant.interface import SHAPE_CHOICES
 
 from .cases import (CASES, METHODS, PRESETS, SCENARIOS, SELECTORS, method_name,
                     parameter_problem, run_name, selector_value)
@@ -448,28 +451,73 @@ def _triple(text, option, names):
     return tuple(values)
 
 
+def _feasibility_path(args):
+    """``(ref, T, scenario, current or None)`` of ``feasibility``'s path options: a named
+    scenario's path, length, disturbance and current, or ``--shape`` with ``--path`` values
+    (the trajectory FMU's parameters, checked by its own rules), or the case's."""
+    from dataclasses import replace
+    from auvplant.interface import TrajectoryParams, validate_trajectory_params
+    from auvplant.trajectories import reference_of
+    traj, T, scenario, current = {}, args.T, None, None
+    if args.scenario is not None:
+        sc = SCENARIOS[args.scenario]
+        traj = dict(sc.trajectory)
+        T = T if T is not None else sc.T
+        scenario = sc.plant.get("scenario")
+        if "V_c" in sc.plant:
+            current = tuple(float(sc.plant.get(k, 0.0)) for k in ("V_c", "beta_c", "alpha_c"))
+    if args.shape is not None:
+        traj["shape"] = args.shape
+    for item in args.path:
+        name, _, text = item.partition("=")
+        name = name.strip().removeprefix("trajectory.")
+        if not _ or name not in TrajectoryParams.__dataclass_fields__ or name == "shape":
+            raise CLIError(f"--path expects NAME=VALUE with a path parameter of the trajectory "
+                           f"FMU (R_path, U_path, vz_path, z0_path, waypoints, R_turn), got {item!r}")
+        if name == "waypoints":
+            traj[name] = text
+        else:
+            try:
+                traj[name] = float(text)
+            except ValueError:
+                raise CLIError(f"--path {name}: a number expected, got {text!r}") from None
+    if not traj:
+        return None, T, scenario, current
+    params = replace(TrajectoryParams(), **{k: v for k, v in traj.items()})
+    problems = validate_trajectory_params(params)
+    if problems:
+        raise CLIError("; ".join(problems))
+    ref = reference_of(params)
+    if T is None:
+        T = getattr(ref, "duration", None)
+        T = CASES[args.case].T if T is None else 10.0 * math.ceil(T / 10.0 + 1.0)
+    return ref, T, scenario, current
+
+
 def cmd_feasibility(args):
     from auvmodel.vehicle import REALISTIC_LIMITS
-    from auvplant.trajectories import SHAPES
     from .studies.extensions import feasibility
-    current = _triple(args.current, "--current", ("V_c", "beta_c", "alpha_c"))
+    ref, T, scenario, sc_current = _feasibility_path(args)
+    if args.current is not None:
+        current = _triple(args.current, "--current", ("V_c", "beta_c", "alpha_c"))
+    else:
+        current = sc_current or (0.0, 0.0, 0.0)
     if args.limits is None:
         limits = dict(REALISTIC_LIMITS[args.preset])
     else:
         limits = dict(zip(("X_max", "M_max", "N_max"),
                           _triple(args.limits, "--limits", ("X_max", "M_max", "N_max"))))
-    if args.shape is not None and args.shape not in SHAPES:
-        raise CLIError(f"--shape {args.shape!r} is not one of {', '.join(map(str, sorted(SHAPES)))}")
     if args.T is not None and not (args.T > 0.0 and args.T < float("inf")):
         raise CLIError(f"--T {args.T!r} must be a finite length > 0 [s]")
     if args.n < 2:
         raise CLIError(f"--n {args.n!r} must be >= 2")
-    ref = None if args.shape is None else SHAPES[args.shape]
-    f = feasibility(args.preset, args.case, n=args.n, ref=ref, T=args.T, limits=limits,
-                    current=current)
+    f = feasibility(args.preset, args.case, n=args.n, ref=ref, T=T, scenario=scenario,
+                    limits=limits, current=current)
     units = {"X": "N", "M": "N.m", "N": "N.m"}
-    print(f"preset {args.preset}, case {args.case}"
+    print(f"preset {args.preset}, "
+          + (f"scenario {args.scenario}" if args.scenario else f"case {args.case}")
           + (f", shape {args.shape}" if args.shape is not None else "")
+          + (f", {' '.join(args.path)}" if args.path else "")
           + f", current V_c = {current[0]:g} m/s, beta_c = {current[1]:g} rad, "
             f"alpha_c = {current[2]:g} rad; peak speed through the water {f['U_max']:.3f} m/s")
     print(f"{'':3}{'path':>10}{'need':>10}{'limit':>10}")
@@ -494,11 +542,18 @@ def add_feasibility(sub):
                     help="vehicle model and its realistic limits (default benchmark)")
     fe.add_argument("--case", type=int, default=1, choices=sorted(CASES),
                     help="path, length and disturbance scenario of the case (default 1)")
-    fe.add_argument("--shape", type=int, default=None,
-                    help="trajectory shape instead of the case's (auvplant.trajectories.SHAPES)")
+    fe.add_argument("--shape", type=int, default=None, choices=[v for v, _, _ in SHAPE_CHOICES],
+                    help="trajectory shape instead of the case's: "
+                         + ", ".join(f"{v} = {n}" for v, n, _ in SHAPE_CHOICES))
+    fe.add_argument("--path", action="append", default=[], metavar="NAME=VALUE",
+                    help="a path parameter of the trajectory FMU for shapes 3 and 4 (R_path, "
+                         "U_path, vz_path, z0_path, waypoints, R_turn; its start value "
+                         "otherwise)")
+    fe.add_argument("--scenario", default=None, choices=list(SCENARIOS),
+                    help="a named scenario's path, length, disturbance and current")
     fe.add_argument("--T", type=float, default=None, help="length [s] (default: the case's)")
-    fe.add_argument("--current", default="0,0,0", metavar="V_c,beta_c,alpha_c",
-                    help="ocean current [m/s, rad, rad] (default 0,0,0: none)")
+    fe.add_argument("--current", default=None, metavar="V_c,beta_c,alpha_c",
+                    help="ocean current [m/s, rad, rad] (default: the scenario's, else none)")
     fe.add_argument("--limits", default=None, metavar="X_max,M_max,N_max",
                     help="actuator limits [N, N.m, N.m], 0 = none (default: the preset's "
                          "realistic limits)")

@@ -142,13 +142,40 @@ def test_cli_feasible_and_not(capsys):
     assert rc == 1 and "M needs" in out and "N needs" in out
 
 
+def test_cli_scenario_and_path_forms(capsys):
+    """The survey's steady turn on its arcs, worked by hand from (3): r = U / R_turn, the
+    settled sway v = -(m1/d2) U r, N = d5 r - (m1 - m2) U v; the clothoids' m5 r' adds a
+    little. remus100 at 1.5 m/s with 10 m turns needs more than its 6 N.m."""
+    from auvmodel.vehicle import PRESETS
+    p = PRESETS["remus100"]
+    U, R = 1.5, 10.0
+    r = U / R
+    arc = abs(p.d5 * r - (p.m1 - p.m2) * U * (-(p.m1 / p.d2) * U * r))
+    rc, out, _ = _cli(capsys, "--preset", "remus100", "--scenario", "survey")
+    assert rc == 1 and out.startswith("preset remus100, scenario survey")
+    need = float(next(ln for ln in out.splitlines() if ln.startswith("N ")).split()[2])
+    assert arc <= need <= 1.1 * arc and need > 6.0
+    rc, out, _ = _cli(capsys, "--preset", "remus100", "--scenario", "survey", "--path",
+                      "R_turn=14", "--path", "U_path=1.0")
+    need = float(next(ln for ln in out.splitlines() if ln.startswith("N ")).split()[2])
+    assert need < arc                       # slower and wider: a smaller steady moment
+    rc, out, _ = _cli(capsys, "--shape", "3", "--path", "R_path=20", "--path", "U_path=2",
+                      "--path", "vz_path=0", "--limits", "500,100,100")
+    assert rc == 0 and "shape 3, R_path=20 U_path=2 vz_path=0" in out
+    rc, out, _ = _cli(capsys, "--scenario", "current")
+    assert "current V_c = 0.5 m/s, beta_c = 1.5708 rad" in out
+
+
 @pytest.mark.parametrize("argv, fragment", [
     (["--current", "0.5,x,0"], "--current: beta_c = 'x' is not a number"),
     (["--current=-1,0,0"], "--current: V_c = -1.0 must be >= 0"),
     (["--current", "0.5,0,2"], "alpha_c = 2.0 must satisfy |alpha_c| <= pi/2"),
     (["--limits", "1,2"], "--limits expects X_max,M_max,N_max, got '1,2'"),
     (["--limits=-1,2,3"], "X_max = -1.0 must be >= 0"),
-    (["--shape", "9"], "--shape 9 is not one of"),
+    (["--shape", "9"], "invalid choice: 9"),
+    (["--shape", "4", "--path", "R_turn=30"], "R_turn <= 14.1218 m fits there"),
+    (["--shape", "3", "--path", "R_path"], "--path expects NAME=VALUE"),
+    (["--scenario", "storm"], "invalid choice: 'storm'"),
     (["--T", "0"], "--T 0.0 must be a finite length > 0"),
     (["--case", "3"], "invalid choice"),
 ])
