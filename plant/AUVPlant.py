@@ -12,7 +12,7 @@ the saturated command input without lag; with a lag, its state at ``t0``, 0
 (thrusters at rest). The lag's state ``a(t_k)`` is part of the FMU state. An ocean current
 (``V_c``, ``beta_c``, ``alpha_c``, Gauss-Markov ``T_c``, ``sigma_c``, ``seed_c``;
 :mod:`auvplant.current`) enters the hydrodynamics through the relative velocity
-(:func:`auvmodel.vehicle.derivatives_in_current`); the outputs stay ground-referenced and
+(:func:`auvplant.dynamics.derivatives_in_current`); the outputs stay ground-referenced and
 the Gauss-Markov state ``(k, V_k)`` is part of the FMU state. A non-finite input or a Runge-Kutta
 step above :data:`H_MAX_SUBSTEP` makes ``doStep`` return ``fmi2Discard`` with an
 error log line naming it (state kept; the master may retry). A step whose end

@@ -12,7 +12,8 @@ import pytest
 from fmpy import read_model_description
 from scipy.integrate import solve_ivp
 
-from auvmodel.vehicle import LIMIT_SOURCES, PRESETS, REALISTIC_LIMITS, VehicleParams, coefficients, derivatives
+from auvmodel.vehicle import LIMIT_SOURCES, PRESETS, REALISTIC_LIMITS, VehicleParams, coefficients
+from auvplant.dynamics import derivatives
 from auvplant.disturbances import SCENARIOS
 from auvplant.interface import CASE_INITIAL_STATES, PLANT_INPUTS, PlantParams, validate_plant_params
 from auvplant.plant import Actuator, Plant, saturate

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from auvmodel.vehicle import (PRESETS, coefficients, current_earth, derivatives,
-                              derivatives_in_current)
+from auvmodel.vehicle import PRESETS, coefficients, current_earth
+from auvplant.dynamics import derivatives, derivatives_in_current
 from auvplant.current import OceanCurrent, normal
 from auvplant.interface import CASE_INITIAL_STATES, PLANT_INPUTS, PlantParams, current_of
 from auvplant.plant import Plant

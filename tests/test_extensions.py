@@ -165,10 +165,11 @@ def test_flow_angle_estimate_follows_the_measured_sideslip_through_the_low_pass(
 @pytest.mark.parametrize("preset", ["benchmark", "remus100"])
 @pytest.mark.parametrize("q_r,r_r", [(0.0, 0.05), (0.04, -0.1), (-0.03, 0.2)])
 def test_steady_flow_angles_are_where_the_sway_and_heave_of_the_plant_settle(preset, q_r, r_r):
-    """Against the plant's own equations (3) (auvmodel.vehicle.derivatives), integrated with the
+    """Against the plant's own equations (3) (auvplant.dynamics.derivatives), integrated with the
     surge, pitch and yaw rates held by the forces that hold them: the sideslip and attack angle
     the sway and heave settle at."""
-    from auvmodel.vehicle import PRESETS, coefficients, derivatives
+    from auvmodel.vehicle import PRESETS, coefficients
+    from auvplant.dynamics import derivatives
     p = PRESETS[preset]
     c = coefficients(p)
     u, theta_r = 1.8, 0.1
@@ -597,9 +598,10 @@ def test_state_of_the_extensions_is_saved_and_restored(fmus, params):
 def test_feasibility_is_the_effort_that_holds_the_settled_helix(preset):
     """Case 2's helix has constant speed and rates: the surge force and yaw moment that
     :func:`harness.studies.extensions.feasibility` gives for the path (no disturbance) are
-    those that make the plant's own derivatives (auvmodel.vehicle.derivatives) zero in surge,
+    those that make the plant's own derivatives (auvplant.dynamics.derivatives) zero in surge,
     sway, heave and yaw at the settled sway and heave."""
-    from auvmodel.vehicle import PRESETS, coefficients, derivatives
+    from auvmodel.vehicle import PRESETS, coefficients
+    from auvplant.dynamics import derivatives
     from harness.studies.extensions import feasibility
     p = PRESETS[preset]
     f = feasibility(preset, 2)

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from auvctl.kinematic import path_need
-from auvmodel.vehicle import (PRESETS, REALISTIC_LIMITS, coefficients, current_earth,
-                              derivatives, steady_need)
+from auvmodel.vehicle import PRESETS, REALISTIC_LIMITS, coefficients, current_earth, steady_need
+from auvplant.dynamics import derivatives
 from auvplant.current import OceanCurrent
 from auvplant.plant import Plant
 from harness.cli import main

@@ -7,7 +7,8 @@ from scipy.spatial.transform import Rotation
 
 from auvctl.kinematic import kinematic_law, reference_angles
 from auvplant.trajectories import helix_46, spiral_44
-from auvmodel.vehicle import VehicleParams, coefficients, derivatives
+from auvmodel.vehicle import VehicleParams, coefficients
+from auvplant.dynamics import derivatives
 
 GAINS = dict(k_x=0.6, k_y=0.5, k_z=0.45, k_theta=5.0, k_psi=3.0, o=1.0)
 GAIN_TUPLE = tuple(GAINS.values())
@@ -22,7 +23,7 @@ def tracking_errors(x, y, z, theta, psi, reference):
 
 
 def kinematics(theta, psi, u, v, w, q, r):
-    """Earth-frame rates of (2) (:func:`auvmodel.vehicle.derivatives`)."""
+    """Earth-frame rates of (2) (:func:`auvplant.dynamics.derivatives`)."""
     return derivatives(coefficients(VehicleParams()), theta, psi, u, v, w, q, r,
                        0.0, 0.0, 0.0, 0.0, 0.0)[:5]
 

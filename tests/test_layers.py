@@ -61,3 +61,23 @@ def test_the_build_starts_no_harness_module():
                     and node.value.startswith("harness"):
                 texts.append(f"{f.relative_to(ROOT)}:{node.lineno}: {node.value!r}")
     assert not texts, "\n".join(texts)
+
+
+def test_the_controller_fmu_ships_no_plant_code(fmus):
+    """The plant's equations and integrator live with the plant (auvplant.dynamics): the
+    controller FMU's Python bundle defines neither, the plant's does."""
+    import zipfile
+
+    def defined(fmu):
+        names = set()
+        with zipfile.ZipFile(fmu) as z:
+            for n in z.namelist():
+                if n.endswith(".py"):
+                    tree = ast.parse(z.read(n).decode())
+                    names |= {node.name for node in ast.walk(tree)
+                              if isinstance(node, ast.FunctionDef)}
+        return names
+
+    plant_only = {"derivatives", "derivatives_in_current", "rk4_step", "current_body"}
+    assert not plant_only & defined(fmus["AUVController"])
+    assert plant_only <= defined(fmus["AUVPlant"])

@@ -11,7 +11,8 @@ from auvplant.disturbances import SCENARIOS
 from auvplant.interface import CASE_INITIAL_STATES, PLANT_INPUTS
 from auvplant.plant import Plant
 from auvplant.trajectories import SHAPES, helix_46, spiral_44
-from auvmodel.vehicle import PRESETS, VehicleParams, coefficients, derivatives
+from auvmodel.vehicle import PRESETS, VehicleParams, coefficients
+from auvplant.dynamics import derivatives
 from fmu_helpers import run_job
 
 P = VehicleParams()

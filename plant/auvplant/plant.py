@@ -20,17 +20,19 @@ impulse over ``h``: ``s + (a_k - s) (T / h) (1 - exp(-h / T))`` (``s`` for ``T =
 
 Ocean current (:class:`auvplant.current.OceanCurrent`, optional): its earth-frame velocity
 is held over the step (the Runge-Kutta steps integrate Fossen's relative-velocity equations,
-:func:`~auvmodel.vehicle.derivatives_in_current`), and its speed then advances to the next
+:func:`~auvplant.dynamics.derivatives_in_current`), and its speed then advances to the next
 sample. Without a current (``current=None``, the default) the step is the plain (2)-(3).
 
 The vehicle equations and the Runge-Kutta step are those of
-:mod:`auvmodel.vehicle` (:func:`~auvmodel.vehicle.rk4_step` of
-:func:`~auvmodel.vehicle.derivatives`); this module only cuts the step, holds the
+:mod:`auvplant.dynamics` (:func:`~auvplant.dynamics.rk4_step` of
+:func:`~auvplant.dynamics.derivatives`); this module only cuts the step, holds the
 inputs and evaluates the actuator.
 """
 import math
 
-from auvmodel.vehicle import VehicleParams, coefficients, rk4_step
+from auvmodel.vehicle import VehicleParams, coefficients
+
+from .dynamics import rk4_step
 from .disturbances import SCENARIOS
 
 __all__ = ["Plant", "Actuator", "saturate"]
