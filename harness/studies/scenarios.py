@@ -68,17 +68,15 @@ def _factors():
 FACTORS = _factors()
 
 
-def _path(path, preset):
+def _path(path):
     """Case, plant, trajectory parameters and end time of a path."""
     if path in ("case1", "case2"):
         return int(path[-1]), {}, {}, None
-    if path == "helix20":
+    if path == "helix20":          # on the helix at t = 0: (R_path, 0, z0_path), heading +y
         h = HELIX
-        w = math.sqrt(h["U_path"] ** 2 - h["vz_path"] ** 2) / h["R_path"]
         plant = {"scenario": 0, "x0": h["R_path"], "y0": 0.0, "z0": h["z0_path"],
                  "theta0": 0.0, "psi0": 0.5 * math.pi, "u0": h["U_path"], "v0": 0.0,
                  "w0": 0.0, "q0": 0.0, "r0": 0.0}
-        assert w > 0
         return 1, plant, {"shape": 3, **h}, CASES[1].T
     plant, trajectory, T = survey_setup()
     return 1, plant, trajectory, T
@@ -97,7 +95,7 @@ def spec_of(point, T=None):
     """The :class:`harness.cosim.master.RunSpec` of a grid point (``T`` overrides)."""
     from ..cosim.master import RunSpec
     changes = next(c for f, lv, c in FACTORS if f == point["factor"] and lv == point["level"])
-    case, plant, trajectory, T_path = _path(point["path"], point["preset"])
+    case, plant, trajectory, T_path = _path(point["path"])
     which = changes.get("limits", "realistic")
     lim = {"none": {}, "realistic": REALISTIC_LIMITS[point["preset"]],
            "reduced": REDUCED_LIMITS[point["preset"]]}[which]
