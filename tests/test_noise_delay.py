@@ -18,7 +18,9 @@ from auvctl.navigation import (delay_steps, low_pass, model_rates, observer_gain
                                predict)
 from auvctl.params import INPUT_NAMES, SELECTORS, ControllerParams
 from auvmodel.vehicle import VehicleParams, coefficients
-from auvplant.dynamics import derivatives
+from auvplant.current import OceanCurrent
+from auvplant.dynamics import derivatives, derivatives_in_current
+from auvplant.plant import Actuator
 from auvplant.interface import CASE_INITIAL_STATES
 from auvplant.plant import Plant
 from auvplant.trajectories import SHAPES
@@ -44,6 +46,26 @@ def test_model_rates_are_the_plants_equations(x):
     want = derivatives(C, x[3], x[4], *x[5:], force[0] + P.m1 * D[0], 0.0, 0.0,
                        force[1] + P.m4 * D[1], force[2] + P.m5 * D[2])
     np.testing.assert_allclose(got, want, rtol=1e-13, atol=1e-15)
+
+
+@pytest.mark.parametrize("x", [(1.0, -2.0, 3.0, 0.2, -0.7, 1.5, 0.3, -0.2, 0.05, -0.1),
+                               (0.0, 0.0, 10.0, -0.4, 2.9, 0.1, -0.5, 0.4, -0.2, 0.3)])
+def test_model_rates_in_a_current_are_the_plants_relative_velocity_equations(x):
+    """With the current estimate ``c_hat`` the model's kinematics and its sway and heave
+    rows equal the plant's relative-velocity equations in that current
+    (``derivatives_in_current``); its actuated rows stay f0 of the ground velocity plus the
+    disturbance estimate, so they equal the plant's with D the acceleration the current
+    adds there (the disturbance the observers estimate)."""
+    force, vc = (120.0, -8.0, 5.0), (0.3, -0.2, 0.1)
+    want = derivatives_in_current((C, vc), x[3], x[4], *x[5:], force[0], 0.0, 0.0,
+                                  force[1], force[2])
+    no_D = model_rates(C, x, force, (0.0,) * 3, vc)
+    np.testing.assert_allclose([no_D[i] for i in (0, 1, 2, 3, 4, 6, 7)],
+                               [want[i] for i in (0, 1, 2, 3, 4, 6, 7)], rtol=1e-13, atol=1e-15)
+    D = (want[5] - no_D[5], want[8] - no_D[8], want[9] - no_D[9])
+    np.testing.assert_allclose(model_rates(C, x, force, D, vc), want, rtol=1e-13, atol=1e-15)
+    # without a current estimate the sway row is that of the ground velocity: off by the current
+    assert abs(model_rates(C, x, force, D)[6] - want[6]) > 1e-3
 
 
 def test_observer_gains_are_the_zoh_of_the_correction():
@@ -235,6 +257,51 @@ def test_filter_attenuates_mid_noise_in_the_errors():
     err_r = np.std(raw[300:, 1] - true2[300:, 1])
     assert err_r == pytest.approx(0.2, rel=0.15)     # the raw cross-track error has the noise
     assert err_f < 0.25 * err_r
+
+
+CURRENT_FIELD = {**EXT, "flow_estimate": 2, "measurement_filter": 2, "L_position": 0.5,
+                 "L_attitude": 1.0}
+
+
+def test_current_estimate_reads_the_measurement_not_the_filters_estimate():
+    """The current estimate is advanced on the measurement itself, so the measurement filter
+    does not change it: fed the same measurements, the controller with and without the filter
+    estimates the same current, bit for bit (the filter's model takes that estimate; fed
+    back, the filter would pull the sway it reads towards its own model's)."""
+    plant = Plant(P, CASE_INITIAL_STATES[1], 1, 1, current=OceanCurrent(0.5, 1.0))
+    with_f = Controller(ControllerParams(**CURRENT_FIELD))
+    without = Controller(ControllerParams(**{**CURRENT_FIELD, "measurement_filter": 1}))
+    for k in range(500):
+        m, ref = plant.state, SHAPES[1](k * H)
+        with_f.step(m, ref, H)
+        out = without.step(m, ref, H)
+        plant.step(out.X, out.M, out.N, H)
+    assert with_f.state.c_hat == without.state.c_hat
+    assert with_f.state.x_hat != list(plant.state)
+    assert math.hypot(*with_f.state.c_hat[:2]) > 0.01
+
+
+@pytest.mark.parametrize("scheme", ["gauss-seidel", "jacobi"])
+def test_filter_in_a_current_tracks_the_state(scheme):
+    """In a 0.5 m/s current, with the current estimate (``flow_estimate = 2``), the filter's
+    estimate stays with the true state once the current is estimated: within 5 cm in
+    position and 20 mrad in attitude over the last 10 s of 60 s (without the current in the
+    filter's model, and fed its own estimate, the estimator saw 71 % of the current and the
+    position estimate was up to 1.5 m off: 833a446, case 1, current from the north)."""
+    c = Controller(ControllerParams(**CURRENT_FIELD))
+    plant = Plant(P, CASE_INITIAL_STATES[1], 1, 1, actuator=Actuator((500.0, 100.0, 100.0)),
+                  current=OceanCurrent(0.5, 0.0))
+    applied, prev, err = (0.0,) * 3, None, []
+    for k in range(6000):
+        x = plant.state
+        out = c.step(x, SHAPES[1](k * H), H, applied)
+        if k >= 5000:          # the estimate of t_k, committed with the step
+            err.append(np.subtract(c.state.x_hat, x))
+        cmd = (out.X, out.M, out.N)
+        plant.step(*(cmd if scheme == "gauss-seidel" or prev is None else prev), H)
+        applied, prev = plant.actuator.mean, cmd
+    err = np.abs(err)
+    assert err[:, :3].max() < 0.05 and err[:, 3:5].max() < 0.02
 
 
 def test_filter_state_and_evaluate_agree_at_the_first_step():

@@ -223,6 +223,8 @@ class Controller:
         self._rate_margin = p.rate_margin
         self._rate_path = p.rate_bound == PATH_RATE
         self._current = p.flow_estimate == CURRENT
+        # the measurement filter's model takes the current estimate (flow_estimate = 2)
+        self._nav_current = self._current and self._bounded
         self._T_current = p.T_current
         self._V_c_max = p.V_c_max
         self._anti_windup = p.saturation_handling == ANTI_WINDUP and self._limited
@@ -319,7 +321,7 @@ class Controller:
             self._decay_h = h
         return self._decay_exp
 
-    def _kinematic_bounded(self, measurement, reference, h):
+    def _kinematic_bounded(self, measurement, reference, h, raw):
         """:func:`~auvctl.kinematic.kinematic_law_bounded` with the flow-angle estimates
         ``beta_ss + flow_f[0]``, ``alpha_ss + flow_f[1]``: the steady angles of the
         reference (:func:`~auvctl.kinematic.steady_flow_angles`) plus the measured
@@ -327,7 +329,11 @@ class Controller:
         with ``T_flow`` (exact ZOH, the measured deviation held over the step; at k = 0
         the filter starts at the measured deviation); and, with actuator limits, the
         rate bounds of :func:`~auvctl.kinematic.feasible_rate_bounds`. The filter's
-        new value is committed with the step (``self._flow_next``)."""
+        new value is committed with the step (``self._flow_next``). With
+        ``flow_estimate = 2`` the current estimate is advanced on ``raw``, the measurement
+        itself (with ``measurement_filter = 2`` ``measurement`` is the filter's estimate,
+        whose model takes the current estimate: fed back, the filter would pull the sway
+        and heave the estimator reads towards its own model's)."""
         st = self.state
         ref_angles = reference_angles(*reference[3:])
         _, theta_r, _, theta_r_dot, psi_r_dot = ref_angles
@@ -368,7 +374,7 @@ class Controller:
                                    measurement[5])
         if h is not None:
             if self._current:
-                self._c_next = self._current_next(measurement, h)
+                self._c_next = self._current_next(raw, h)
             else:
                 if h != self._flow_h:
                     self._flow_decay = _exp(-h / self._T_flow)
@@ -433,7 +439,9 @@ class Controller:
         :func:`~auvctl.navigation.observer_step` (with the force of
         ``[t_{k-D-1}, t_{k-D}]``, the oldest) corrects the estimate of the delayed state,
         and :func:`~auvctl.navigation.predict` carries it over the ``D`` newer forces to
-        ``t_k``, both with the low-passed disturbance estimate ``D_f`` of the last step.
+        ``t_k``, both with the low-passed disturbance estimate ``D_f`` of the last step and,
+        with ``flow_estimate = 2``, the current estimate ``c_hat`` of this step (the model's
+        sway and heave in the relative-velocity form, :func:`~auvctl.navigation.model_rates`).
         At k = 0 the estimate is the measurement (no prediction: the earlier forces are
         unknown), so ``evaluate`` and the first ``step`` agree. The new observer state is
         committed with the step (``self._nav_next``); ``self._nav_force`` is the force of
@@ -452,9 +460,10 @@ class Controller:
         last = list(applied) if self._applied else list(st.tau_prev)
         forces = st.forces[1:] + [last] if len(st.forces) == self._nav_D + 1 else (
             ([[0.0, 0.0, 0.0]] * (self._nav_D + 1) + st.forces + [last])[-(self._nav_D + 1):])
-        x_pred = euler(self._vehicle, st.x_hat, forces[0], st.D_f, h_prev)
+        c_hat = st.c_hat if self._nav_current else None
+        x_pred = euler(self._vehicle, st.x_hat, forces[0], st.D_f, h_prev, c_hat)
         x_hat = correct(x_pred, measurement, self._nav_gains)
-        est = predict(self._vehicle, x_hat, forces[1:], st.D_f, h_prev)
+        est = predict(self._vehicle, x_hat, forces[1:], st.D_f, h_prev, c_hat)
         if not _isfinite(_sum(est)):
             _refuse_state()
         self._nav_next = (list(x_hat), forces)
@@ -468,10 +477,11 @@ class Controller:
         """Step 1: the virtual velocities ``v_d`` and errors (4) of the selected kinematic
         law, the measured ``nu = (u, q, r)`` and the model drift ``f0`` of (3); with
         ``measurement_filter = 2`` all of them of the estimate of :meth:`_navigate`."""
+        raw = measurement
         if self._filtered:
             measurement = self._navigate(measurement, applied, h)
         if self._bounded:
-            v_d, errors = self._kinematic_bounded(measurement, reference, h)
+            v_d, errors = self._kinematic_bounded(measurement, reference, h, raw)
         else:
             v_d, errors = kinematic_law(self._kin, self._literal_yaw, measurement, reference)
         _, _, _, theta, _, u, v, w, q, r = measurement

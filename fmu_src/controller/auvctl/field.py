@@ -30,6 +30,9 @@ FIELD = {
     "saturation_handling": 2,
     "observer_force": 2,
     "phi_layer": 0.05,
+    "measurement_filter": 2,
+    "L_position": 0.5,
+    "L_attitude": 1.0,
 }
 
 #: How :data:`FIELD` was chosen (shown with the table in the FMU documentation).

@@ -14,7 +14,7 @@ from auvmodel.vehicle import steady_need
 
 __all__ = ["reference_angles", "kinematic_law", "kinematic_law_bounded", "soft_clip", "flow_angles",
            "steady_flow_angles", "feasible_rate_bounds", "position_feedback", "path_need",
-           "path_rate_bounds", "current_flow_angles", "current_estimate_advance",
+           "path_rate_bounds", "body_current", "current_flow_angles", "current_estimate_advance",
            "steady_offsets"]
 
 _sin, _cos, _sqrt, _atan2, _remainder = math.sin, math.cos, math.sqrt, math.atan2, math.remainder
@@ -485,6 +485,16 @@ def path_rate_bounds(c_q, c_r, limits, margin, u, q_d_max, r_d_max, q_path, r_pa
     return (q_p if q_p > q_max else q_max), (r_p if r_p > r_max else r_max), q_full, r_full
 
 
+def body_current(c_hat, ct, st, cp, sp):
+    """Body-frame components ``(u_c, v_c, w_c) = R^T c_hat`` [m/s] of an earth-frame
+    current ``c_hat`` [m/s] (z down), with ``R = R(theta, psi)`` the body-to-earth rotation
+    of (2) (no roll; R1 of (4) is ``R^T``), given ``cos``/``sin`` of ``theta`` and ``psi``."""
+    cx, cy, cz = c_hat
+    return (cp * ct * cx + sp * ct * cy - st * cz,
+            -sp * cx + cp * cy,
+            cp * st * cx + sp * st * cy + ct * cz)
+
+
 def current_flow_angles(c_hat, theta, psi, u, beta_ss, alpha_ss):
     """Flow angles of the ground velocity from an earth-frame current estimate
     (``flow_estimate = 2``).
@@ -533,10 +543,7 @@ def current_flow_angles(c_hat, theta, psi, u, beta_ss, alpha_ss):
         [rad].
     """
     ct, st, cp, sp = _cos(theta), _sin(theta), _cos(psi), _sin(psi)
-    cx, cy, cz = c_hat
-    u_c = cp * ct * cx + sp * ct * cy - st * cz      # R1 of (4) = R^T
-    v_c = -sp * cx + cp * cy
-    w_c = cp * st * cx + sp * st * cy + ct * cz
+    u_c, v_c, w_c = body_current(c_hat, ct, st, cp, sp)
     u_r = u - u_c
     u_r = u_r if u_r > U_MIN else U_MIN
     u_g = u if u > U_MIN else U_MIN
@@ -625,10 +632,8 @@ def current_estimate_advance(c_hat, vw_r, measurement, m1_d, decay, gain, c_max)
     """
     _, _, _, theta, psi, u, v, w, q, r = measurement
     ct, st, cp, sp = _cos(theta), _sin(theta), _cos(psi), _sin(psi)
+    u_c, v_c, w_c = body_current(c_hat, ct, st, cp, sp)
     cx, cy, cz = c_hat
-    u_c = cp * ct * cx + sp * ct * cy - st * cz      # R^T c_hat
-    v_c = -sp * cx + cp * cy
-    w_c = cp * st * cx + sp * st * cy + ct * cz
     v_r, w_r = vw_r
     dv, dw = gain * (v - v_r - v_c), gain * (w - w_r - w_c)
     cx, cy, cz = (cx - sp * dv + cp * st * dw,        # + R (0, dv, dw)

@@ -51,6 +51,8 @@ import math
 
 from auvmodel.vehicle import drift
 
+from .kinematic import body_current
+
 __all__ = ["model_rates", "observer_gains", "euler", "correct", "observer_step",
            "disturbance_update", "predict", "low_pass", "delay_steps"]
 
@@ -58,8 +60,25 @@ _sin, _cos, _exp, _remainder = math.sin, math.cos, math.exp, math.remainder
 _TWO_PI = 2.0 * math.pi
 
 
-def model_rates(c, x, force, D):
+def model_rates(c, x, force, D, c_hat=None):
     """Right-hand side of the kinematics (2) and dynamics (3) of the controller's model.
+
+    With a current estimate ``c_hat`` the unactuated sway and heave rows take the
+    relative-velocity form of (3) in an irrotational current (Fossen 2021, section 10.3,
+    Property 10.1; the plant's :func:`auvplant.dynamics.derivatives_in_current`): with
+    ``(u_c, v_c, w_c) = R^T c_hat`` (:func:`auvctl.kinematic.body_current`) and the
+    relative velocities ``u_r = u - u_c`` etc.,
+
+    ``v' = (-m1 u_r r - d2 v_r) / m2 + v_c'``,  ``w' = (m1 u_r q - d3 w_r) / m3 + w_c'``,
+
+    ``v_c' = -r (cos(psi) c_x + sin(psi) c_y) / cos(theta)``,
+    ``w_c' = q u_c + r tan(theta) v_c`` (the derivative of ``R^T c_hat`` along (2), the
+    current constant in the earth frame). The kinematics stay (2) of the ground velocity
+    ``x[5:8]``, and the actuated rows stay ``f0(nu) + force / m + D``: their disturbance
+    estimate ``D`` is that of the observers, which read the model drift ``f0`` at the
+    ground velocity, so it carries the current's part of those rows already. Without
+    ``c_hat`` (or with no current estimate, ``flow_estimate = 1``) the rows are (3) of the
+    ground velocity, a model that knows no current.
 
     Parameters
     ----------
@@ -72,6 +91,8 @@ def model_rates(c, x, force, D):
     D : triple of float
         Disturbance estimate ``Delta_hat`` of the surge, pitch and yaw channels
         [m/s^2, rad/s^2, rad/s^2].
+    c_hat : triple of float or None
+        Earth-frame current estimate [m/s] (z down), held over the step.
 
     Returns
     -------
@@ -82,14 +103,21 @@ def model_rates(c, x, force, D):
     m1, m2, m3, m4, m5, d1, d2, d3 = c[:8]
     ct, st, cp, sp = _cos(theta), _sin(theta), _cos(psi), _sin(psi)
     f_u, f_q, f_r = drift(c, u, v, w, q, r, st)
+    if c_hat is None:
+        dv, dw = (-m1 * u * r - d2 * v) / m2, (m1 * u * q - d3 * w) / m3
+    else:
+        u_c, v_c, w_c = body_current(c_hat, ct, st, cp, sp)
+        u_r = u - u_c
+        dv = (-m1 * u_r * r - d2 * (v - v_c)) / m2 - r * (cp * c_hat[0] + sp * c_hat[1]) / ct
+        dw = (m1 * u_r * q - d3 * (w - w_c)) / m3 + (q * u_c + r * (st / ct) * v_c)
     return (u * cp * ct - v * sp + w * cp * st,
             u * sp * ct + v * cp + w * sp * st,
             -u * st + w * ct,
             q,
             r / ct,
             f_u + force[0] / m1 + D[0],
-            (-m1 * u * r - d2 * v) / m2,
-            (m1 * u * q - d3 * w) / m3,
+            dv,
+            dw,
             f_q + force[1] / m4 + D[1],
             f_r + force[2] / m5 + D[2])
 
@@ -105,9 +133,9 @@ def observer_gains(L_position, L_attitude, L_velocity, L_rate, h):
     return (g[0],) * 3 + (g[1],) * 2 + (g[2],) * 3 + (g[3],) * 2
 
 
-def euler(c, x, force, D, h):
+def euler(c, x, force, D, h, c_hat=None):
     """One forward-Euler step of :func:`model_rates` over ``h`` [s]."""
-    dx = model_rates(c, x, force, D)
+    dx = model_rates(c, x, force, D, c_hat)
     return tuple(a + h * b for a, b in zip(x, dx))
 
 
@@ -129,7 +157,7 @@ def disturbance_update(D_f, x_pred, x_hat, h):
             (x_hat[9] - x_pred[9]) / h + D_f[2])
 
 
-def observer_step(c, x_hat, y, force, D, gains, h):
+def observer_step(c, x_hat, y, force, D, gains, h, c_hat=None):
     """One step of the fixed-gain observer: predict ``x_hat`` over ``h`` with the
     model and ``force`` (the force that acted over that step), then correct towards
     the measurement ``y`` (the yaw innovation wrapped to (-pi, pi]).
@@ -146,16 +174,16 @@ def observer_step(c, x_hat, y, force, D, gains, h):
     tuple of 10 float
         The corrected estimate.
     """
-    return correct(euler(c, x_hat, force, D, h), y, gains)
+    return correct(euler(c, x_hat, force, D, h, c_hat), y, gains)
 
 
-def predict(c, x, forces, D, h):
+def predict(c, x, forces, D, h, c_hat=None):
     """The state ``len(forces)`` steps after ``x``: forward Euler of (2)-(3) with the
     forces that acted over those steps, oldest first, and the disturbance estimate
     ``D`` held (Smith-predictor / state-prediction over a known delay). With no
     forces it returns ``x``."""
     for force in forces:
-        x = euler(c, x, force, D, h)
+        x = euler(c, x, force, D, h, c_hat)
     return tuple(x)
 
 
