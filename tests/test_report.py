@@ -289,7 +289,7 @@ def test_report_is_read_in_five_minutes_and_every_link_resolves(paper_run):
     assert len(text.splitlines()) <= 250, len(text.splitlines())
     pages = _pages(out)
     assert set(rep.PAGES[k][0] for k in ("case2", "residual", "observers", "limits", "tuned", "mc",
-                                         "extensions", "sea", "metrics", "sensitivity", "sto",
+                                         "extensions", "sea", "field", "metrics", "sensitivity", "sto",
                                          "figures")) <= set(pages)
     linked = set()
     for path, page in pages.items():
@@ -577,3 +577,286 @@ def test_paper_command_writes_everything(paper_run):
                   "studies: case2_gain_map", "studies: case1_residual",
                   "drawing the study figures and writing the report"):
         assert stage in log, log[-3000:]
+
+
+# -- the field configuration against its targets (studies/field_targets.json) ----------------
+def _field_doc():
+    from harness.paper import field_report
+    doc = field_report.load()
+    assert doc is not None, f"no {field_report.TARGETS_FILE}"
+    return doc
+
+
+def _feasible(rows):
+    """Each helix level's feasibility, by the rule the targets use."""
+    from harness.studies import targets
+    return {r["level"]: targets._helix_feasible(r["level"])["feasible"] for r in rows
+            if r["target"] == "helix"}
+
+
+def _recomputed_targets(rows, feasible):
+    """The verdicts written again here, straight from the rows and the thresholds of
+    harness.studies.targets: ``{(target, scheme): (pass, {criterion: worst}, runs)}``."""
+    from harness.studies.targets import SAT_SHARE, TARGETS, TV_RATIO
+    free = {(r["case"], r["scheme"]): r for r in rows if r["target"] == "noise_free"}
+    out = {}
+    for (t, scheme) in {(r["target"], r["scheme"]) for r in rows if r["target"] in TARGETS}:
+        thr = TARGETS[t][0]
+        ok, worst, n = True, {}, 0
+        for r in rows:
+            if r["target"] != t or r["scheme"] != scheme:
+                continue
+            n += 1
+            if t == "helix" and not feasible[r["level"]]:
+                ok = ok and any("rate" in m for m in r["messages"])
+                continue
+            if t == "survey" and r.get("line_errors"):
+                e = max(r["line_errors"].values())
+                ok = ok and r["status"] != "failed"
+            else:
+                e = r.get("final_mae")
+                ok = ok and r["status"] == "ok"
+            ok = ok and e is not None and e <= thr
+            worst["error"] = max(worst.get("error", -1.0), e if e is not None else math.inf)
+            if t == "noise":
+                f = free[(r["case"], scheme)]
+                tv = max(r[f"tv_{c}"] / f[f"tv_{c}"] for c in "XMN")
+                ok = ok and r["sat_N"] < SAT_SHARE and tv <= TV_RATIO
+                worst["sat_N"] = max(worst.get("sat_N", -1.0), r["sat_N"])
+                worst["tv_ratio"] = max(worst.get("tv_ratio", -1.0), tv)
+        out[(t, scheme)] = (ok, worst, n)
+    return out
+
+
+def _rounded(values):
+    """``values`` as the report may print them: to 2 or 3 significant digits."""
+    out = set()
+    for v in values:
+        if v is None or not math.isfinite(float(v)):
+            continue
+        out |= {float(f"{float(v):.2g}"), float(f"{float(v):.3g}")}
+    return out
+
+
+_NUM = re.compile(r"(?<![\w.])-?\d+(?:\.\d+)?(?:e[-+]?\d+)?")
+
+
+def _field_allowed(doc, again):
+    """Every number the field section and page may print, computed here from the file."""
+    from auvmodel.vehicle import REALISTIC_LIMITS
+    from harness.studies.targets import HELICES, SAT_SHARE, TARGETS, TV_RATIO
+    rows = doc["rows"]
+    free = {(r["case"], r["scheme"]): r for r in rows if r["target"] == "noise_free"}
+    vals = [len(rows), 100 * SAT_SHARE, TV_RATIO, *REALISTIC_LIMITS["benchmark"].values()]
+    for r in rows:
+        vals += [r["case"], r.get("final_mae"), r.get("rmse"), r.get("t_reached")]
+        vals += [100 * r["sat_N"]] if r.get("sat_N") is not None else []
+        vals += list((r.get("line_errors") or {}).values())
+        vals += [float(x) for x in _NUM.findall(r["level"])]
+        if r["target"] == "noise":
+            vals += [r[f"tv_{c}"] / free[(r["case"], r["scheme"])][f"tv_{c}"] for c in "XMN"]
+    for R, U in HELICES.values():
+        vals += [R, U]
+    for (t, scheme), (ok, worst, n) in again.items():
+        thr = TARGETS[t][0]
+        vals += [thr, n, n // 2]
+        for c, w in worst.items():
+            th = {"sat_N": SAT_SHARE, "tv_ratio": TV_RATIO}.get(c, thr)
+            vals += [w, w - th, w / th, 100 * (w - th), 100 * w]
+    schemes = {r["scheme"] for r in rows}
+    vals += [sum(again[(t, s)][0] for t, s2 in again if s2 == s) for s in schemes]
+    vals += [len({t for t, _ in again}), sum(1 for r in rows if r["status"] != "ok")]
+    vals += list(range(0, 17))          # counts of runs ("0 of 16", "1 of 2 runs lost")
+    return _rounded(vals)
+
+
+def test_field_verdicts_are_recomputed_from_the_rows_and_thresholds():
+    """The analysis against this file's own recomputation and against the verdicts the
+    targets command wrote (harness.studies.targets.verdicts)."""
+    from harness.paper.analysis import field_targets
+    doc = _field_doc()
+    feasible = _feasible(doc["rows"])
+    got = field_targets(doc["rows"], feasible)
+    again = _recomputed_targets(doc["rows"], feasible)
+    assert {(t, s) for t, v in got.items() for s in v["by_scheme"]} == set(again)
+    for (t, s), (ok, worst, n) in again.items():
+        v = got[t]["by_scheme"][s]
+        assert v["pass"] == ok == doc["verdicts"][t][s]["pass"], (t, s)
+        assert v["runs"] == n
+        crit = {c["criterion"]: c for c in v["criteria"]}
+        for name, w in worst.items():
+            assert math.isclose(crit[name]["worst"], w, rel_tol=1e-12), (t, s, name)
+        if t not in ("survey", "helix"):            # the file's worst is the final-window error
+            assert math.isclose(crit["error"]["worst"], doc["verdicts"][t][s]["worst"], rel_tol=1e-12)
+        h = v["headline"]
+        if not ok:        # a miss names a failed criterion and by how much it misses
+            assert not h["pass"]
+            if h["ratio"] is not None:
+                assert math.isclose(h["excess"], h["worst"] - h["threshold"], rel_tol=1e-12)
+                assert h["worst"] > h["threshold"] or (h.get("strict") and h["worst"] == h["threshold"])
+        else:
+            assert h["criterion"] == "error" and h["worst"] <= h["threshold"]
+        assert got[t]["master_dependent"] == (len({again[(t, x)][0] for x in ("gauss-seidel", "jacobi")
+                                                   if (t, x) in again}) > 1)
+
+
+def test_field_analysis_on_hand_made_rows():
+    from harness.paper import field_report
+    from harness.paper.analysis import field_targets
+    from harness.studies.targets import TARGETS, TV_RATIO
+
+    def row(target, level, case, scheme, status="ok", e=0.05, **kw):
+        return {**dict(target=target, level=level, case=case, scheme=scheme, status=status,
+                       final_mae=e, rmse=1.0, sat_N=0.0, tv_X=1.0, tv_M=1.0, tv_N=1.0, messages=[]), **kw}
+    thr = TARGETS["current"][0]
+    rows = [row("current", "k0", 1, "gauss-seidel"), row("current", "k0", 1, "jacobi", e=3 * thr),
+            row("noise_free", "", 1, "gauss-seidel"),
+            row("noise", "mid", 1, "gauss-seidel", tv_M=2 * TV_RATIO),
+            row("delay", "0.2 s", 1, "gauss-seidel", status="diverged", e=None),
+            row("helix", "R20_U2", 1, "gauss-seidel", status="lost", e=5.0),
+            row("helix", "R40_U3", 1, "gauss-seidel", status="lost", e=5.0,
+                messages=["controller warning: the path asks r_d above the rate bound"]),
+            row("helix", "R20_U2", 1, "jacobi", status="lost", e=5.0)]
+    got = field_targets(rows, {"R20_U2": False, "R40_U3": False})
+    assert got["current"]["by_scheme"]["gauss-seidel"]["pass"]
+    miss = got["current"]["by_scheme"]["jacobi"]
+    assert not miss["pass"] and miss["headline"]["criterion"] == "error"
+    assert math.isclose(miss["headline"]["excess"], 2 * thr) and math.isclose(miss["headline"]["ratio"], 3.0)
+    assert got["current"]["master_dependent"]
+    noise = got["noise"]["by_scheme"]["gauss-seidel"]
+    assert not noise["pass"] and noise["headline"]["criterion"] == "tv_ratio"
+    assert math.isclose(noise["headline"]["worst"], 2 * TV_RATIO)
+    delay = got["delay"]["by_scheme"]["gauss-seidel"]          # no error to compare: the outcome
+    assert not delay["pass"] and delay["headline"]["worst"] is None
+    # an infeasible helix passes when the log names the rate, whatever its error
+    helix = got["helix"]["by_scheme"]["gauss-seidel"]
+    assert not helix["pass"] and [c["criterion"] for c in helix["criteria"]] == ["log"]
+    assert helix["headline"]["worst"] == 1 and helix["headline"]["of"] == 2     # R20 is silent
+    assert field_targets(rows, {"R20_U2": True, "R40_U3": False})["helix"]["by_scheme"]["gauss-seidel"][
+        "headline"]["worst"] == 5.0
+    # the rendering says which verdict depends on the stepping order, and when the file was
+    # made with another configuration than FIELD
+    from auvctl.field import FIELD
+    other = {**FIELD, "T_q": 2 * FIELD.get("T_q", 0.1)}
+    doc = {"rows": [r for r in rows if r["target"] != "helix"], "controller": other, "method": "Proposed"}
+    text = "\n".join(field_report.beyond(doc, "[page](x.md)"))
+    assert "Verdicts that depend on the stepping order: `current` (Gauss-Seidel pass, Jacobi miss)" in text
+    assert "measured with another configuration" in text and "`T_q`" in text
+    assert "**miss**: 0.3 m (case 1, k0), 0.2 m over 0.1 m (3x)" in text
+    assert "measured with another configuration" in field_report.summary_part(doc)
+
+
+def _field_block(text):
+    sec = _section(text, "Beyond the paper")
+    start = sec.index("**The field configuration at sea**")
+    return sec[start:sec.index("\n", sec.index("the field targets page", start))]
+
+
+def test_field_section_is_the_files(paper_run):
+    """Every number of the field section of REPORT.md is the file's (recomputed here), every
+    verdict is recomputed, FIELD and FIELD_BASIS are today's, the page it links exists."""
+    from auvctl.field import FIELD, FIELD_BASIS
+    from auvmodel.vehicle import REALISTIC_LIMITS
+    from harness.studies.targets import TARGETS
+    out, text, _, _ = paper_run
+    doc = _field_doc()
+    again = _recomputed_targets(doc["rows"], _feasible(doc["rows"]))
+    block = _field_block(text)
+    assert f'"{FIELD_BASIS}"' in block                                  # the basis, verbatim
+    for name, value in FIELD.items():
+        assert re.search(rf"`{name} = {value:g}`", block), name
+    assert len(re.findall(r"`\w+ = [-\d.e]+`", block.split("FIELD_BASIS")[0])) == len(FIELD)
+    lim = REALISTIC_LIMITS["benchmark"]
+    passes = {s: sum(ok for (t, s2), (ok, _, _) in again.items() if s2 == s) for s in ("gauss-seidel", "jacobi")}
+    n = len({t for t, _ in again})
+    assert (f"{len(doc['rows'])} runs of Proposed, benchmark vehicle under {lim['X_max']:g} N / "
+            f"{lim['N_max']:g} N.m) it meets {passes['gauss-seidel']} of its {n} targets under "
+            f"Gauss-Seidel, {passes['jacobi']} of {n} under Jacobi") in block
+    rows = [ln for ln in block.splitlines() if ln.startswith("| `")]
+    assert [re.match(r"\| `(\w+)`", ln).group(1) for ln in rows] == [t for t in TARGETS if (t, "jacobi") in again]
+    for ln in rows:
+        t = re.match(r"\| `(\w+)`: ", ln).group(1)
+        cells = [c.strip() for c in ln.strip().strip("|").split(" | ")]
+        assert cells[0] == f"`{t}`: {doc['targets'][t]}"                 # what it asks, from the file
+        for scheme, cell in zip(("gauss-seidel", "jacobi"), cells[1:]):
+            ok, worst, _ = again[(t, scheme)]
+            assert cell.startswith("pass" if ok else "**miss**"), (t, scheme, cell)
+            first = float(_NUM.findall(cell)[0])
+            if ok:
+                assert first in _rounded([worst["error"]]), (t, scheme, cell)
+            else:          # the number a miss opens with is a failed criterion's worst run
+                thr = {"sat_N": 0.02, "tv_ratio": 3.0}
+                failed = [w for c, w in worst.items() if w > thr.get(c, TARGETS[t][0])]
+                assert first in _rounded(failed + [100 * w for w in failed] + list(range(0, 17))), cell
+    # every number of the section is the file's, once the quoted basis, the targets' own words
+    # and FIELD's values (checked above) are taken out
+    rest = block.replace(FIELD_BASIS, "")
+    for t in TARGETS:
+        rest = rest.replace(doc["targets"].get(t, "\0"), "")
+    rest = re.sub(r"`\w+ = [-\d.e]+`|SPEC \d+(\.\d+)*|\[[^]]*\]\([^)]*\)|`[\w./-]+\.(toml|json)`", "", rest)
+    allowed = _field_allowed(doc, again)
+    bad = [x for x in _NUM.findall(rest) if float(x) not in allowed]
+    assert not bad, (bad, rest)
+    # the summary counts the same passes
+    summary = _section(text, "Summary")
+    assert f"meets {passes['gauss-seidel']} of its {n} targets at sea under Gauss-Seidel, {passes['jacobi']} of {n}" \
+        in summary
+    # the section links the page, and the page is there
+    link = re.search(r"\[the field targets page\]\(([^)]+)\)", block).group(1)
+    assert link == rep.PAGES["field"][0] and (out / link).is_file()
+
+
+def test_field_page_is_the_files_and_FIELD(paper_run):
+    """The linked page: the configuration table is FIELD against the start values, every
+    run of the file is a line with the file's numbers, every criterion line agrees with the
+    recomputed worst runs."""
+    from auvctl.field import FIELD, FIELD_BASIS
+    from auvctl.params import PARAMETERS
+    from harness.studies.targets import TARGETS
+    out, _, _, _ = paper_run
+    page = _page(out, "field")
+    doc = _field_doc()
+    rows = doc["rows"]
+    again = _recomputed_targets(rows, _feasible(rows))
+    start = {v.name: v for v in PARAMETERS}
+    table = [[c.strip() for c in ln.strip().strip("|").split(" | ")]
+             for ln in _section(page, "The field configuration").splitlines() if ln.startswith("| `")]
+    assert [c[0].strip("`") for c in table] == [v.name for v in PARAMETERS if v.name in FIELD]
+    for name, paper, field, unit, _ in table:
+        name = name.strip("`")
+        assert float(paper) == float(start[name].start) and float(field.split()[0]) == float(FIELD[name])
+        assert unit == (start[name].unit or "-")
+    assert f'"{FIELD_BASIS}"' in page
+    same = doc["controller"] == FIELD
+    assert ("The file's configuration is today's `FIELD`." in page) == same
+    assert ("measured with another configuration" in page) == (not same)
+    # every run, in the file's order, with its numbers
+    free = {(r["case"], r["scheme"]): r for r in rows if r["target"] == "noise_free"}
+    lines = [ln for ln in _section(page, "Every run").splitlines() if ln.startswith("| `")]
+    assert len(lines) == len(rows)
+    for ln, r in zip(lines, rows):
+        c = [x.strip() for x in ln.strip().strip("|").split(" | ")]
+        assert c[0] == f"`{r['target']}`" and c[2] == str(r["case"]) and c[4] == r["status"], (ln, r)
+        assert float(c[5]) in _rounded([r["final_mae"]]) and float(c[6]) in _rounded([r["rmse"]])
+        assert float(c[7].rstrip(" %")) in _rounded([100 * r["sat_N"]])
+        if r["target"] == "noise":
+            f = free[(r["case"], r["scheme"])]
+            assert [float(x) for x in c[8].split(" / ")] == [float(f"{r[f'tv_{k}'] / f[f'tv_{k}']:.3g}")
+                                                             for k in "XMN"]
+        if r.get("line_errors"):
+            assert float(c[9]) in _rounded([max(r["line_errors"].values())])
+    # the criteria: the error line's worst is the recomputed one, 'met' says whether it passes
+    crit = [[x.strip() for x in ln.strip().strip("|").split(" | ")]
+            for ln in _section(page, "The targets, criterion by criterion").splitlines()
+            if ln.startswith("| `") and ("error" in ln)]
+    seen = set()
+    for c in crit:
+        t, scheme = c[0].strip("`"), {"Gauss-Seidel": "gauss-seidel", "Jacobi": "jacobi"}[c[1]]
+        w = again[(t, scheme)][1]["error"]
+        assert float(c[3].split()[0]) in _rounded([w]), c
+        assert (c[5] == "yes") == (w <= TARGETS[t][0]), c
+        seen.add((t, scheme))
+    assert seen == {k for k, v in again.items() if "error" in v[1]}
+    bad = [x for x in _NUM.findall(_section(page, "The targets, criterion by criterion"))
+           if float(x) not in _field_allowed(doc, again)]
+    assert not bad, bad

@@ -9,7 +9,8 @@ The physics is the packages': the yaw-rate terms and the steady state of (7) are
 :func:`auvctl.kinematic.kinematic_law` and :func:`auvctl.kinematic.steady_offsets`, the
 flow angles :func:`auvctl.kinematic.flow_angles`; the outcome and the tolerances of the
 convergence criteria are :mod:`harness.metrics`'; gains, switch times and the final
-window :mod:`harness.facts`'.
+window :mod:`harness.facts`'. The field targets' thresholds and rules are
+:mod:`harness.studies.targets`' (:func:`field_targets` applies them criterion by criterion).
 """
 import math
 
@@ -20,7 +21,7 @@ from ..metrics import classify, estimation, run_metrics, window_tolerance
 
 __all__ = ["controller_params", "r_d_terms", "sliding_rmse", "settling_time", "case2_mechanism",
            "case1_steady_state", "window_table", "observer_summary", "outcome_spread",
-           "limits_summary"]
+           "limits_summary", "field_target_runs", "field_targets", "field_configuration"]
 
 
 def controller_params(spec):
@@ -248,3 +249,145 @@ def limits_summary(rows, unlimited, limits, methods):
             "diverged": sum(r["status"] in ("diverged", "failed") for r in rows),
             "ok": sum(r["status"] == "ok" for r in rows),
             "peak_X_lo": min(peaks) if peaks else None, "peak_X_hi": max(peaks) if peaks else None}
+
+
+def field_target_runs(rows):
+    """The rows of the field targets (``studies/field_targets.json``, written by
+    :mod:`harness.studies.targets`) with what the verdicts read from them: per row (in the
+    file's order) its ``target``, ``level``, ``case``, ``scheme``, ``status``, final-window
+    error ``final_mae`` [m], the share ``sat_N`` of the time the yaw moment sits at its
+    limit, the total-variation ratios ``tv_ratio`` ``{X, M, N: TV / TV of the same case and
+    stepping order without noise}`` (noise rows only; None without a noise-free row), the
+    worst ``line_error`` [m] of a survey (None without lines) and the controller's log lines
+    ``messages``. The reference runs without noise (target ``noise_free``) are rows too."""
+    free = {(r["case"], r["scheme"]): r for r in rows if r["target"] == "noise_free"}
+    out = []
+    for r in rows:
+        ratio = None
+        if r["target"] == "noise":
+            f = free.get((r["case"], r["scheme"]))
+            if f and f.get("tv_X") and r.get("tv_X") is not None:
+                ratio = {n: r[f"tv_{n}"] / f[f"tv_{n}"] for n in "XMN"}
+        lines = r.get("line_errors")
+        out.append({"target": r["target"], "level": r["level"], "case": r["case"],
+                    "scheme": r["scheme"], "status": r["status"], "final_mae": r.get("final_mae"),
+                    "rmse": r.get("rmse"), "sat_N": r.get("sat_N"), "tv_ratio": ratio,
+                    "line_error": max(lines.values()) if lines else None, "lines": lines,
+                    "messages": list(r.get("messages", [])), "t_reached": r.get("t_reached"),
+                    "reason": r.get("reason", "")})
+    return out
+
+
+def _criterion(name, values, threshold, strict=False):
+    """The worst of ``values`` ``[(value or None, run)]`` against ``threshold`` (``<=``, or
+    ``<`` if ``strict``): a missing value fails and is the worst."""
+    missing = [run for v, run in values if v is None]
+    have = [(v, run) for v, run in values if v is not None]
+    if missing:
+        worst, at = None, missing[0]
+    elif have:
+        worst, at = max(have, key=lambda x: x[0])
+    else:
+        return None
+    ok = worst is not None and (worst < threshold if strict else worst <= threshold)
+    return {"criterion": name, "worst": worst, "threshold": threshold, "strict": strict,
+            "pass": ok, "at": (at["case"], at["level"]),
+            "excess": None if ok or worst is None else worst - threshold,
+            "ratio": None if worst is None or not threshold else worst / threshold}
+
+
+def _count(name, bad, n):
+    """A criterion that counts runs: passes when none of the ``n`` runs is ``bad``."""
+    return {"criterion": name, "worst": len(bad), "threshold": 0, "of": n, "pass": not bad,
+            "at": (bad[0]["case"], bad[0]["level"]) if bad else None, "runs": bad,
+            "excess": len(bad) or None, "ratio": None}
+
+
+def field_targets(rows, feasible=None):
+    """The verdict of each field target per stepping order, criterion by criterion.
+
+    ``rows`` are the rows of ``studies/field_targets.json``; ``feasible`` maps a helix's
+    level to whether its steady need fits the limits (:func:`harness.studies.extensions.feasibility`;
+    a level not in it counts as feasible). The rules are those of
+    :func:`harness.studies.targets.verdicts`, split into criteria, each with its worst run:
+
+    * ``outcome``: every run finished ``ok`` (a survey with line errors: did not fail);
+    * ``error``: the final-window error [m] at most the target's threshold
+      (:data:`harness.studies.targets.TARGETS`); for the survey the worst line error;
+    * ``noise`` also ``sat_N`` (share of the time the yaw moment is at its limit, below
+      :data:`~harness.studies.targets.SAT_SHARE`) and ``tv_ratio`` (the largest TV ratio
+      over X, M, N, at most :data:`~harness.studies.targets.TV_RATIO`);
+    * ``helix``: the infeasible levels need a controller log line that names the capped
+      rate (``log``) instead of the error; the feasible ones the above.
+
+    Returns ``{target: {"asks", "threshold", "by_scheme": {scheme: {"pass", "runs",
+    "criteria": [...], "headline"}}, "master_dependent"}}`` in the order of ``TARGETS``,
+    targets without rows left out. A criterion is ``{"criterion", "worst", "threshold",
+    "pass", "at": (case, level), "excess" (worst - threshold for a miss), "ratio" (worst /
+    threshold)}`` (a count of runs: ``worst`` the number of bad runs of ``of``, ``runs``
+    them); ``headline`` is the criterion a reader needs first: a failed one without a value,
+    else the failed one furthest over its threshold, else a failed count, else the error."""
+    from ..studies.targets import SAT_SHARE, SCHEMES, TARGETS, TV_RATIO
+    feasible = feasible or {}
+    runs = field_target_runs(rows)
+    out = {}
+    for t, (thr, asks) in TARGETS.items():
+        by = {}
+        for scheme in SCHEMES:
+            mine = [r for r in runs if r["target"] == t and r["scheme"] == scheme]
+            if not mine:
+                continue
+            if t == "helix":
+                tracked = [r for r in mine if feasible.get(r["level"], True)]
+                capped = [r for r in mine if not feasible.get(r["level"], True)]
+            else:
+                tracked, capped = mine, []
+            survey = [r for r in tracked if t == "survey" and r["lines"]]
+            bad = [r for r in tracked if (r["status"] == "failed" if r in survey else r["status"] != "ok")]
+            crit = [_count("outcome", bad, len(tracked))] if tracked else []
+            err = _criterion("error", [(r["line_error"] if r in survey else r["final_mae"], r)
+                                       for r in tracked], thr)
+            crit += [err] if err else []
+            if t == "noise":
+                crit.append(_criterion("sat_N", [(r["sat_N"], r) for r in tracked], SAT_SHARE,
+                                       strict=True))
+                crit.append(_criterion("tv_ratio", [(max(r["tv_ratio"].values()) if r["tv_ratio"]
+                                                     else None, r) for r in tracked], TV_RATIO))
+            if capped:
+                silent = [r for r in capped if not any("rate" in m for m in r["messages"])]
+                crit.append(_count("log", silent, len(capped)))
+            failed = sorted((c for c in crit if not c["pass"]), key=lambda c: (
+                0 if c["worst"] is None else 1 if c["ratio"] is not None else 2, -(c["ratio"] or 0.0)))
+            headline = failed[0] if failed else (err or crit[0])
+            by[scheme] = {"pass": not failed, "runs": len(mine), "criteria": crit,
+                          "headline": headline}
+        if by:
+            out[t] = {"asks": asks, "threshold": thr, "by_scheme": by,
+                      "master_dependent": len({v["pass"] for v in by.values()}) > 1}
+    return out
+
+
+def field_configuration(field, measured=None):
+    """The field configuration against the paper's law: ``(rows, differences)``.
+
+    ``rows``: per parameter of ``field`` (``{name: value}``, :data:`auvctl.field.FIELD`) in
+    the order of the controller's parameter table (:func:`auvctl.field.field_rows`):
+    ``{"name", "paper" (its start value), "field", "unit", "description", "item"}``, ``item``
+    the selector item's name for a selector (None otherwise). ``differences``: the
+    parameters where ``measured`` (the configuration a result was made with, e.g. the
+    ``controller`` of ``studies/field_targets.json``) differs from ``field``, ``{name:
+    (field value or None, measured value or None)}``; empty when they agree or ``measured``
+    is None."""
+    from auvctl.field import field_rows
+    from ..facts import SELECTORS
+    items = {name: {v: k for k, v in table.items()} for name, table in SELECTORS["controller"].items()}
+    rows = [{"name": name, "paper": start, "field": value, "unit": unit, "description": desc,
+             "item": items[name].get(int(value)) if name in items else None}
+            for name, start, value, unit, desc in field_rows(field)]
+    diff = {}
+    if measured is not None:
+        for name in sorted(set(field) | set(measured)):
+            a, b = field.get(name), measured.get(name)
+            if a is None or b is None or float(a) != float(b):
+                diff[name] = (a, b)
+    return rows, diff

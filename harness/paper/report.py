@@ -417,9 +417,12 @@ def summary(bench, rows, study=None, remus=None, jacobi=None):
             line += (f"; without limits remus100 tracks in {sum(_ok(m) for m in remus.values())} of "
                      f"{len(remus)} runs")
         out.append(line + ".")
-    from . import extensions_report, sea_report
+    from . import extensions_report, field_report, sea_report
     ext, sea = extensions_report.load(), sea_report.load()
     parts = []
+    field = field_report.summary_part(field_report.load())
+    if field:
+        parts.append(field)
     if ext is not None:
         ok_p, n_p = extensions_report._count(extensions_report._pick(
             ext["rows"], preset="benchmark", law="paper", limits="realistic"))
@@ -505,6 +508,7 @@ PAGES = {"case2": ("report/case2_divergence.md", "Why case 2 diverges with the p
          "mc": ("report/monte_carlo.md", "Monte Carlo over the plant model"),
          "extensions": ("report/extensions.md", "Beyond the paper: the controller extensions"),
          "sea": ("report/in_the_sea.md", "In the sea: current, noise, delay, survey"),
+         "field": ("report/field_targets.md", "In the sea: the field configuration against its targets"),
          "metrics": ("report/appendix_metrics.md", "Appendix A: all metrics"),
          "sensitivity": ("report/appendix_sensitivity.md", "Appendix B: sensitivity to o and h"),
          "sto": ("report/appendix_sto.md", "Appendix C: super-twisting observer, explicit against implicit"),
@@ -644,10 +648,11 @@ def _findings_md(bench, studies, facts, sec, jacobi, remus):
     return out
 
 
-def _beyond_md(ext_doc, sea_doc):
-    """The short 'Beyond the paper' section of REPORT.md: counts and links."""
-    from . import extensions_report as ext, sea_report as sea
-    out = []
+def _beyond_md(ext_doc, sea_doc, field_doc=None):
+    """The short 'Beyond the paper' section of REPORT.md: the field configuration against
+    its targets (:mod:`harness.paper.field_report`) first, then counts and links."""
+    from . import extensions_report as ext, field_report, sea_report as sea
+    out = field_report.beyond(field_doc, _link("field", "the field targets page"))
     if ext_doc is not None:
         rows = ext_doc["rows"]
         flags = ", ".join(f"`{k} = {v}`" for k, v in ext_doc["extensions"].items())
@@ -713,7 +718,7 @@ def report_pages(main, studies, meta, study=None):
         What :func:`harness.paper.study_report.study_sections` returns: ``facts`` (for the
         summary) and ``sections`` (Markdown line lists by topic).
     """
-    from . import extensions_report, sea_report
+    from . import extensions_report, field_report, sea_report
     bench = main["benchmark"]
     rows = claims(bench, studies.get("tv_common"))
     facts = (study or {}).get("facts", {})
@@ -737,8 +742,8 @@ def report_pages(main, studies, meta, study=None):
     out += [f"{i + 1}. {r[4][0].upper() + r[4][1:]}." for i, r in enumerate(rows)] + [""]
     out += _findings_md(bench, studies, facts, sec, jacobi, remus)
     out += ["## Beyond the paper", ""]
-    ext_doc, sea_doc = extensions_report.load(), sea_report.load()
-    out += _beyond_md(ext_doc, sea_doc)
+    ext_doc, sea_doc, field_doc = extensions_report.load(), sea_report.load(), field_report.load()
+    out += _beyond_md(ext_doc, sea_doc, field_doc)
     out += ["## Figures and appendices", "",
             f"- {_link('figures', 'Every figure')} (in `figures/`), among them "
             "[the control inputs](figures/fig08_case1_control.png), "
@@ -755,6 +760,7 @@ def report_pages(main, studies, meta, study=None):
     pages[PAGES["extensions"][0]] = _page("extensions", extensions_report.section(ext_doc)
                                           + [""] + extensions_report.appendix(ext_doc))
     pages[PAGES["sea"][0]] = _page("sea", sea_report.section(sea_doc))
+    pages[PAGES["field"][0]] = _page("field", field_report.page(field_doc))
     app = ["Benchmark vehicle:", "", metrics_table(bench), ""]
     for preset, runs in main.items():
         if preset != "benchmark":
