@@ -666,7 +666,7 @@ def _field_allowed(doc, again):
     schemes = {r["scheme"] for r in rows}
     vals += [sum(again[(t, s)][0] for t, s2 in again if s2 == s) for s in schemes]
     vals += [len({t for t, _ in again}), sum(1 for r in rows if r["status"] != "ok")]
-    vals += list(range(0, 17))          # counts of runs ("0 of 16", "1 of 2 runs lost")
+    vals += list(range(0, len(rows) + 1))          # counts of runs ("0 of 16", "1 of 2 runs lost")
     return _rounded(vals)
 
 
@@ -757,7 +757,7 @@ def test_field_section_is_the_files(paper_run):
     verdict is recomputed, FIELD and FIELD_BASIS are today's, the page it links exists."""
     from auvctl.field import FIELD, FIELD_BASIS
     from auvmodel.vehicle import REALISTIC_LIMITS
-    from harness.studies.targets import TARGETS
+    from harness.studies.targets import SAT_SHARE, TARGETS, TV_RATIO
     out, text, _, _ = paper_run
     doc = _field_doc()
     again = _recomputed_targets(doc["rows"], _feasible(doc["rows"]))
@@ -785,9 +785,10 @@ def test_field_section_is_the_files(paper_run):
             if ok:
                 assert first in _rounded([worst["error"]]), (t, scheme, cell)
             else:          # the number a miss opens with is a failed criterion's worst run
-                thr = {"sat_N": 0.02, "tv_ratio": 3.0}
+                thr = {"sat_N": SAT_SHARE, "tv_ratio": TV_RATIO}
                 failed = [w for c, w in worst.items() if w > thr.get(c, TARGETS[t][0])]
-                assert first in _rounded(failed + [100 * w for w in failed] + list(range(0, 17))), cell
+                counts = list(range(0, len(doc["rows"]) + 1))
+                assert first in _rounded(failed + [100 * w for w in failed] + counts), cell
     # every number of the section is the file's, once the quoted basis, the targets' own words
     # and FIELD's values (checked above) are taken out
     rest = block.replace(FIELD_BASIS, "")
@@ -801,6 +802,13 @@ def test_field_section_is_the_files(paper_run):
     summary = _section(text, "Summary")
     assert f"meets {passes['gauss-seidel']} of its {n} targets at sea under Gauss-Seidel, {passes['jacobi']} of {n}" \
         in summary
+    missed = [t for t in TARGETS if any((t, s) in again and not again[(t, s)][0] for s in passes)]
+    named = re.search(r"targets at sea under [^(;]*\(misses ([^)]*)\)", summary)
+    said = named.group(1).split(", ") if named else []
+    assert [m.split(" under ")[0] for m in said] == missed, summary
+    for m in said:          # a miss under one stepping order only says which
+        t = m.split(" under ")[0]
+        assert m.endswith(" only") == (len({again[(t, s)][0] for s in passes if (t, s) in again}) > 1), m
     # the section links the page, and the page is there
     link = re.search(r"\[the field targets page\]\(([^)]+)\)", block).group(1)
     assert link == rep.PAGES["field"][0] and (out / link).is_file()

@@ -176,7 +176,13 @@ def summary_part(doc, field=None):
     if doc is None:
         return None
     a = analyse(doc, field)
+    missed = []
+    for t, v in a["verdicts"].items():
+        bad = [SCHEME_LABELS[s] for s, b in v["by_scheme"].items() if not b["pass"]]
+        if bad:
+            missed.append(t + ("" if len(bad) == len(v["by_scheme"]) else f" under {' and '.join(bad)} only"))
     return ("the field configuration meets " + _counts(a["verdicts"]).replace(" targets", " targets at sea", 1)
+            + (f" (misses {', '.join(missed)})" if missed else "")
             + (" (measured with another configuration)" if a["differences"] else ""))
 
 
