@@ -743,7 +743,9 @@ def test_field_analysis_on_hand_made_rows():
     assert "Verdicts that depend on the stepping order: `current` (Gauss-Seidel pass, Jacobi miss)" in text
     assert "measured with another configuration" in text and "`T_q`" in text
     assert "**miss**: 0.3 m (case 1, k0), 0.2 m over 0.1 m (3x)" in text
-    assert "measured with another configuration" in field_report.summary_part(doc)
+    said = field_report.summary_part(doc)
+    assert "measured with another configuration" in said
+    assert "(misses current under Jacobi only, noise, delay)" in said, said
 
 
 def _field_block(text):
@@ -865,6 +867,19 @@ def test_field_page_is_the_files_and_FIELD(paper_run):
         assert (c[5] == "yes") == (w <= TARGETS[t][0]), c
         seen.add((t, scheme))
     assert seen == {k for k, v in again.items() if "error" in v[1]}
-    bad = [x for x in _NUM.findall(_section(page, "The targets, criterion by criterion"))
-           if float(x) not in _field_allowed(doc, again)]
-    assert not bad, bad
+    allowed = _field_allowed(doc, again)
+    for title in ("The targets, criterion by criterion", "The worst runs of the misses"):
+        if f"## {title}" in page:
+            bad = [x for x in _NUM.findall(_section(page, title)) if float(x) not in allowed]
+            assert not bad, (title, bad)
+    # the helices' needs are the feasibility the targets use
+    from harness.studies import targets
+    if "## The helices' feasibility" in page:
+        need = [ln for ln in _section(page, "The helices' feasibility").splitlines() if ln.startswith("| R")]
+        levels = list(dict.fromkeys(r["level"] for r in rows if r["target"] == "helix"))
+        assert len(need) == len(levels)
+        for ln, lv in zip(need, levels):
+            f = targets._helix_feasible(lv)
+            c = [x.strip() for x in ln.strip().strip("|").split(" | ")]
+            assert [float(x) for x in c[1:4]] == [float(f"{f[k]:.3g}") for k in ("need_X", "need_M", "need_N")]
+            assert c[5].startswith("yes" if f["feasible"] else "no")
