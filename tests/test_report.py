@@ -771,15 +771,17 @@ def test_field_section_is_the_files(paper_run):
     lim = REALISTIC_LIMITS["benchmark"]
     passes = {s: sum(ok for (t, s2), (ok, _, _) in again.items() if s2 == s) for s in ("gauss-seidel", "jacobi")}
     n = len({t for t, _ in again})
+    its, targets = ("its ", "targets") if n == len(TARGETS) else ("", "measured targets")
     assert (f"{len(doc['rows'])} runs of Proposed, benchmark vehicle under {lim['X_max']:g} N / "
-            f"{lim['N_max']:g} N.m) it meets {passes['gauss-seidel']} of its {n} targets under "
+            f"{lim['N_max']:g} N.m) it meets {passes['gauss-seidel']} of {its}{n} {targets} under "
             f"Gauss-Seidel, {passes['jacobi']} of {n} under Jacobi") in block
     rows = [ln for ln in block.splitlines() if ln.startswith("| `")]
-    assert [re.match(r"\| `(\w+)`", ln).group(1) for ln in rows] == [t for t in TARGETS if (t, "jacobi") in again]
+    assert [re.match(r"\| `(\w+)`", ln).group(1) for ln in rows] == [t for t in TARGETS if any(
+        (t, s) in again for s in passes)]
     for ln in rows:
         t = re.match(r"\| `(\w+)`: ", ln).group(1)
         cells = [c.strip() for c in ln.strip().strip("|").split(" | ")]
-        assert cells[0] == f"`{t}`: {doc['targets'][t]}"                 # what it asks, from the file
+        assert cells[0] == f"`{t}`: {doc['targets'][t]}"        # what it asks, in the file's words
         for scheme, cell in zip(("gauss-seidel", "jacobi"), cells[1:]):
             ok, worst, _ = again[(t, scheme)]
             assert cell.startswith("pass" if ok else "**miss**"), (t, scheme, cell)
@@ -802,8 +804,8 @@ def test_field_section_is_the_files(paper_run):
     assert not bad, (bad, rest)
     # the summary counts the same passes
     summary = _section(text, "Summary")
-    assert f"meets {passes['gauss-seidel']} of its {n} targets at sea under Gauss-Seidel, {passes['jacobi']} of {n}" \
-        in summary
+    assert (f"meets {passes['gauss-seidel']} of {its}{n} {targets} at sea under Gauss-Seidel, "
+            f"{passes['jacobi']} of {n}") in summary
     missed = [t for t in TARGETS if any((t, s) in again and not again[(t, s)][0] for s in passes)]
     named = re.search(r"targets at sea under [^(;]*\(misses ([^)]*)\)", summary)
     said = named.group(1).split(", ") if named else []

@@ -167,7 +167,9 @@ def _counts(verdicts):
     """``a of its n targets under Gauss-Seidel, b of n under Jacobi``."""
     parts = [(label, *_passes(verdicts, scheme)) for scheme, label in SCHEME_LABELS.items()]
     parts = [p for p in parts if p[2]]
-    return ", ".join(f"{ok} of {'its ' if i == 0 else ''}{n}{' targets' if i == 0 else ''} under {label}"
+    from ..studies.targets import TARGETS
+    head, tail = ("its ", " targets") if all(t in verdicts for t in TARGETS) else ("", " measured targets")
+    return ", ".join(f"{ok} of {head if i == 0 else ''}{n}{tail if i == 0 else ''} under {label}"
                      for i, (label, ok, n) in enumerate(parts))
 
 
@@ -183,6 +185,7 @@ def summary_part(doc, field=None):
             missed.append(t + ("" if len(bad) == len(v["by_scheme"]) else f" under {' and '.join(bad)} only"))
     return ("the field configuration meets " + _counts(a["verdicts"]).replace(" targets", " targets at sea", 1)
             + (f" (misses {', '.join(missed)})" if missed else "")
+            + (f"; {len(_absent_targets(a))} not measured" if _absent_targets(a) else "")
             + (" (measured with another configuration)" if a["differences"] else ""))
 
 
@@ -225,7 +228,7 @@ def beyond(doc, link, field=None):
     out += ["| target (passes when) | " + " | ".join(SCHEME_LABELS.values()) + " |",
             "|---" * (1 + len(SCHEME_LABELS)) + "|"]
     for t, v in a["verdicts"].items():
-        out.append(f"| `{t}`: {v['asks']} | " + " | ".join(
+        out.append(f"| `{t}`: {doc.get('targets', {}).get(t, v['asks'])} | " + " | ".join(
             _cell(v["by_scheme"][s], t) if s in v["by_scheme"] else "-" for s in SCHEME_LABELS) + " |")
     sat = _miss_saturation(a)
     if sat:
@@ -237,8 +240,22 @@ def beyond(doc, link, field=None):
             + (", ".join(f"`{t}` (" + ", ".join(
                 f"{SCHEME_LABELS[s]} {'pass' if b['pass'] else 'miss'}"
                 for s, b in a["verdicts"][t]["by_scheme"].items()) + ")" for t in dep) if dep else "none")
-            + f". {_mc_note()} Every run, each criterion and the configuration table: {link}.", ""]
+            + "." + _absent(a) + f" {_mc_note()} Every run, each criterion and the configuration "
+            f"table: {link}.", ""]
     return out
+
+
+def _absent_targets(a):
+    """The targets of :data:`harness.studies.targets.TARGETS` without runs in the file."""
+    from ..studies.targets import TARGETS
+    return [t for t in TARGETS if t not in a["verdicts"]]
+
+
+def _absent(a):
+    """A sentence naming the targets without runs in the file (empty when none is missing)."""
+    absent = _absent_targets(a)
+    return (" Targets without runs in the file (not measured): " + ", ".join(f"`{t}`" for t in absent)
+            + ".") if absent else ""
 
 
 def _provenance(doc):

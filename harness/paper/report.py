@@ -5,7 +5,8 @@ the runs, and every verdict from a stated criterion. REPORT.md (at most 250
 lines) opens with a summary of at most 8 bullets, then the claims table (the
 paper's words quoted, short cells, the reasons as numbered notes), the runs
 stepped Gauss-Seidel against Jacobi, one short section per finding and "Beyond
-the paper" as counts; each links its page under ``report/`` (:data:`PAGES`), where
+the paper" (the field configuration against its targets,
+:mod:`harness.paper.field_report`, then counts); each links its page under ``report/`` (:data:`PAGES`), where
 the studies, the detailed tables and the appendices sit.
 """
 import math
