@@ -104,7 +104,7 @@ def test_run_field_sets_the_field_configuration(fmus, tmp_path):
 
 # -- study files: field = true and the choice distribution ----------------------------------
 def test_study_field_key_and_choice_distribution(fmus):
-    from harness.studies.study import StudyError, _apply_draw, _draw_table, parse_study
+    from harness.studies.study import StudyError, _apply_draw, _draw_table, parse_study, plan_runs
     doc = {"name": "t", "cases": [1], "methods": ["Proposed"], "field": True,
            "fixed": {"kinematic_law": 1, "X_max": 500.0},
            "monte_carlo": {"samples": 1100, "seed": 3, "parameters": {
@@ -124,6 +124,21 @@ def test_study_field_key_and_choice_distribution(fmus):
         "sensors.delay": {"dist": "choice", "values": []}}}}
     with pytest.raises(StudyError, match=r"sensors.delay.values: \[\] must be a non-empty list"):
         parse_study(bad, str(BUILD))
+    # "a+b": one draw for several parameters (absolute distributions only)
+    both = {**doc, "monte_carlo": {"samples": 20, "seed": 3, "parameters": {
+        "sensors.delay+meas_delay": {"dist": "choice", "values": [0.0, 0.05, 0.1]}}}}
+    runs = plan_runs(parse_study(both, str(BUILD)), str(BUILD))
+    assert len({r.spec.sensors["delay"] for r in runs}) == 3
+    assert all(r.spec.controller["meas_delay"] == r.spec.sensors["delay"] for r in runs)
+    rel = {**doc, "monte_carlo": {"samples": 2, "parameters": {
+        "plant.m1+m1": {"relative": 0.2}}}}
+    with pytest.raises(StudyError, match=r"plant.m1\+m1: parameters drawn together .* not relative"):
+        parse_study(rel, str(BUILD))
+    twice = {**doc, "monte_carlo": {"samples": 2, "parameters": {
+        "sensors.delay+meas_delay": {"dist": "choice", "values": [0.0]},
+        "meas_delay": {"dist": "uniform", "low": 0.0, "high": 0.1}}}}
+    with pytest.raises(StudyError, match="meas_delay is also set"):
+        parse_study(twice, str(BUILD))
 
 
 def test_field_monte_carlo_study_files_plan_what_they_say(fmus):
@@ -139,6 +154,7 @@ def test_field_monte_carlo_study_files_plan_what_they_say(fmus):
             assert 0.0 <= r.spec.plant["V_c"] <= 0.5 and 0.0 <= r.spec.plant["beta_c"] < 6.2832
             assert all(0.0 <= r.spec.sensors[k] <= v for k, v in mid.items())
             assert round(r.spec.sensors["delay"] / 0.01, 9) in range(11)
+            assert r.spec.controller["meas_delay"] == r.spec.sensors["delay"]   # told the delay
             assert abs(r.spec.plant["m1"] / 215.0 - 1.0) <= 0.2 + 1e-12
 
 

@@ -36,6 +36,8 @@ Example (``studies/case2_gain_map.toml``)::
     "plant.tau_du_ext" = { dist = "uniform", low = -5.0, high = 5.0 }
     "plant.W_GML" = { dist = "normal", mean = 36.26, std = 2.0 }
     "sensors.delay" = { dist = "choice", values = [0.0, 0.05, 0.1] }   # each 1/3
+    # "a+b" draws one value for several parameters (absolute distributions only), e.g. a
+    # delay the controller is told of: "sensors.delay+meas_delay" = { dist = "choice", ... }
 
 ``field = true`` (top level) starts ``[fixed]`` from the controller's field configuration
 (:data:`auvctl.field.FIELD`, SPEC 6.4); ``[fixed]`` values override it.
@@ -346,13 +348,19 @@ def parse_study(doc, fmu_dir="build", name=None):
             raise StudyError("monte_carlo.parameters: at least one parameter expected")
         for n, d in params.items():
             key = f"monte_carlo.parameters.{n}"
-            which, short, var = resolve_name(n, fmu_dir, key)
-            if var.type not in ("Real",) and short not in PLANT_INPUTS:
-                raise StudyError(f"{key}: only Real parameters can be drawn ({short} is {var.type})")
-            q = qualified(which, short)
-            if q in fixed or any(q in k.split("+") for k in grid):
-                raise StudyError(f"{key}: also set in [grid] or [fixed]")
+            parts = [resolve_name(part.strip(), fmu_dir, key) for part in n.split("+")]
+            for which, short, var in parts:
+                if var.type not in ("Real",) and short not in PLANT_INPUTS:
+                    raise StudyError(f"{key}: only Real parameters can be drawn ({short} is {var.type})")
+            q = "+".join(qualified(which, short) for which, short, _ in parts)
+            for part in q.split("+"):
+                if part in fixed or any(part in k.split("+") for k in grid) or any(
+                        part in k.split("+") for k in draws):
+                    raise StudyError(f"{key}: {part} is also set in [grid], [fixed] or another draw")
             draws[q] = _distribution(d, key)
+            if len(parts) > 1 and draws[q]["kind"] == "relative":
+                raise StudyError(f"{key}: parameters drawn together (a+b) take an absolute "
+                                 f"distribution (uniform, normal or choice), not relative")
     metric = doc.get("metric", "rmse")
     if metric not in FIGURE_METRICS:
         raise StudyError(f"metric: unknown metric {metric!r}; choose one of {', '.join(FIGURE_METRICS)}")
@@ -518,7 +526,8 @@ def plan_runs(study, fmu_dir="build"):
     runs, seen = [], set()
     for preset in study.presets:
         for case in study.cases:
-            nominals = {n: nominal_value(n, case, preset, fmu_dir) for n in study.draws}
+            nominals = {n: nominal_value(n, case, preset, fmu_dir) for n in study.draws
+                        if "+" not in n}
             for method in study.methods:
                 base = RunSpec(case=case, method=method, preset=preset, h=study.h, T=study.T,
                                scheme=study.scheme)
@@ -526,12 +535,13 @@ def plan_runs(study, fmu_dir="build"):
                     for i in samples:
                         drawn = {}
                         for n, d in study.draws.items():
-                            v = float(_apply_draw(d, z[n][i], nominals[n]))
-                            which, short, _ = resolve_name(n, fmu_dir)
-                            try:
-                                _check_physical(which, short, v, f"monte_carlo.parameters.{n}")
-                            except StudyError as e:
-                                raise StudyError(f"{e} in sample {i}; narrow the distribution") from None
+                            v = float(_apply_draw(d, z[n][i], nominals.get(n)))
+                            for part in n.split("+"):
+                                which, short, _ = resolve_name(part, fmu_dir)
+                                try:
+                                    _check_physical(which, short, v, f"monte_carlo.parameters.{n}")
+                                except StudyError as e:
+                                    raise StudyError(f"{e} in sample {i}; narrow the distribution") from None
                             drawn[n] = v
                         values = {**study.fixed, **point, **drawn}
                         spec = _spec_with(base, values)
