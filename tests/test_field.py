@@ -273,3 +273,11 @@ def test_tune_field_smoke(fmus, tmp_path):
     assert len(r["holdout_best"]) == len(r["holdout_start"]) == r["holdout_set"]
     doc = json.loads((tmp_path / "field_tuning_Proposed.json").read_text())
     assert doc["params"] == r["params"] and doc["J_holdout"] == r["J_holdout"]
+    assert r["stopped"] == "maxiter or convergence" and r["runs_reused"] == 0
+    # started again on the same FMUs: every run comes from the kept cache, none is rerun; a
+    # time budget of 0 stops the optimiser after its first generation
+    again = tune_field(params={"du_max": (0.05, 1.0)}, maxiter=3, popsize=1, draws=0, T=0.3,
+                       fmu_dir=str(BUILD), out=tmp_path, progress=False, max_time=0.0)
+    assert again["runs_reused"] == r["runs"] and again["stopped"] == "time budget"
+    assert again["evaluations"] == r["evaluations"] and again["runs"] == 0   # maxiter 3 not reached
+    assert again["candidates"] == r["candidates"]

@@ -1,7 +1,7 @@
 """Robust tuning of the field configuration over the scenario suite (SPEC 6.4).
 
     python -m harness.studies.field_tune [--method Proposed] [--param NAME=LOW:HIGH ...]
-        [--maxiter 6] [--popsize 4] [--draws 2] [--T 150] [--jobs N] [--out DIR]
+        [--maxiter 6] [--popsize 4] [--draws 2] [--T 150] [--max-time S] [--jobs N] [--out DIR]
 
 Minimises :func:`field_objective` over controller parameters (the extensions' and the
 method's gains; default :data:`DEFAULT_PARAMS`) with
@@ -146,10 +146,23 @@ def field_objective(rows, w_tv=W_TV):
 
 
 class _Runner:
-    """Runs specs through :func:`harness.studies.execute.run_specs` with a cache by run id."""
+    """Runs specs through :func:`harness.studies.execute.run_specs` with a cache by run id,
+    kept in ``cache_path`` (JSON lines) when given: a tuning stopped and started again with
+    the same FMUs reruns nothing (a line made by other FMUs, by their GUIDs, is not used)."""
 
-    def __init__(self, fmu_dir, client, T):
+    def __init__(self, fmu_dir, client, T, cache_path=None):
         self.fmu_dir, self.client, self.T, self.cache, self.runs = fmu_dir, client, T, {}, 0
+        self.cache_path = Path(cache_path) if cache_path else None
+        self.reused = 0
+        if self.cache_path is not None and self.cache_path.is_file():
+            from ..facts import GUID_COLUMNS
+            from .provenance import build_guids
+            want = {GUID_COLUMNS[n]: g for n, g in build_guids(fmu_dir, tuple(GUID_COLUMNS)).items()}
+            for line in self.cache_path.read_text(encoding="utf-8").splitlines():
+                rid, row = json.loads(line)
+                if all(row.get(col) == g for col, g in want.items()):
+                    self.cache[rid] = row
+            self.reused = len(self.cache)
 
     def rows(self, specs):
         from .execute import run_specs
@@ -164,12 +177,21 @@ class _Runner:
             self.cache[i] = {**row, "T": s.end_time,
                              "limits": {k: s.controller.get(k, 0.0) for k in ("X_max", "M_max", "N_max")}}
         self.runs += len(todo)
+        if self.cache_path is not None and done:
+            self.cache_path.parent.mkdir(parents=True, exist_ok=True)
+            with open(self.cache_path, "a", encoding="utf-8") as f:
+                for i in done:
+                    f.write(json.dumps([i, self.cache[i]], default=float) + "\n")
         return [self.cache[i] for i in ids]
 
 
 def tune_field(method="Proposed", params=None, maxiter=6, popsize=4, draws=2, T=None, seed=1,
-               fmu_dir="build", client=None, out=None, progress=True):
+               fmu_dir="build", client=None, out=None, progress=True, max_time=None):
     """Tune ``params`` (``{name: (low, high)}``) of the field configuration for ``method``.
+
+    ``max_time`` [s]: a budget of wall time; the optimiser stops after the first generation
+    that ends beyond it (the result says ``"stopped": "time budget"``), then the holdout runs.
+    The runs are kept in ``<out>/runs_<method>.jsonl`` (see :class:`_Runner`).
 
     Returns the result dict of the module docstring (also written to
     ``<out>/field_tuning_<method>.json``)."""
@@ -180,7 +202,8 @@ def tune_field(method="Proposed", params=None, maxiter=6, popsize=4, draws=2, T=
         if not (0 < lo < hi and math.isfinite(hi)):
             raise ValueError(f"--param {name}: bounds ({lo!r}, {hi!r}) must satisfy 0 < low < high")
     names = list(params)
-    runner = _Runner(fmu_dir, client, T)
+    out = Path(out or DEFAULT_OUT)
+    runner = _Runner(fmu_dir, client, T, out / f"runs_{method}.jsonl")
     tune_pts = tuning_set(draws)
     log = []
 
@@ -199,10 +222,17 @@ def tune_field(method="Proposed", params=None, maxiter=6, popsize=4, draws=2, T=
         return js
 
     t0 = time.perf_counter()
+    stopped = []
+
+    def budget(*_, **__):
+        if max_time is not None and time.perf_counter() - t0 > max_time:
+            stopped.append(len(log))
+            return True
+        return False
     res = differential_evolution(_unused, [params[n] for n in names], maxiter=maxiter,
                                  popsize=popsize, seed=seed, polish=False, tol=1e-6,
                                  updating="deferred", workers=lambda f, pop: evaluate(pop),
-                                 init="sobol")
+                                 init="sobol", callback=budget)
     start = candidate_controller(method, [], [])
     best = candidate_controller(method, names, res.x)
     U, _ = survey_speed()
@@ -229,6 +259,8 @@ def tune_field(method="Proposed", params=None, maxiter=6, popsize=4, draws=2, T=
         if last else None,
         "candidates": log, "evaluations": len(log), "runs": runner.runs,
         "tuning_set": len(tune_pts), "holdout_set": len(hold_pts), "draws": draws, "T": T,
+        "stopped": "time budget" if stopped else "maxiter or convergence", "max_time_s": max_time,
+        "runs_reused": runner.reused,
         "wall_time_s": time.perf_counter() - t0,
         "holdout_best": table(hold_pts, hold_best), "holdout_start": table(hold_pts, hold_start),
         "tuning_start": table(tune_pts, start_rows),
@@ -236,7 +268,6 @@ def tune_field(method="Proposed", params=None, maxiter=6, popsize=4, draws=2, T=
                      f"seed={seed}, init='sobol', updating='deferred', polish=False)",
         "limits": REALISTIC_LIMITS["benchmark"],
     }
-    out = Path(out or DEFAULT_OUT)
     out.mkdir(parents=True, exist_ok=True)
     (out / f"field_tuning_{method}.json").write_text(json.dumps(result, indent=1, default=float),
                                                      encoding="utf-8")
@@ -259,6 +290,8 @@ def main(argv=None):
     ap.add_argument("--draws", type=int, default=2)
     ap.add_argument("--T", type=float, default=None)
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--max-time", type=float, default=None, metavar="SECONDS",
+                    help="stop the optimiser after the first generation past this wall time")
     ap.add_argument("--jobs", type=int, default=1)
     ap.add_argument("--fmus", default="build")
     ap.add_argument("--out", default=None)
@@ -268,7 +301,8 @@ def main(argv=None):
     except ValueError as e:
         ap.error(str(e))
     kw = dict(method=args.method, params=params, maxiter=args.maxiter, popsize=args.popsize,
-              draws=args.draws, T=args.T, seed=args.seed, fmu_dir=args.fmus, out=args.out)
+              draws=args.draws, T=args.T, seed=args.seed, fmu_dir=args.fmus, out=args.out,
+              max_time=args.max_time)
     if args.jobs == 1:
         r = tune_field(**kw)
     else:

@@ -39,7 +39,12 @@ Stability (written out in SPEC 6.1, "Stability argument"):
    delay, so the law acts on the current state (Smith 1957; Artstein 1982; Krstic 2009);
    with an estimation error ``e0`` and a model error ``delta``, Gronwall's inequality bounds
    the prediction error by ``e^(l d) e0 + (e^(l d) - 1) delta / l``.
-4. The closed loop on the estimate (certainty equivalence) is shown by runs only.
+4. In a current (``flow_estimate = 2``): the current estimate is advanced on the
+   measurement, not on this filter's estimate, so estimator and filter are a cascade; the
+   filter's model error is then a bounded multiple of the estimator's error, which
+   converges, and the exponentially stable filter error follows it to zero (Khalil 2002,
+   *Nonlinear Systems*, Lemma 4.7). Fed back, the equilibrium was 71 % of the current.
+5. The closed loop on the estimate (certainty equivalence) is shown by runs only.
 
 The model is (2)-(3) with the controller's parameters and the disturbance estimate
 ``Delta_hat`` [m/s^2, rad/s^2] of the actuated channels (0 where the method has none);
