@@ -281,3 +281,27 @@ def test_tune_field_smoke(fmus, tmp_path):
     assert again["runs_reused"] == r["runs"] and again["stopped"] == "time budget"
     assert again["evaluations"] == r["evaluations"] and again["runs"] == 0   # maxiter 3 not reached
     assert again["candidates"] == r["candidates"]
+
+
+def test_field_monte_carlo_summary_counts_against_the_threshold():
+    """Counted by hand: a run converges when ok and within 0.2 m; 19 of 20 is 95 % (pass),
+    18 of 20 is not; failed runs count as not converged and not in the worst error."""
+    from harness.facts import GUID_COLUMNS
+    from harness.studies.field_mc import summary
+    g = {col: "{g}" for col in GUID_COLUMNS.values()}
+
+    def row(scheme, case, status, err):
+        return {"scheme": scheme, "case": case, "method": "Proposed", "status": status,
+                "reason": "", "values": "{}", "final_mae_20s": err, **g}
+    rows = ([row("gauss-seidel", 1, "ok", 0.05)] * 18 + [row("gauss-seidel", 1, "ok", 0.2),
+                                                           row("gauss-seidel", 1, "lost", 1.5)]
+            + [row("jacobi", 1, "ok", 0.1)] * 18 + [row("jacobi", 1, "ok", 0.21),
+                                                     row("jacobi", 1, "failed", None)])
+    doc = summary(rows)
+    gs, ja = doc["by"]["gauss-seidel"]["1"], doc["by"]["jacobi"]["1"]
+    assert (gs["converged"], gs["n"], gs["pass"], gs["worst"]) == (19, 20, True, 1.5)
+    assert (ja["converged"], ja["share"], ja["pass"], ja["worst"]) == (18, 0.9, False, 0.21)
+    assert ja["status"] == {"ok": 19, "failed": 1}
+    assert [b["final_mae_20s"] for b in doc["not_converged"]] == [1.5, 0.21, None]
+    with pytest.raises(ValueError, match="guid_controller"):
+        summary(rows + [{**rows[0], "guid_controller": "{other}"}])
