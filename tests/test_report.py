@@ -885,3 +885,19 @@ def test_field_page_is_the_files_and_FIELD(paper_run):
             c = [x.strip() for x in ln.strip().strip("|").split(" | ")]
             assert [float(x) for x in c[1:4]] == [float(f"{f[k]:.3g}") for k in ("need_X", "need_M", "need_N")]
             assert c[5].startswith("yes" if f["feasible"] else "no")
+
+
+def test_field_monte_carlo_sentence_is_the_files(tmp_path):
+    """The report's Monte Carlo sentence carries the counts of the summary file
+    (harness.studies.field_mc), each verdict by the 95 % rule, and says when there is none."""
+    from harness.paper.field_report import _mc_note
+    assert "has no committed result" in _mc_note(tmp_path / "absent.json")
+    doc = {"threshold_m": 0.2, "share": 0.95, "by": {
+        "gauss-seidel": {"1": {"n": 200, "converged": 199, "share": 0.995, "pass": True},
+                         "2": {"n": 200, "converged": 180, "share": 0.9, "pass": False}},
+        "jacobi": {"1": {"n": 200, "converged": 190, "share": 0.95, "pass": True}}}}
+    (tmp_path / "mc.json").write_text(json.dumps(doc))
+    s = _mc_note(tmp_path / "mc.json")
+    assert "Gauss-Seidel case 1 199 of 200 (99.5 %, pass)" in s
+    assert "Gauss-Seidel case 2 180 of 200 (90 %, **miss**)" in s
+    assert "Jacobi case 1 190 of 200 (95 %, pass)" in s and "within 0.2 m" in s

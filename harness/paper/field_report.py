@@ -199,12 +199,26 @@ def _differences(a):
             + f"; regenerate `{RESULT}` (`python -m harness.studies.targets`).")
 
 
-def _mc_note():
-    from ..studies.provenance import COMMITTED
-    have = [p for p in COMMITTED if "field_mc" in p]
-    return ("The Monte Carlo target (`studies/field_mc_gs.toml`, `studies/field_mc_jacobi.toml`, "
-            "`auv-harness study`) " + (f"has committed results ({', '.join(have)}), not summarised here."
-                                       if have else "has no committed result: it is not measured here."))
+MC_FILE = ROOT / "studies" / "field_mc.json"
+
+
+def _mc_note(path=None):
+    """One sentence on the Monte Carlo target from ``studies/field_mc.json``
+    (:mod:`harness.studies.field_mc`): converged runs per stepping order and case."""
+    path = MC_FILE if path is None else Path(path)
+    files = "`studies/field_mc_gs.toml`, `studies/field_mc_jacobi.toml`"
+    if not path.is_file():
+        return f"The Monte Carlo target ({files}) has no committed result: it is not measured here."
+    mc = json.loads(path.read_text(encoding="utf-8"))
+    parts = []
+    for scheme, label in SCHEME_LABELS.items():
+        for case, c in sorted(mc["by"].get(scheme, {}).items()):
+            parts.append(f"{label} case {case} {c['converged']} of {c['n']} "
+                         f"({_f(100 * c['share'], 3)} %, {'pass' if c['pass'] else '**miss**'})")
+    return (f"The Monte Carlo target ({files}: plant +-20 %, a current to 0.5 m/s, noise to the "
+            f"mid level, a known delay to 0.1 s): runs within {_f(mc['threshold_m'])} m over the "
+            f"final window, at least {_f(100 * mc['share'])} % asked: " + "; ".join(parts)
+            + " (`studies/field_mc.json`).")
 
 
 def beyond(doc, link, field=None):
