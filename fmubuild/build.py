@@ -19,6 +19,7 @@ import zipfile
 from pathlib import Path
 
 from .bundle import bundle_files, guid as fmu_guid
+from .bytecode import bytecode_files, interpreters
 from .compile import compile_bridge, compile_layer
 from .docs import documentation, external_dependencies, icon_png, write_osp_model_description
 from .model_description import initial_dependencies, model_description
@@ -28,15 +29,19 @@ from .specs import (BRIDGE_FILE, FMI_FOLDER, FMI_VERSIONS, FMUS, LOCK_FILE, PLAT
 __all__ = ["build_one", "build", "main"]
 
 
-def build_one(spec, out_dir, bridge_so, tmp, fmi=2):
+def build_one(spec, out_dir, bridge_so, tmp, fmi=2, pycs=None):
     """Build ``out_dir/<name>.fmu`` of ``spec`` as an FMI ``fmi`` (2 or 3) FMU and
-    validate it; returns its path."""
+    validate it; returns its path. ``pycs``: the bundle's bytecode
+    (:func:`fmubuild.bytecode.bytecode_files`; default: compiled here), not part of the
+    GUID."""
     from fmpy.validation import validate_fmu
 
     adapter = load_adapter(spec)
     deps = initial_dependencies(spec, adapter.initial_outputs, spec.params_cls)
     files = bundle_files(spec)
     guid = fmu_guid(spec, deps, files, fmi)
+    if pycs is None:
+        pycs = bytecode_files([files])[0]
     package = "_auvfmu_" + guid.strip("{}").replace("-", "")[:20]
     layer_so = compile_layer(spec, guid, package, tmp, fmi)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -48,6 +53,8 @@ def build_one(spec, out_dir, bridge_so, tmp, fmi=2):
         z.write(bridge_so, f"binaries/{platform}/{BRIDGE_FILE}")
         z.write(bridge_so.with_name(LOCK_FILE), f"binaries/{platform}/{LOCK_FILE}")
         for name, data in files.items():
+            z.writestr(name, data)
+        for name, data in sorted(pycs.items()):
             z.writestr(name, data)
         z.writestr("documentation/index.html", documentation(spec, fmi))
         z.writestr("documentation/licenses/LICENSE.txt",
@@ -74,11 +81,14 @@ def build(out, only=None, floor=False, log=print, fmi=FMI_VERSIONS):
         bridge_so = compile_bridge(tmp)
         if floor:
             fmi = (2,)   # harness bench measures the FMI 2.0 boundary
-        for spec in (floor_specs(tmp) if floor else FMUS):
-            if only and spec.name not in only:
-                continue
+        specs = [s for s in (floor_specs(tmp) if floor else FMUS) if not only or s.name in only]
+        # the bytecode of every bundle, one process per interpreter (the same for both FMI versions)
+        pythons = interpreters()
+        all_pycs = bytecode_files([bundle_files(s) for s in specs], pythons)
+        log("bytecode for " + ", ".join(f"CPython {a}.{b}" for a, b in pythons))
+        for spec, pycs in zip(specs, all_pycs):
             for version in fmi:
-                target = build_one(spec, out / FMI_FOLDER[version], bridge_so, tmp, version)
+                target = build_one(spec, out / FMI_FOLDER[version], bridge_so, tmp, version, pycs)
                 n = len(spec.inputs) + len(spec.outputs) + len(spec.parameters)
                 shown = (target.resolve().relative_to(Path.cwd())
                          if target.resolve().is_relative_to(Path.cwd()) else target)

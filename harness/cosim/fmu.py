@@ -1,6 +1,7 @@
 """A thin, named layer over fmpy's low-level ``FMU2Slave`` and ``FMU3Slave``.
 
-:class:`Slave` loads an FMU once (extracted to a temporary folder), FMI 2.0 or
+:class:`Slave` loads an FMU once (extracted to a temporary folder, without what no
+instance reads: documentation, reference results, other interpreters' bytecode), FMI 2.0 or
 FMI 3.0 (as its model description says), keeps the value references by name, sets
 variables by name with the right FMI type (Real, Integer or String; Float64, Int32 or
 String),
@@ -15,6 +16,7 @@ open, as a host should.
 """
 import atexit
 import shutil
+import sys
 import tempfile
 import weakref
 
@@ -29,6 +31,21 @@ __all__ = ["Slave", "FMUError"]
 STATUS = {0: "ok", 1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "pending"}
 
 _OPEN = weakref.WeakSet()
+
+#: Folders of an FMU no instance reads while it runs (FMI 2.0 section 2.3, FMI 3.0
+#: section 2.5; ``extra/`` holds the layered standards' files, e.g. reference results)
+_NOT_RUN = ("documentation/", "extra/", "sources/", "terminalsAndIcons/", "model.png")
+
+
+def _runs(name):
+    """Whether the member ``name`` of an FMU is extracted for an instance: everything but
+    :data:`_NOT_RUN`, and of the bytecode the FMU's Python code carries
+    (``__pycache__/*.pyc``, one per CPython version) only this interpreter's."""
+    if name.startswith(_NOT_RUN):
+        return False
+    if "/__pycache__/" in name:
+        return name.endswith(f".{sys.implementation.cache_tag}.pyc")
+    return True
 
 #: FMI function names (in messages) per version
 _NAMES = {
@@ -87,7 +104,7 @@ class Slave:
         if fmi is not None and fmi != self.fmi:
             raise FMUError(f"{self.name}: {self.path} is an FMI {self.md.fmiVersion} FMU, not FMI "
                            f"{fmi}.0 (the FMI 3.0 FMUs are in build/fmi3/)")
-        self._dir = extract(self.path, tempfile.mkdtemp(prefix="fmu_"))
+        self._dir = extract(self.path, tempfile.mkdtemp(prefix="fmu_"), include=_runs)
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
         self.vars = {v.name: v for v in self.md.modelVariables}
         self._int = {v.name for v in self.md.modelVariables if v.type in ("Integer", "Int32")}
