@@ -655,7 +655,16 @@ def build_parser():
     return p
 
 
+#: Threads of numpy's OpenBLAS in a process of the command line (and the study workers it
+#: starts, which inherit it), unless the environment says otherwise: the harness does no
+#: BLAS work (its arrays are series, reduced element-wise), and starting OpenBLAS's thread
+#: pool costs about 60 ms of each process's start (measured with ``import numpy``).
+BLAS_THREADS = "1"
+
+
 def main(argv=None):
+    if "numpy" not in sys.modules:      # read by OpenBLAS when numpy is first imported
+        os.environ.setdefault("OPENBLAS_NUM_THREADS", BLAS_THREADS)
     parser = build_parser()
     try:
         args = parser.parse_args(argv)

@@ -294,9 +294,12 @@ class RunResult:
         with pa_csv.CSVWriter(str(path), schema) as writer:
             for start in range(0, max(len(data), 1), CSV_BLOCK_ROWS):
                 block = np.asarray(data[start:start + CSV_BLOCK_ROWS], dtype=np.float64)
+                # each column handed over as its buffer (pa.array would import numpy.ma to
+                # look for a mask: 15 ms of a CLI run)
                 writer.write_table(pa.Table.from_arrays(
-                    [pa.array(np.ascontiguousarray(block[:, i])) for i in range(len(names))],
-                    schema=schema))
+                    [pa.Array.from_buffers(pa.float64(), len(block),
+                                           [None, pa.py_buffer(np.ascontiguousarray(block[:, i]))])
+                     for i in range(len(names))], schema=schema))
         return path
 
 
