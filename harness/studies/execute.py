@@ -104,23 +104,64 @@ def study_dir(study, out=None):
     return Path(out) if out else Path("results") / "studies" / study.name
 
 
+#: What the worker processes of a local cluster start with: imported once in the fork
+#: server the workers are forked from (the run path of a task: numpy, fmpy, the master),
+#: instead of in each worker after it starts.
+WORKER_PRELOAD = ("distributed", "harness.studies.execute")
+
+
+def _start_method():
+    """The ``distributed.worker.multiprocessing-method`` of a local cluster: ``forkserver``
+    where the platform has it (POSIX), with :data:`WORKER_PRELOAD` preloaded, else dask's
+    default (``spawn``). A worker forked from the server starts in about half the time of
+    a spawned one (a fresh interpreter importing dask and the harness), and nothing of
+    this process (threads, loaded FMUs) is inherited: the server is a fresh interpreter."""
+    import multiprocessing
+    if "forkserver" not in multiprocessing.get_all_start_methods():
+        return {}
+    import dask
+    from distributed.utils import get_mp_context
+    config = {"distributed.worker.multiprocessing-method": "forkserver"}
+    with dask.config.set(config):
+        # dask sets its own preload list once, on its first call: ours replaces it
+        get_mp_context().set_forkserver_preload(list(WORKER_PRELOAD))
+    # the server imports numpy for the workers: it starts with the environment dask gives a
+    # worker before it starts (OPENBLAS_NUM_THREADS=1, ...), as a spawned worker would have it
+    import multiprocessing.forkserver
+    environ = {k: str(v) for k, v in dask.config.get("distributed.nanny.pre-spawn-environ").items()}
+    saved = {k: os.environ.get(k) for k in environ}
+    os.environ.update(environ)
+    try:
+        multiprocessing.forkserver.ensure_running()
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+    return config
+
+
 @contextlib.contextmanager
 def connect(jobs=None, scheduler=None):
     """A dask ``Client``: to ``scheduler`` if given, else to a new LocalCluster of
-    ``jobs`` single-threaded worker processes (no dashboard). Closed on exit."""
+    ``jobs`` single-threaded worker processes (no dashboard; started as
+    :func:`_start_method` says). Closed on exit."""
+    import dask
     from dask.distributed import Client, LocalCluster
     cluster = None
-    if scheduler is None:
-        cluster = LocalCluster(n_workers=jobs or os.cpu_count() or 1, threads_per_worker=1,
-                               processes=True, host="127.0.0.1", dashboard_address=None,
-                               silence_logs=40)
-    client = Client(cluster if cluster is not None else scheduler)
-    try:
-        yield client
-    finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
+    with dask.config.set(_start_method() if scheduler is None else {}):
+        if scheduler is None:
+            cluster = LocalCluster(n_workers=jobs or os.cpu_count() or 1, threads_per_worker=1,
+                                   processes=True, host="127.0.0.1", dashboard_address=None,
+                                   silence_logs=40)
+        client = Client(cluster if cluster is not None else scheduler)
+        try:
+            yield client
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
 
 
 def _failed_row(key, exc):
