@@ -9,7 +9,10 @@ model adapter script and the packages it bundles:
    experiment, capability flags, a ``ModelStructure`` with honest dependencies);
 2. :mod:`fmubuild.bundle`: the Python code in ``resources/python/``, imported by the
    C layer under a package name unique to the build, and the GUID (a hash of
-   everything the FMU carries);
+   everything the FMU carries but the bytecode);
+   :mod:`fmubuild.bytecode`: that code's checked hash-based bytecode for each CPython
+   3.9-3.13 the build finds (deterministic; a derived cache the interpreter verifies
+   against the source, so not in the GUID);
 3. :mod:`fmubuild.compile`: the project's FMI layer (``fmu_src/runtime/``: the FMI 2.0
    and FMI 3.0 front-ends over one runtime and bridge);
 4. :mod:`fmubuild.docs`: documentation, external dependencies, icon, the OSP

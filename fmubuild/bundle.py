@@ -3,7 +3,9 @@
 The bundled packages' imports of each other are made relative, so that the C layer
 can import the bundle under a package name unique to the build (never through
 ``sys.path``; builds and FMUs never clash). The GUID is a hash of everything the
-FMU carries: its model description, its Python code and the C layer's sources.
+FMU carries: its model description, its Python code and the C layer's sources (not the
+bytecode of that code, :mod:`fmubuild.bytecode`, which is derived from it and checked
+against it at every import).
 """
 import ast
 import hashlib
