@@ -21,7 +21,15 @@ def test_every_committed_result_with_runs_is_listed():
     for path in sorted((ROOT / "studies").glob("*.json")):
         doc = json.loads(path.read_text(encoding="utf-8"))
         if "rows" in doc or "runs" in doc:
-            assert path.relative_to(ROOT).as_posix() in provenance.COMMITTED, path
+            rel = path.relative_to(ROOT).as_posix()
+            assert rel in provenance.COMMITTED or rel in provenance.RECORDS, path
+
+
+def test_records_name_the_fmus_that_made_them():
+    """A record of a search is not remade on every FMU change, but it names its FMUs."""
+    for rel in provenance.RECORDS:
+        guids = provenance.recorded_guids(ROOT / rel)
+        assert set(guids) == set(GUID_COLUMNS) and all(g.startswith("{") for g in guids.values()), rel
 
 
 def _doc(root, rel, guids):

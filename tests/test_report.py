@@ -798,7 +798,7 @@ def test_field_section_is_the_files(paper_run):
     rest = block.replace(FIELD_BASIS, "")
     for t in TARGETS:
         rest = rest.replace(doc["targets"].get(t, "\0"), "")
-    rest = re.sub(r"`\w+ = [-\d.e]+`|SPEC \d+(\.\d+)*|\[[^]]*\]\([^)]*\)|`[\w./-]+\.(toml|json)`", "", rest)
+    rest = re.sub(r"`\w+ = [-\d.e]+`|SPEC[ ]\d+(\.\d+)*|\[[^]]*\]\([^)]*\)|`[\w./-]+\.(toml|json)`", "", rest)
     allowed = _field_allowed(doc, again)
     bad = [x for x in _NUM.findall(rest) if float(x) not in allowed]
     assert not bad, (bad, rest)

@@ -41,6 +41,7 @@ import numpy as np
 from auvmodel.vehicle import REALISTIC_LIMITS
 
 from ..cases import PRESETS
+from .provenance import store_guids
 from .targets import spec_of
 from .tune import W_TV, expand_gain, penalty
 
@@ -261,6 +262,7 @@ def tune_field(method="Proposed", params=None, maxiter=6, popsize=4, draws=2, T=
         "tuning_set": len(tune_pts), "holdout_set": len(hold_pts), "draws": draws, "T": T,
         "stopped": "time budget" if stopped else "maxiter or convergence", "max_time_s": max_time,
         "runs_reused": runner.reused,
+        "fmu_guids": store_guids(list(runner.cache.values())),
         "wall_time_s": time.perf_counter() - t0,
         "holdout_best": table(hold_pts, hold_best), "holdout_start": table(hold_pts, hold_start),
         "tuning_start": table(tune_pts, start_rows),

@@ -16,7 +16,7 @@ from pathlib import Path
 
 from ..facts import FMU_NAMES, GUID_COLUMNS
 
-__all__ = ["COMMITTED", "build_guids", "recorded_guids", "stale", "store_guids", "main"]
+__all__ = ["COMMITTED", "RECORDS", "build_guids", "recorded_guids", "stale", "store_guids", "main"]
 
 ROOT = Path(__file__).resolve().parents[2]
 #: The committed results that hold runs: path (relative to the project) -> the command
@@ -45,6 +45,17 @@ COMMITTED = {
     "studies/field_targets.json": (
         "python -m harness.studies.targets --jobs 2 --out studies/field_targets.json",
         tuple(FMU_NAMES.values())),
+}
+
+
+#: Committed records of a search (path -> the command that made it): they name the FMUs
+#: that made them (``fmu_guids``) but are not remade on every FMU change (an hour of runs);
+#: what they chose is held to the committed results above (the field targets, on this build).
+RECORDS = {
+    "studies/field_tuning_Proposed.json": (
+        "python -m harness.studies.field_tune --method Proposed --param L_position=0.1:2 "
+        "--param L_attitude=0.2:4 --param L_rate=0.2:3 --param L_los=1:6 --param k1=0.5:20 "
+        "--param k2=0.1:10 --maxiter 0 --popsize 3 --draws 2 --jobs 2 --out studies"),
 }
 
 
@@ -110,6 +121,11 @@ def main(argv=None):
     bad = stale(args.fmus)
     for rel, why, command in bad:
         print(f"{rel}: {why}\n    make it again: {command}")
+    current = build_guids(args.fmus)
+    for rel in RECORDS:
+        got = recorded_guids(ROOT / rel) if (ROOT / rel).is_file() else {}
+        same = got and all(current.get(n) == g for n, g in got.items())
+        print(f"{rel}: a record, made by {'this build' if same else 'other FMUs (not remade)'}")
     if not bad:
         print(f"{len(COMMITTED)} committed results: made by this build")
     return 1 if bad else 0

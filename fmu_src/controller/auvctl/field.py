@@ -31,17 +31,30 @@ FIELD = {
     "observer_force": 2,
     "phi_layer": 0.05,
     "measurement_filter": 2,
-    "L_position": 0.5,
-    "L_attitude": 1.0,
+    "L_position": 1.24,
+    "L_attitude": 2.64,
+    "L_rate": 1.68,
+    "L_los": 2.45,
+    "Proposed_k1_u": 2.96,
+    "Proposed_k1_q": 2.96,
+    "Proposed_k1_r": 2.96,
+    "Proposed_k2_u": 8.29,
+    "Proposed_k2_q": 8.29,
+    "Proposed_k2_r": 8.29,
 }
 
 #: How :data:`FIELD` was chosen (shown with the table in the FMU documentation).
-FIELD_BASIS = ("by hand, the best of three candidates on the field targets of SPEC 6.4 "
-               "(harness.studies.targets, 58 runs each): the extensions of SPEC 6.1 with the "
-               "path-following rate bound, the current estimate, the boundary layer and slower "
-               "pitch and yaw DSC filters; the measurement filter is left out, because with it "
-               "the current estimate no longer compensates a current (0.4-1.8 m). Not yet the "
-               "robust tuning over the suite (harness.studies.field_tune)")
+FIELD_BASIS = ("the selectors, phi_layer, T_q and T_r by hand (the extensions of SPEC 6.1 with "
+               "the path-following rate bound, the current estimate, the measurement filter and "
+               "the boundary layer); L_position, L_attitude, L_rate, L_los and Proposed's k1 and "
+               "k2 (each for u, q, r) by the robust tuning over the scenario suite "
+               "(harness.studies.field_tune, studies/field_tuning_Proposed.json): the best of 32 "
+               "Sobol candidates, the initial population of differential evolution (its "
+               "generations were not run), each on a tuning set of 49 runs (current, noise, "
+               "delay, limits, lag on the nominal plant and 2 plant draws, a helix), objective "
+               "23.9 m for the hand values and 1.74 m tuned; on a holdout set of 72 runs (other "
+               "currents and draws, Jacobi, the 0.2 s delay, the 40 m helix, the survey) 6.87 m "
+               "and 0.67 m; rounded to 3 digits")
 
 #: Parameters a field configuration leaves to the vehicle.
 VEHICLE_SPECIFIC = frozenset(VEHICLE_PARAMETER_NAMES) | {"X_max", "M_max", "N_max"}
