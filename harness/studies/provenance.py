@@ -42,6 +42,11 @@ COMMITTED = {
     "studies/noise_delay_ntsmc.json": (
         "python benchmarks/noise_delay.py --methods NTSMC --out studies/noise_delay_ntsmc.json",
         tuple(FMU_NAMES.values())),
+    "studies/field_mc.json": (
+        "auv-harness study studies/field_mc_gs.toml --jobs 2 --out results/studies/field_mc_gs && "
+        "auv-harness study studies/field_mc_jacobi.toml --jobs 2 --out results/studies/field_mc_jacobi "
+        "&& python -m harness.studies.field_mc results/studies/field_mc_gs/store "
+        "results/studies/field_mc_jacobi/store --out studies/field_mc.json", tuple(GUID_COLUMNS)),
     "studies/field_targets.json": (
         "python -m harness.studies.targets --jobs 2 --out studies/field_targets.json",
         tuple(FMU_NAMES.values())),
