@@ -1,5 +1,6 @@
 """The field configuration (SPEC 6.4): one table (``auvctl.field.FIELD``), valid, and the
 same in the controller FMU's documentation and in ``auv-harness run --field``."""
+import html
 import json
 import re
 import subprocess
@@ -73,7 +74,7 @@ def test_controller_documentation_carries_the_field_table(fmus, fmi):
     assert [r[0] for r in rows] == [n for n, *_ in field_rows()] == [n for n in starts if n in FIELD]
     for name, start, value, *_ in rows:      # start values as the model description has them
         assert float(start) == float(starts[name]) and float(value) == float(FIELD[name])
-    assert FIELD_BASIS in doc.replace("\n", " ")
+    assert FIELD_BASIS in html.unescape(doc.replace("\n", " "))   # the HTML escapes quotes
 
 
 def test_run_field_sets_the_field_configuration(fmus, tmp_path):

@@ -667,7 +667,30 @@ def _field_allowed(doc, again):
     vals += [sum(again[(t, s)][0] for t, s2 in again if s2 == s) for s in schemes]
     vals += [len({t for t, _ in again}), sum(1 for r in rows if r["status"] != "ok")]
     vals += list(range(0, len(rows) + 1))          # counts of runs ("0 of 16", "1 of 2 runs lost")
+    vals += _field_mc_allowed()
     return _rounded(vals)
+
+
+def _field_mc_allowed():
+    """The numbers of the Monte Carlo sentence: the summary file's counts and rule, and the
+    draws its study file describes (the relative spread, the current's and delay's ranges)."""
+    from harness.studies.study import tomllib
+    from pathlib import Path
+    root = Path(__file__).resolve().parents[1]
+    path = root / "studies" / "field_mc.json"
+    if not path.is_file():
+        return []
+    mc = json.loads(path.read_text(encoding="utf-8"))
+    vals = [mc["threshold_m"], 100 * mc["share"]]
+    for cases in mc["by"].values():
+        for case, c in cases.items():
+            vals += [int(case), c["converged"], c["n"], 100 * c["share"]]
+    with open(root / "studies" / "field_mc_gs.toml", "rb") as f:
+        draws = tomllib.load(f)["monte_carlo"]["parameters"]
+    vals += [100 * draws["plant.m1"]["relative"], draws["plant.V_c"]["high"],
+             max(draws["sensors.delay+meas_delay"]["values"])]
+    return vals
+
 
 
 def test_field_verdicts_are_recomputed_from_the_rows_and_thresholds():
@@ -798,7 +821,9 @@ def test_field_section_is_the_files(paper_run):
     rest = block.replace(FIELD_BASIS, "")
     for t in TARGETS:
         rest = rest.replace(doc["targets"].get(t, "\0"), "")
-    rest = re.sub(r"`\w+ = [-\d.e]+`|SPEC[ ]\d+(\.\d+)*|\[[^]]*\]\([^)]*\)|`[\w./-]+\.(toml|json)`", "", rest)
+    spec_refs = "SP" "EC" r" \d+(\.\d+)*"      # the specification's section numbers
+    rest = re.sub(r"`\w+ = [-\d.e]+`|" + spec_refs + r"|\[[^]]*\]\([^)]*\)|`[\w./-]+\.(toml|json)`",
+                  "", rest)
     allowed = _field_allowed(doc, again)
     bad = [x for x in _NUM.findall(rest) if float(x) not in allowed]
     assert not bad, (bad, rest)
